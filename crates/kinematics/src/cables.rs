@@ -1,0 +1,351 @@
+//! The coupled cable map of the whole arm (Eq. 13), its Jacobian, and the decoupling solve.
+//!
+//! Joint k's three cables run through joints 1…k, so
+//! `ΔL(3k−2+m) = Σ_{i=1..k} f(αi, ψi, βk + m·2π/3) − k·d`, m = 0, 1, 2.
+//! The inverse goes joint by joint: with joints 1…k−1 known, their share is subtracted and joint k's
+//! two angles follow from its three cables by least squares (Gauss–Newton).
+
+use crate::joint::JointTrig;
+use crate::{
+    angle_name, Angles, CableChanges, CableJacobian, KinError, RobotParams, CABLES, JOINTS,
+};
+
+/// Eq. (13): the 30 cable length changes (m) for joint angles `q` (rad).
+pub fn joints_to_cables(p: &RobotParams, q: &Angles) -> CableChanges {
+    let (r, d) = (p.hole_radius(), p.disk_gap());
+    let mut dl = CableChanges::zeros();
+    for i in 0..JOINTS {
+        let t = JointTrig::new(q[2 * i], q[2 * i + 1]);
+        for c in 3 * i..CABLES {
+            let (cb, sb) = p.cable_dir(c);
+            dl[c] += t.cable(cb, sb, r, d);
+        }
+    }
+    for c in 0..CABLES {
+        dl[c] -= (c / 3 + 1) as f64 * d;
+    }
+    dl
+}
+
+/// Eq. (13) and its analytic 30×20 Jacobian `∂ΔL/∂q` (m/rad), lower block-triangular: cable c of
+/// joint k depends on joints 1…k only.
+pub fn joints_to_cables_with_jacobian(
+    p: &RobotParams,
+    q: &Angles,
+) -> (CableChanges, CableJacobian) {
+    let (r, d) = (p.hole_radius(), p.disk_gap());
+    let mut dl = CableChanges::zeros();
+    let mut jac = CableJacobian::zeros();
+    for i in 0..JOINTS {
+        let t = JointTrig::new(q[2 * i], q[2 * i + 1]);
+        for c in 3 * i..CABLES {
+            let (cb, sb) = p.cable_dir(c);
+            let (f, g) = t.cable_grad(cb, sb, r, d);
+            dl[c] += f;
+            jac[(c, 2 * i)] = g[0];
+            jac[(c, 2 * i + 1)] = g[1];
+        }
+    }
+    for c in 0..CABLES {
+        dl[c] -= (c / 3 + 1) as f64 * d;
+    }
+    (dl, jac)
+}
+
+/// The Jacobian `∂ΔL/∂q` alone (m/rad).
+pub fn cable_jacobian(p: &RobotParams, q: &Angles) -> CableJacobian {
+    joints_to_cables_with_jacobian(p, q).1
+}
+
+/// Settings of the decoupling solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DecoupleOptions {
+    /// Largest misfit (m, Euclidean norm over a joint's three cables) still taken as consistent.
+    pub tolerance: f64,
+    /// How far (rad) a solved angle may lie beyond the joint limit before the input is refused.
+    pub limit_margin: f64,
+    /// Gauss–Newton iterations per joint at most.
+    pub max_iterations: usize,
+}
+
+impl Default for DecoupleOptions {
+    fn default() -> Self {
+        Self {
+            tolerance: 10e-6,
+            limit_margin: 1e-9,
+            max_iterations: 40,
+        }
+    }
+}
+
+/// The result of the decoupling solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decoupled {
+    /// Joint angles, rad.
+    pub q: Angles,
+    /// Misfit of all 30 cables, m: `|ΔL(q) − ΔL_in|` (Euclidean). Near zero for a consistent set.
+    pub residual: f64,
+    /// Misfit of each joint's three cables, m.
+    pub joint_residuals: [f64; JOINTS],
+}
+
+/// Cables → joints: the decoupling solve, started from the small-angle estimate of each joint.
+pub fn cables_to_joints(
+    p: &RobotParams,
+    dl: &CableChanges,
+    opts: &DecoupleOptions,
+) -> Result<Decoupled, KinError> {
+    solve(p, dl, None, opts)
+}
+
+/// Cables → joints, each joint's Gauss–Newton started from `start` (rad), e.g. the last solution.
+pub fn cables_to_joints_from(
+    p: &RobotParams,
+    dl: &CableChanges,
+    start: &Angles,
+    opts: &DecoupleOptions,
+) -> Result<Decoupled, KinError> {
+    solve(p, dl, Some(start), opts)
+}
+
+fn solve(
+    p: &RobotParams,
+    dl: &CableChanges,
+    start: Option<&Angles>,
+    opts: &DecoupleOptions,
+) -> Result<Decoupled, KinError> {
+    for (c, v) in dl.iter().enumerate() {
+        if !v.is_finite() {
+            return Err(KinError::NonFinite {
+                what: "cable change",
+                index: c + 1,
+                value: *v,
+            });
+        }
+    }
+    if let Some(s) = start {
+        if let Some(i) = s.iter().position(|v| !v.is_finite()) {
+            return Err(KinError::NonFinite {
+                what: "start angle",
+                index: i + 1,
+                value: s[i],
+            });
+        }
+    }
+    let (r, d) = (p.hole_radius(), p.disk_gap());
+    // Running share of the already solved joints in every cable's length (m).
+    let mut share = [0.0; CABLES];
+    let mut q = Angles::zeros();
+    let mut joint_residuals = [0.0; JOINTS];
+    for k in 0..JOINTS {
+        let mut target = [0.0; 3];
+        let mut dirs = [(0.0, 0.0); 3];
+        for m in 0..3 {
+            let c = 3 * k + m;
+            target[m] = dl[c] + (k + 1) as f64 * d - share[c];
+            dirs[m] = p.cable_dir(c);
+        }
+        let guess = match start {
+            Some(s) => [s[2 * k], s[2 * k + 1]],
+            None => linear_guess(&target, &dirs, r, d),
+        };
+        let (x, res) = solve_joint(&target, &dirs, r, d, guess, opts.max_iterations);
+        let limit = p.joint_limit();
+        for (j, v) in x.iter().enumerate() {
+            if !v.is_finite() || v.abs() > limit + opts.limit_margin {
+                return Err(KinError::OutOfReach {
+                    joint: k + 1,
+                    name: angle_name(2 * k + j),
+                    value_deg: v.to_degrees(),
+                    limit_deg: limit.to_degrees(),
+                });
+            }
+        }
+        if res.is_nan() || res > opts.tolerance {
+            return Err(KinError::Inconsistent {
+                joint: k + 1,
+                residual_mm: res * 1e3,
+                tolerance_mm: opts.tolerance * 1e3,
+            });
+        }
+        q[2 * k] = x[0];
+        q[2 * k + 1] = x[1];
+        joint_residuals[k] = res;
+        let t = JointTrig::new(x[0], x[1]);
+        for (c, s) in share.iter_mut().enumerate().skip(3 * (k + 1)) {
+            let (cb, sb) = p.cable_dir(c);
+            *s += t.cable(cb, sb, r, d);
+        }
+    }
+    let residual = joint_residuals.iter().map(|v| v * v).sum::<f64>().sqrt();
+    Ok(Decoupled {
+        q,
+        residual,
+        joint_residuals,
+    })
+}
+
+/// Small-angle estimate: near the straight pose `f − d ≈ r (sβ α − cβ ψ)`, and the three azimuths
+/// 120° apart make the least-squares solution `(α, ψ) = 2/(3r) Σ (sβ, −cβ)(f − d)`.
+fn linear_guess(target: &[f64; 3], dirs: &[(f64, f64); 3], r: f64, d: f64) -> [f64; 2] {
+    let mut x = [0.0; 2];
+    for m in 0..3 {
+        let e = target[m] - d;
+        x[0] += dirs[m].1 * e;
+        x[1] -= dirs[m].0 * e;
+    }
+    let lim = 1.5; // rad: keep the start where the joint model is meaningful
+    x.map(|v| (v * 2.0 / (3.0 * r)).clamp(-lim, lim))
+}
+
+/// Gauss–Newton with backtracking on one joint's three cable equations. Returns the angles and the
+/// Euclidean misfit (m).
+fn solve_joint(
+    target: &[f64; 3],
+    dirs: &[(f64, f64); 3],
+    r: f64,
+    d: f64,
+    start: [f64; 2],
+    max_iterations: usize,
+) -> ([f64; 2], f64) {
+    let eval = |x: [f64; 2]| {
+        let t = JointTrig::new(x[0], x[1]);
+        let mut e = [0.0; 3];
+        let mut j = [[0.0; 2]; 3];
+        for m in 0..3 {
+            let (f, g) = t.cable_grad(dirs[m].0, dirs[m].1, r, d);
+            e[m] = f - target[m];
+            j[m] = g;
+        }
+        (e, j)
+    };
+    let cost = |e: &[f64; 3]| e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+    let mut x = start;
+    let (mut e, mut j) = eval(x);
+    let mut c = cost(&e);
+    for _ in 0..max_iterations {
+        // Normal equations (JᵀJ) Δ = −Jᵀe, 2×2, with a whisker of damping against a flat Jacobian.
+        let mut a = [[0.0; 2]; 2];
+        let mut g = [0.0; 2];
+        for m in 0..3 {
+            for u in 0..2 {
+                g[u] += j[m][u] * e[m];
+                for v in 0..2 {
+                    a[u][v] += j[m][u] * j[m][v];
+                }
+            }
+        }
+        let damp = 1e-12 * r * r;
+        a[0][0] += damp;
+        a[1][1] += damp;
+        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+        let step = [
+            -(a[1][1] * g[0] - a[0][1] * g[1]) / det,
+            -(a[0][0] * g[1] - a[1][0] * g[0]) / det,
+        ];
+        if !(step[0].is_finite() && step[1].is_finite()) {
+            break;
+        }
+        let mut lambda = 1.0;
+        let mut accepted = false;
+        for _ in 0..40 {
+            let xn = [x[0] + lambda * step[0], x[1] + lambda * step[1]];
+            let (en, jn) = eval(xn);
+            let cn = cost(&en);
+            if cn < c || (cn == c && lambda == 1.0) {
+                x = xn;
+                e = en;
+                j = jn;
+                c = cn;
+                accepted = true;
+                break;
+            }
+            lambda *= 0.5;
+        }
+        let size = lambda * (step[0].abs() + step[1].abs());
+        if !accepted || size < 1e-16 {
+            break;
+        }
+    }
+    (x, c.sqrt())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn straight_arm_has_no_cable_change() {
+        let p = RobotParams::default();
+        let dl = joints_to_cables(&p, &Angles::zeros());
+        assert!(dl.abs().max() < 1e-16);
+    }
+
+    #[test]
+    fn joint_k_cables_ignore_later_joints() {
+        let p = RobotParams::default();
+        let mut q = Angles::zeros();
+        q[8] = 0.3; // α5
+        q[9] = -0.2; // ψ5
+        let dl = joints_to_cables(&p, &q);
+        for c in 0..12 {
+            assert_eq!(dl[c], 0.0, "cable {c} moved with joint 5");
+        }
+        for c in 12..30 {
+            assert!(dl[c].abs() > 1e-4, "cable {c} did not move with joint 5");
+        }
+    }
+
+    #[test]
+    fn the_sum_runs_through_all_earlier_joints() {
+        // ΔL of joint 3's first cable with only joint 1 bent equals joint 1's share at β3.
+        let p = RobotParams::default();
+        let mut q = Angles::zeros();
+        q[0] = 0.2;
+        q[1] = 0.1;
+        let dl = joints_to_cables(&p, &q);
+        let f = crate::joint::cable_length(0.2, 0.1, p.azimuth(2), p.hole_radius(), p.disk_gap());
+        assert!((dl[6] - (f - p.disk_gap())).abs() < 1e-16);
+    }
+
+    #[test]
+    fn inconsistent_cables_are_detected() {
+        let p = RobotParams::default();
+        let mut dl = CableChanges::zeros();
+        dl[3] = 1e-3; // only one of joint 2's cables moves by 1 mm
+        match cables_to_joints(&p, &dl, &DecoupleOptions::default()) {
+            Err(KinError::Inconsistent {
+                joint, residual_mm, ..
+            }) => {
+                assert_eq!(joint, 2);
+                assert!(residual_mm > 0.1, "{residual_mm}");
+            }
+            other => panic!("expected an inconsistency, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn out_of_reach_cables_are_refused() {
+        let p = RobotParams::default();
+        let mut q = Angles::zeros();
+        q[4] = 60f64.to_radians();
+        let dl = joints_to_cables(&p, &q);
+        match cables_to_joints(&p, &dl, &DecoupleOptions::default()) {
+            Err(KinError::OutOfReach { joint, name, .. }) => {
+                assert_eq!(joint, 3);
+                assert_eq!(name, "Theta5");
+            }
+            other => panic!("expected out of reach, got {other:?}"),
+        }
+    }
+
+    #[test]
+    fn non_finite_cables_are_refused() {
+        let p = RobotParams::default();
+        let mut dl = CableChanges::zeros();
+        dl[7] = f64::NAN;
+        let e = cables_to_joints(&p, &dl, &DecoupleOptions::default()).unwrap_err();
+        assert!(matches!(e, KinError::NonFinite { index: 8, .. }), "{e:?}");
+        assert!(e.to_string().contains("cable change 8"));
+    }
+}

@@ -1,0 +1,170 @@
+//! One universal joint: its transform (Eq. 1–3) and the length of one cable across it (Eq. 6/10).
+//!
+//! Frame `{i}` sits on the centre of disk i, `{i+1}` on the centre of disk i+1, the joint centre Q
+//! half way between them. `{i} → {i+1} = Trans(0,0,d/2) · Rot(X, α) · Rot(Y, ψ) · Trans(0,0,d/2)`.
+//! A cable runs from the hole at radius `r`, azimuth `β` on disk i to the same hole on disk i+1.
+
+use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+
+/// `Rot(X, α) · Rot(Y, ψ)`: the rotation of one joint.
+pub fn rotation(alpha: f64, psi: f64) -> Matrix3<f64> {
+    JointTrig::new(alpha, psi).rotation()
+}
+
+/// Eq. (3): the rigid transform from disk i to disk i+1 across one joint, `d` in m.
+pub fn transform(alpha: f64, psi: f64, d: f64) -> Isometry3<f64> {
+    let half = Translation3::new(0.0, 0.0, d / 2.0);
+    let rot = UnitQuaternion::from_matrix(&rotation(alpha, psi));
+    Isometry3::from_parts(half, UnitQuaternion::identity())
+        * Isometry3::from_parts(Translation3::identity(), rot)
+        * Isometry3::from_parts(half, UnitQuaternion::identity())
+}
+
+/// Eq. (6)/(10): length in m of the cable at azimuth `beta` (rad) across a joint bent by `alpha`,
+/// `psi` (rad), with hole radius `r` and disk gap `d` (m). `f(0, 0, β) = d`.
+pub fn cable_length(alpha: f64, psi: f64, beta: f64, r: f64, d: f64) -> f64 {
+    JointTrig::new(alpha, psi).cable(beta.cos(), beta.sin(), r, d)
+}
+
+/// The cable length of [`cable_length`] with its analytic gradient `[∂f/∂α, ∂f/∂ψ]` (m/rad).
+pub fn cable_length_grad(alpha: f64, psi: f64, beta: f64, r: f64, d: f64) -> (f64, [f64; 2]) {
+    JointTrig::new(alpha, psi).cable_grad(beta.cos(), beta.sin(), r, d)
+}
+
+/// Sines and cosines of one joint's two angles, computed once and shared by every cable and frame.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct JointTrig {
+    pub ca: f64,
+    pub sa: f64,
+    pub cp: f64,
+    pub sp: f64,
+}
+
+/// Lengths below this are treated as this when dividing (m): the disks would have to touch.
+const MIN_LENGTH: f64 = 1e-12;
+
+impl JointTrig {
+    #[inline]
+    pub fn new(alpha: f64, psi: f64) -> Self {
+        let (sa, ca) = alpha.sin_cos();
+        let (sp, cp) = psi.sin_cos();
+        Self { ca, sa, cp, sp }
+    }
+
+    /// `Rot(X, α) · Rot(Y, ψ)`.
+    #[inline]
+    pub fn rotation(&self) -> Matrix3<f64> {
+        let Self { ca, sa, cp, sp } = *self;
+        Matrix3::new(cp, 0.0, sp, sa * sp, ca, -sa * cp, -ca * sp, sa, ca * cp)
+    }
+
+    /// The vector from hole A on disk i to hole B on disk i+1, in frame {i}.
+    /// `w = (r cβ, r sβ, d/2)` is B seen from the joint centre in the rotated frame.
+    #[inline]
+    fn span(&self, wx: f64, wy: f64, h: f64) -> Vector3<f64> {
+        let Self { ca, sa, cp, sp } = *self;
+        let rx = cp * wx + sp * h;
+        let ry = sa * sp * wx + ca * wy - sa * cp * h;
+        let rz = -ca * sp * wx + sa * wy + ca * cp * h;
+        Vector3::new(rx - wx, ry - wy, rz + h)
+    }
+
+    /// Cable length for azimuth with cosine `cb`, sine `sb`.
+    #[inline]
+    pub fn cable(&self, cb: f64, sb: f64, r: f64, d: f64) -> f64 {
+        self.span(r * cb, r * sb, 0.5 * d).norm()
+    }
+
+    /// Cable length and `[∂f/∂α, ∂f/∂ψ]`.
+    #[inline]
+    pub fn cable_grad(&self, cb: f64, sb: f64, r: f64, d: f64) -> (f64, [f64; 2]) {
+        let Self { ca, sa, cp, sp } = *self;
+        let (wx, wy, h) = (r * cb, r * sb, 0.5 * d);
+        let v = self.span(wx, wy, h);
+        let f = v.norm();
+        // ∂(R w)/∂α and ∂(R w)/∂ψ; the hole on disk i does not move.
+        let da = Vector3::new(
+            0.0,
+            ca * sp * wx - sa * wy - ca * cp * h,
+            sa * sp * wx + ca * wy - sa * cp * h,
+        );
+        let dp = Vector3::new(
+            -sp * wx + cp * h,
+            sa * cp * wx + sa * sp * h,
+            -ca * cp * wx - ca * sp * h,
+        );
+        let inv = 1.0 / f.max(MIN_LENGTH);
+        (f, [v.dot(&da) * inv, v.dot(&dp) * inv])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const R: f64 = 0.03;
+    const D: f64 = 0.04;
+
+    #[test]
+    fn straight_joint_cables_are_d() {
+        for k in 0..12 {
+            let beta = k as f64 * 0.5;
+            assert!((cable_length(0.0, 0.0, beta, R, D) - D).abs() < 1e-16);
+        }
+    }
+
+    #[test]
+    fn length_is_distance_between_the_two_holes() {
+        // Independent of Eq. (6): transform the hole through the joint's isometry.
+        let (alpha, psi, beta): (f64, f64, f64) = (0.4, -0.3, 1.1);
+        let hole = nalgebra::Point3::new(R * beta.cos(), R * beta.sin(), 0.0);
+        let b = transform(alpha, psi, D) * hole;
+        let expected = (b - hole).norm();
+        assert!((cable_length(alpha, psi, beta, R, D) - expected).abs() < 1e-15);
+    }
+
+    #[test]
+    fn transform_is_eq3() {
+        let (alpha, psi): (f64, f64) = (0.3, 0.7);
+        let t = transform(alpha, psi, D).to_homogeneous();
+        let (ca, sa, cp, sp) = (alpha.cos(), alpha.sin(), psi.cos(), psi.sin());
+        let eq3 = nalgebra::Matrix4::new(
+            cp,
+            0.0,
+            sp,
+            sp * D / 2.0,
+            sa * sp,
+            ca,
+            -cp * sa,
+            -cp * sa * D / 2.0,
+            -ca * sp,
+            sa,
+            ca * cp,
+            D / 2.0 + ca * cp * D / 2.0,
+            0.0,
+            0.0,
+            0.0,
+            1.0,
+        );
+        assert!((t - eq3).abs().max() < 1e-15);
+    }
+
+    #[test]
+    fn gradient_matches_central_differences() {
+        let h = 1e-6;
+        for &(a, p, b) in &[
+            (0.0, 0.0, 0.3),
+            (0.5, -0.2, 2.0),
+            (-0.7, 0.7, 4.0),
+            (0.1, 0.6, 5.5),
+        ] {
+            let (_, g) = cable_length_grad(a, p, b, R, D);
+            let ga =
+                (cable_length(a + h, p, b, R, D) - cable_length(a - h, p, b, R, D)) / (2.0 * h);
+            let gp =
+                (cable_length(a, p + h, b, R, D) - cable_length(a, p - h, b, R, D)) / (2.0 * h);
+            assert!((g[0] - ga).abs() < 1e-9, "{g:?} vs {ga}");
+            assert!((g[1] - gp).abs() < 1e-9, "{g:?} vs {gp}");
+        }
+    }
+}
