@@ -3,8 +3,8 @@ use thiserror::Error;
 /// Every way a kinematics call can refuse its input. Messages are one line and name the problem.
 #[derive(Debug, Clone, PartialEq, Error)]
 pub enum KinError {
-    /// A robot parameter is unknown, malformed or impossible.
-    #[error("robot parameters: {0}")]
+    /// A configuration value (robot, tank) is unknown, malformed or impossible.
+    #[error("{0}")]
     Params(String),
     /// An input value is NaN or infinite.
     #[error("{what} {index} is not a finite number ({value})")]

@@ -43,7 +43,9 @@ impl Default for RobotConfig {
 impl RobotConfig {
     /// Parses a TOML document holding the keys of [`RobotConfig`] at its top level.
     pub fn from_toml_str(text: &str) -> Result<Self, KinError> {
-        toml::from_str(text).map_err(|e| KinError::Params(toml_error_line(text, &e)))
+        toml::from_str(text).map_err(|e| {
+            KinError::Params(format!("robot parameters: {}", toml_error_line(text, &e)))
+        })
     }
 }
 
@@ -92,7 +94,9 @@ impl RobotParams {
     pub fn new(config: RobotConfig) -> Result<Self, KinError> {
         let c = &config;
         let bad = |key: &str, value: f64, why: &str| {
-            Err(KinError::Params(format!("`{key}` = {value} {why}")))
+            Err(KinError::Params(format!(
+                "robot parameters: `{key}` = {value} {why}"
+            )))
         };
         for (key, value) in [
             ("pitch_mm", c.pitch_mm),
