@@ -145,12 +145,16 @@ fn solve(
             target[m] = dl[c] + (k + 1) as f64 * d - share[c];
             dirs[m] = p.cable_dir(c);
         }
-        let guess = match start {
-            Some(s) => [s[2 * k], s[2 * k + 1]],
-            None => linear_guess(&target, &dirs, r, d),
-        };
-        let (x, res) = solve_joint(&target, &dirs, r, d, guess, opts.max_iterations);
         let limit = p.joint_limit();
+        let (x, res) = solve_joint_global(
+            &target,
+            &dirs,
+            r,
+            d,
+            start.map(|s| [s[2 * k], s[2 * k + 1]]),
+            limit,
+            opts,
+        );
         for (j, v) in x.iter().enumerate() {
             if !v.is_finite() || v.abs() > limit + opts.limit_margin {
                 return Err(KinError::OutOfReach {
@@ -183,6 +187,51 @@ fn solve(
         residual,
         joint_residuals,
     })
+}
+
+/// Solves one joint from the caller's start (if any), and where that ends outside the limits or
+/// off the cables, from the small-angle estimate and then from a grid over the limits: Gauss–Newton
+/// can settle in a false minimum beyond the limits from a far start. The first start that lands
+/// within the limits and the tolerance wins; otherwise the best attempt is returned for the caller
+/// to refuse.
+fn solve_joint_global(
+    target: &[f64; 3],
+    dirs: &[(f64, f64); 3],
+    r: f64,
+    d: f64,
+    start: Option<[f64; 2]>,
+    limit: f64,
+    opts: &DecoupleOptions,
+) -> ([f64; 2], f64) {
+    let good = |x: &[f64; 2], res: f64| {
+        res <= opts.tolerance && x.iter().all(|v| v.abs() <= limit + opts.limit_margin)
+    };
+    let guess = linear_guess(target, dirs, r, d);
+    let mut best: Option<([f64; 2], f64, bool)> = None;
+    let grid = [-0.5, 0.5].map(|g| g * limit);
+    let candidates = start
+        .into_iter()
+        .chain(std::iter::once(guess))
+        .chain([[0.0, 0.0]])
+        .chain(grid.iter().flat_map(|&a| grid.iter().map(move |&b| [a, b])));
+    for x0 in candidates {
+        let (x, res) = solve_joint(target, dirs, r, d, x0, opts.max_iterations);
+        let ok = good(&x, res);
+        if ok {
+            return (x, res);
+        }
+        // Prefer an answer within the limits, then the smaller misfit.
+        let inside = x.iter().all(|v| v.abs() <= limit + opts.limit_margin);
+        let better = match best {
+            None => true,
+            Some((_, bres, binside)) => (inside && !binside) || (inside == binside && res < bres),
+        };
+        if better {
+            best = Some((x, res, inside));
+        }
+    }
+    let (x, res, _) = best.expect("at least one start was tried");
+    (x, res)
 }
 
 /// Small-angle estimate: near the straight pose `f − d ≈ r (sβ α − cβ ψ)`, and the three azimuths
