@@ -1,0 +1,16 @@
+//! The decoupler process: joint targets to the 30 cable commands (Eq. 13), and measured cables back to joint angles, tip and clearance (the decoupling solve).
+//!
+//! Not built yet: [`run`] refuses with a clear message until the process exists.
+
+/// Why the process could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// This version of cablearm does not have the process yet.
+    #[error("the decoupler process is not available in this version of cablearm yet")]
+    NotAvailable,
+}
+
+/// Runs the process until it is told to stop.
+pub fn run() -> Result<(), Error> {
+    Err(Error::NotAvailable)
+}

@@ -1,0 +1,144 @@
+//! Command-line parsing and dispatch.
+
+use anyhow::Result;
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+
+/// A usage or input error: the command exits with code 2.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct InputError(pub String);
+
+/// Makes an [`InputError`] from anything printable.
+pub fn input_error(msg: impl Into<String>) -> anyhow::Error {
+    InputError(msg.into()).into()
+}
+
+/// Renders an error chain on one line.
+pub fn one_line(e: &anyhow::Error) -> String {
+    format!("{e:#}").replace('\n', " ")
+}
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "cablearm",
+    version,
+    about = "Drives a cable-driven hyper-redundant (snake) arm: 10 universal joints, 30 cables",
+    long_about = None
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Option<Command>,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// The kinematics calculator: joint angles → tip, frames and cables, or cables → joint angles.
+    Kin(crate::kin::KinArgs),
+    /// Start the whole process set and run the mission (the default with no subcommand).
+    Launch,
+    /// Run the trajectory planner process.
+    Planner,
+    /// Run the joint-to-cable decoupler process.
+    Decoupler,
+    /// Run the simulated cable motor driver process.
+    DriverSim,
+    /// Run a monitor that attaches to a running process set.
+    Monitor,
+}
+
+/// Where a robot parameter file is named on the command line.
+#[derive(Debug, clap::Args)]
+pub struct ParamsArg {
+    /// Robot parameters (TOML, millimetres and degrees); MODEL.md's defaults when absent.
+    #[arg(long, value_name = "FILE.toml")]
+    pub params: Option<PathBuf>,
+}
+
+impl ParamsArg {
+    /// Loads and validates the robot parameters, or the defaults.
+    pub fn load(&self) -> Result<kinematics::RobotParams> {
+        match &self.params {
+            None => Ok(kinematics::RobotParams::default()),
+            Some(path) => {
+                let text = std::fs::read_to_string(path).map_err(|e| {
+                    input_error(format!("cannot read --params {}: {e}", path.display()))
+                })?;
+                kinematics::RobotParams::from_toml_str(&text)
+                    .map_err(|e| input_error(format!("{}: {e}", path.display())))
+            }
+        }
+    }
+}
+
+pub fn init_logging() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+pub fn run() -> Result<()> {
+    let cli = match Cli::try_parse() {
+        Ok(cli) => cli,
+        Err(e) => {
+            use clap::error::ErrorKind;
+            if matches!(e.kind(), ErrorKind::DisplayHelp | ErrorKind::DisplayVersion)
+                || e.kind() == ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+            {
+                e.exit();
+            }
+            // clap's message up to its usage block, on one line.
+            let text = e.render().to_string();
+            let msg: Vec<&str> = text
+                .lines()
+                .take_while(|l| !l.starts_with("Usage:"))
+                .map(str::trim)
+                .filter(|l| !l.is_empty() && !l.starts_with("tip:"))
+                .collect();
+            let msg = msg.join(" ");
+            let msg = msg.strip_prefix("error: ").unwrap_or(&msg);
+            return Err(input_error(format!("{msg} (try --help)")));
+        }
+    };
+    match cli.command {
+        Some(Command::Kin(args)) => crate::kin::run(&args),
+        Some(Command::Launch) | None => launch(),
+        Some(Command::Planner) => Ok(planner::run()?),
+        Some(Command::Decoupler) => Ok(decoupler::run()?),
+        Some(Command::DriverSim) => Ok(driver_sim::run()?),
+        Some(Command::Monitor) => Ok(monitor::run()?),
+    }
+}
+
+/// The launcher. Until the process set exists it shows the arm and the mission scene at rest.
+fn launch() -> Result<()> {
+    use kinematics::scene::Tank;
+    let p = kinematics::RobotParams::default();
+    let frames = kinematics::fk::forward(&p, &kinematics::Angles::zeros());
+    let tank = Tank::default();
+    let clearance = tank.clearance(&frames.body_polyline(), p.body_radius())?;
+    let tip = frames.tip.origin * 1e3;
+    println!(
+        "cablearm: {}-joint cable-driven arm, {:.0} mm long, 30 cables",
+        kinematics::JOINTS,
+        p.length() * 1e3
+    );
+    println!(
+        "  at rest: tip at ({:.1}, {:.1}, {:.1}) mm",
+        tip.x, tip.y, tip.z
+    );
+    println!(
+        "  oil tank: opening of {:.0} mm radius at x = {:.0} mm; body clearance to it {:.1} mm ({})",
+        tank.near_opening_radius() * 1e3,
+        tank.near_x() * 1e3,
+        clearance.value * 1e3,
+        clearance.surface.name()
+    );
+    println!(
+        "  the live process set is not available in this version yet; `cablearm kin --help` is"
+    );
+    Ok(())
+}

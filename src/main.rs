@@ -1,0 +1,23 @@
+//! `cablearm`: the one command a user types. Its subcommands start each process of the arm's
+//! software and the tools that go with it.
+
+mod cli;
+mod kin;
+
+use std::process::ExitCode;
+
+fn main() -> ExitCode {
+    cli::init_logging();
+    match cli::run() {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            // One line that names the problem; usage and input errors exit with 2.
+            eprintln!("error: {}", cli::one_line(&e));
+            if e.downcast_ref::<cli::InputError>().is_some() {
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
+        }
+    }
+}
