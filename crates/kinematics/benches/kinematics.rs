@@ -8,7 +8,7 @@ use kinematics::cables::{
     cables_to_joints, cables_to_joints_from, joints_to_cables, joints_to_cables_with_jacobian,
     DecoupleOptions,
 };
-use kinematics::fk::{base_rotation, forward_with_jacobian};
+use kinematics::fk::{base_rotation, forward_with_jacobian, tip_state};
 use kinematics::ik::{centring_motion, position_step, DlsOptions};
 use kinematics::scene::Tank;
 use kinematics::{Angles, RobotParams};
@@ -51,6 +51,9 @@ fn benches(c: &mut Criterion) {
         b.iter(|| naive_tip(black_box(&q)))
     });
     c.bench_function("fk_and_tip_jacobian", |b| {
+        b.iter(|| tip_state(black_box(&p), black_box(&q)))
+    });
+    c.bench_function("fk_all_frames_and_tip_jacobian", |b| {
         b.iter(|| forward_with_jacobian(black_box(&p), black_box(&q)))
     });
     c.bench_function("dls_position_step", |b| {

@@ -5,7 +5,7 @@
 //! The inverse goes joint by joint: with joints 1…k−1 known, their share is subtracted and joint k's
 //! two angles follow from its three cables by least squares (Gauss–Newton).
 
-use crate::joint::JointTrig;
+use crate::joint::{all_trig, JointTrig};
 use crate::{
     angle_name, Angles, CableChanges, CableJacobian, KinError, RobotParams, CABLES, JOINTS,
 };
@@ -14,8 +14,7 @@ use crate::{
 pub fn joints_to_cables(p: &RobotParams, q: &Angles) -> CableChanges {
     let (r, d) = (p.hole_radius(), p.disk_gap());
     let mut dl = CableChanges::zeros();
-    for i in 0..JOINTS {
-        let t = JointTrig::new(q[2 * i], q[2 * i + 1]);
+    for (i, t) in all_trig(q).iter().enumerate() {
         for c in 3 * i..CABLES {
             let (cb, sb) = p.cable_dir(c);
             dl[c] += t.cable(cb, sb, r, d);
@@ -36,8 +35,7 @@ pub fn joints_to_cables_with_jacobian(
     let (r, d) = (p.hole_radius(), p.disk_gap());
     let mut dl = CableChanges::zeros();
     let mut jac = CableJacobian::zeros();
-    for i in 0..JOINTS {
-        let t = JointTrig::new(q[2 * i], q[2 * i + 1]);
+    for (i, t) in all_trig(q).iter().enumerate() {
         for c in 3 * i..CABLES {
             let (cb, sb) = p.cable_dir(c);
             let (f, g) = t.cable_grad(cb, sb, r, d);
@@ -295,13 +293,25 @@ fn solve_joint(
         if !(step[0].is_finite() && step[1].is_finite()) {
             break;
         }
+        // Converged: Gauss–Newton is quadratic here, so this last step lands on the floor of
+        // rounding; take it and stop instead of line-searching in the noise.
+        if step[0].abs() + step[1].abs() < 1e-9 {
+            let xn = [x[0] + step[0], x[1] + step[1]];
+            let (en, _) = eval(xn);
+            let cn = cost(&en);
+            if cn <= c {
+                x = xn;
+                c = cn;
+            }
+            break;
+        }
         let mut lambda = 1.0;
         let mut accepted = false;
-        for _ in 0..40 {
+        for _ in 0..30 {
             let xn = [x[0] + lambda * step[0], x[1] + lambda * step[1]];
             let (en, jn) = eval(xn);
             let cn = cost(&en);
-            if cn < c || (cn == c && lambda == 1.0) {
+            if cn < c {
                 x = xn;
                 e = en;
                 j = jn;
@@ -311,8 +321,7 @@ fn solve_joint(
             }
             lambda *= 0.5;
         }
-        let size = lambda * (step[0].abs() + step[1].abs());
-        if !accepted || size < 1e-16 {
+        if !accepted {
             break;
         }
     }

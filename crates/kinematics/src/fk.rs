@@ -5,7 +5,7 @@
 //! `Rot(Y, +90°)`). Module i is `Trans(0,0,d/2) · Rot(X, αi) · Rot(Y, ψi) · Trans(0,0,d/2) ·
 //! Trans(0,0, pitch − d)`: disk A of joint i, the joint centre Q_i, disk B, then the rigid link.
 
-use crate::joint::JointTrig;
+use crate::joint::all_trig;
 use crate::{Angles, RobotParams, TipJacobian, JOINTS};
 use nalgebra::{Isometry3, Matrix3, Matrix4, Rotation3, Translation3, UnitQuaternion, Vector3};
 
@@ -53,88 +53,166 @@ pub struct ArmFrames {
 impl ArmFrames {
     /// The body's centre line for clearance: base origin, Q_1 … Q_10, tip (12 points, m).
     pub fn body_polyline(&self) -> [Vector3<f64>; JOINTS + 2] {
-        let mut pts = [Vector3::zeros(); JOINTS + 2];
-        pts[1..=JOINTS].copy_from_slice(&self.joint_centres);
-        pts[JOINTS + 1] = self.tip.origin;
-        pts
+        polyline(&self.joint_centres, &self.tip.origin)
     }
 }
 
 /// Forward kinematics of every frame.
 pub fn forward(p: &RobotParams, q: &Angles) -> ArmFrames {
-    walk(p, q, |_, _, _, _| {})
+    let mut disks = [BLANK; 2 * JOINTS];
+    let mut joint_centres = [Vector3::zeros(); JOINTS];
+    let tip = walk(p, q, Some(&mut disks), &mut joint_centres, None);
+    ArmFrames {
+        disks,
+        joint_centres,
+        tip,
+    }
 }
 
-/// Forward kinematics and the tip's geometric Jacobian (rows: linear velocity, then angular
-/// velocity, both in world coordinates, per rad of each angle).
+/// Forward kinematics of every frame and the tip's geometric Jacobian (rows: linear velocity,
+/// then angular velocity, both in world coordinates, per rad of each angle).
 pub fn forward_with_jacobian(p: &RobotParams, q: &Angles) -> (ArmFrames, TipJacobian) {
+    let mut disks = [BLANK; 2 * JOINTS];
+    let mut joint_centres = [Vector3::zeros(); JOINTS];
     let mut axes = [Vector3::zeros(); 2 * JOINTS];
-    let frames = walk(p, q, |i, _, ax_alpha, ax_psi| {
-        axes[2 * i] = ax_alpha;
-        axes[2 * i + 1] = ax_psi;
-    });
-    let mut jac = TipJacobian::zeros();
-    let tip = frames.tip.origin;
-    for (j, axis) in axes.iter().enumerate() {
-        let lever = tip - frames.joint_centres[j / 2];
-        let lin = axis.cross(&lever);
-        jac.fixed_view_mut::<3, 1>(0, j).copy_from(&lin);
-        jac.fixed_view_mut::<3, 1>(3, j).copy_from(axis);
-    }
+    let tip = walk(p, q, Some(&mut disks), &mut joint_centres, Some(&mut axes));
+    let jac = jacobian(&joint_centres, &axes, &tip.origin);
+    let frames = ArmFrames {
+        disks,
+        joint_centres,
+        tip,
+    };
     (frames, jac)
+}
+
+/// What a control tick needs: the body's joint centres, the tip frame and the tip Jacobian.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TipState {
+    /// Joint centres Q_1 … Q_10, m.
+    pub joint_centres: [Vector3<f64>; JOINTS],
+    /// The tip frame.
+    pub tip: Frame,
+    /// The tip's geometric Jacobian, as in [`forward_with_jacobian`].
+    pub jacobian: TipJacobian,
+}
+
+impl TipState {
+    /// The body's centre line: base origin, Q_1 … Q_10, tip (12 points, m).
+    pub fn body_polyline(&self) -> [Vector3<f64>; JOINTS + 2] {
+        polyline(&self.joint_centres, &self.tip.origin)
+    }
+}
+
+/// The lean forward kinematics of the control loop: joint centres, tip and tip Jacobian, without
+/// the disk frames.
+pub fn tip_state(p: &RobotParams, q: &Angles) -> TipState {
+    let mut joint_centres = [Vector3::zeros(); JOINTS];
+    let mut axes = [Vector3::zeros(); 2 * JOINTS];
+    let tip = walk(p, q, None, &mut joint_centres, Some(&mut axes));
+    let jacobian = jacobian(&joint_centres, &axes, &tip.origin);
+    TipState {
+        joint_centres,
+        tip,
+        jacobian,
+    }
 }
 
 /// The tip frame alone.
 pub fn tip(p: &RobotParams, q: &Angles) -> Frame {
-    forward(p, q).tip
+    let mut joint_centres = [Vector3::zeros(); JOINTS];
+    walk(p, q, None, &mut joint_centres, None)
 }
 
-/// Walks the chain, calling `visit(i, Q_i, axis of αi, axis of ψi)` for every joint.
-#[inline]
+const BLANK: Frame = Frame {
+    rotation: Matrix3::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0),
+    origin: Vector3::new(0.0, 0.0, 0.0),
+};
+
+fn polyline(centres: &[Vector3<f64>; JOINTS], tip: &Vector3<f64>) -> [Vector3<f64>; JOINTS + 2] {
+    let mut pts = [Vector3::zeros(); JOINTS + 2];
+    pts[1..=JOINTS].copy_from_slice(centres);
+    pts[JOINTS + 1] = *tip;
+    pts
+}
+
+/// Column j of a revolute axis ω through Q: (ω × (tip − Q), ω).
+#[inline(always)]
+fn jacobian(
+    centres: &[Vector3<f64>; JOINTS],
+    axes: &[Vector3<f64>; 2 * JOINTS],
+    tip: &Vector3<f64>,
+) -> TipJacobian {
+    let mut jac = TipJacobian::zeros();
+    for (j, axis) in axes.iter().enumerate() {
+        let lever = tip - centres[j / 2];
+        let lin = axis.cross(&lever);
+        let col = [lin.x, lin.y, lin.z, axis.x, axis.y, axis.z];
+        jac.column_mut(j).copy_from_slice(&col);
+    }
+    jac
+}
+
+/// Walks the chain once: fills the joint centres, and if asked the disk frames and each joint's
+/// two rotation axes (world); returns the tip frame.
+#[inline(always)]
 fn walk(
     p: &RobotParams,
     q: &Angles,
-    mut visit: impl FnMut(usize, Vector3<f64>, Vector3<f64>, Vector3<f64>),
-) -> ArmFrames {
+    mut disks: Option<&mut [Frame; 2 * JOINTS]>,
+    centres: &mut [Vector3<f64>; JOINTS],
+    mut axes: Option<&mut [Vector3<f64>; 2 * JOINTS]>,
+) -> Frame {
     let half = 0.5 * p.disk_gap();
     let link = p.pitch() - p.disk_gap();
     let mut rot = base_rotation();
     let mut origin = Vector3::zeros();
-    let blank = Frame {
-        rotation: rot,
-        origin,
-    };
-    let mut disks = [blank; 2 * JOINTS];
-    let mut centres = [Vector3::zeros(); JOINTS];
-    for i in 0..JOINTS {
-        disks[2 * i] = Frame {
-            rotation: rot,
-            origin,
-        };
+    let trig = all_trig(q);
+    for (i, t) in trig.iter().enumerate() {
+        if let Some(d) = disks.as_deref_mut() {
+            d[2 * i] = Frame {
+                rotation: rot,
+                origin,
+            };
+        }
         let centre = origin + rot.column(2) * half;
-        let t = JointTrig::new(q[2 * i], q[2 * i + 1]);
-        // Rot(X, α) first: its axis is the incoming x; then Rot(Y, ψ) about the new y.
-        let ax_alpha = rot.column(0).into_owned();
-        let ax_psi = rot * Vector3::new(0.0, t.ca, t.sa);
-        visit(i, centre, ax_alpha, ax_psi);
-        rot *= t.rotation();
+        if let Some(a) = axes.as_deref_mut() {
+            // Rot(X, α) first: its axis is the incoming x; then Rot(Y, ψ) about the new y.
+            a[2 * i] = rot.column(0).into_owned();
+            a[2 * i + 1] = rot * Vector3::new(0.0, t.ca, t.sa);
+        }
+        rot = compose(&rot, t);
         let z = rot.column(2).into_owned();
         let disk_b = centre + z * half;
-        disks[2 * i + 1] = Frame {
-            rotation: rot,
-            origin: disk_b,
-        };
+        if let Some(d) = disks.as_deref_mut() {
+            d[2 * i + 1] = Frame {
+                rotation: rot,
+                origin: disk_b,
+            };
+        }
         centres[i] = centre;
         origin = disk_b + z * link;
     }
-    ArmFrames {
-        disks,
-        joint_centres: centres,
-        tip: Frame {
-            rotation: rot,
-            origin,
-        },
+    Frame {
+        rotation: rot,
+        origin,
     }
+}
+
+/// `rot · Rot(X, α) · Rot(Y, ψ)`, written out: the joint rotation has a zero entry and shared
+/// products, which a general 3×3 product does not know.
+#[inline(always)]
+fn compose(rot: &Matrix3<f64>, t: &crate::joint::JointTrig) -> Matrix3<f64> {
+    let (ca, sa, cp, sp) = (t.ca, t.sa, t.cp, t.sp);
+    let c0 = rot.column(0);
+    let c1 = rot.column(1);
+    let c2 = rot.column(2);
+    // Rot(X,α): y' = cα·y + sα·z, z' = −sα·y + cα·z (as columns).
+    let y1 = c1 * ca + c2 * sa;
+    let z1 = c2 * ca - c1 * sa;
+    // Rot(Y,ψ): x'' = cψ·x − sψ·z', z'' = sψ·x + cψ·z'.
+    let x2 = c0 * cp - z1 * sp;
+    let z2 = c0 * sp + z1 * cp;
+    Matrix3::from_columns(&[x2, y1, z2])
 }
 
 #[cfg(test)]
@@ -150,6 +228,18 @@ mod tests {
             let x = 0.2 * i as f64 + 0.02;
             assert!((c - Vector3::new(x, 0.0, 0.0)).norm() < 1e-15);
         }
+    }
+
+    #[test]
+    fn the_lean_state_is_the_full_one() {
+        let p = RobotParams::default();
+        let q = Angles::from_fn(|j, _| 0.5 * (1.1 * j as f64).cos());
+        let (frames, jac) = forward_with_jacobian(&p, &q);
+        let state = tip_state(&p, &q);
+        assert_eq!(state.jacobian, jac);
+        assert_eq!(state.tip, frames.tip);
+        assert_eq!(state.body_polyline(), frames.body_polyline());
+        assert_eq!(tip(&p, &q), frames.tip);
     }
 
     #[test]

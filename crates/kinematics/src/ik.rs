@@ -5,7 +5,7 @@
 //! falls to zero, so the step stays bounded at the straight (singular) pose and is the exact
 //! pseudo-inverse away from it.
 
-use crate::fk::forward_with_jacobian;
+use crate::fk::tip_state;
 use crate::{Angles, RobotParams, ANGLES};
 use nalgebra::{SMatrix, SVector, Vector3};
 
@@ -138,9 +138,9 @@ pub fn position_step(
     null: &Angles,
     opts: &DlsOptions,
 ) -> IkStep {
-    let (frames, jac) = forward_with_jacobian(p, q);
-    let error = target - frames.tip.origin;
-    let jp = jac.fixed_rows::<3>(0).into_owned();
+    let state = tip_state(p, q);
+    let error = target - state.tip.origin;
+    let jp = state.jacobian.fixed_rows::<3>(0).into_owned();
     let step = dls_step(&jp, &error, null, opts);
     IkStep {
         q: q + step.dq,

@@ -40,6 +40,36 @@ pub(crate) struct JointTrig {
     pub sp: f64,
 }
 
+/// Sines and cosines of all joints' angles, four angles per vector instruction.
+#[inline]
+pub(crate) fn all_trig(q: &crate::Angles) -> [JointTrig; crate::JOINTS] {
+    use wide::f64x4;
+    let mut out = [JointTrig {
+        ca: 1.0,
+        sa: 0.0,
+        cp: 1.0,
+        sp: 0.0,
+    }; crate::JOINTS];
+    for k in 0..crate::ANGLES / 4 {
+        let x = f64x4::new([q[4 * k], q[4 * k + 1], q[4 * k + 2], q[4 * k + 3]]);
+        let (s, c) = x.sin_cos();
+        let (s, c) = (s.to_array(), c.to_array());
+        out[2 * k] = JointTrig {
+            ca: c[0],
+            sa: s[0],
+            cp: c[1],
+            sp: s[1],
+        };
+        out[2 * k + 1] = JointTrig {
+            ca: c[2],
+            sa: s[2],
+            cp: c[3],
+            sp: s[3],
+        };
+    }
+    out
+}
+
 /// Lengths below this are treated as this when dividing (m): the disks would have to touch.
 const MIN_LENGTH: f64 = 1e-12;
 
@@ -147,6 +177,17 @@ mod tests {
             1.0,
         );
         assert!((t - eq3).abs().max() < 1e-15);
+    }
+
+    #[test]
+    fn vector_trig_matches_the_scalar_one() {
+        let q = crate::Angles::from_fn(|j, _| 1.5 * (1.3 * j as f64 + 0.4).sin());
+        for (i, t) in all_trig(&q).iter().enumerate() {
+            let s = JointTrig::new(q[2 * i], q[2 * i + 1]);
+            for (a, b) in [(t.ca, s.ca), (t.sa, s.sa), (t.cp, s.cp), (t.sp, s.sp)] {
+                assert!((a - b).abs() <= 4.0 * f64::EPSILON, "{a} vs {b}");
+            }
+        }
     }
 
     #[test]
