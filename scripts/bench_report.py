@@ -6,6 +6,7 @@ target/criterion/<name>/new/sample.json (iteration counts and total times in ns)
 time per iteration is one observation; the table gives their median, p10 and p90.
 
 usage: python3 scripts/bench_report.py [TARGET_DIR] [--baseline NAME]
+(criterion writes a "/" in a benchmark name as "_")
 """
 import json
 import statistics

@@ -50,7 +50,7 @@ enum Command {
 /// Where a robot parameter file is named on the command line.
 #[derive(Debug, clap::Args)]
 pub struct ParamsArg {
-    /// Robot parameters (TOML, millimetres and degrees); MODEL.md's defaults when absent.
+    /// Robot parameters (TOML, millimetres and degrees); the defaults when absent.
     #[arg(long, value_name = "FILE.toml")]
     pub params: Option<PathBuf>,
 }

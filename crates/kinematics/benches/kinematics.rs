@@ -15,7 +15,7 @@ use kinematics::{Angles, RobotParams};
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use std::hint::black_box;
 
-/// A bent pose well inside the limits: MODEL.md's test vector 1.
+/// A bent pose well inside the limits: reference vector 1 (ARCHITECTURE.md).
 fn pose() -> Angles {
     Angles::from_fn(|j, _| 0.3 * (0.7 * j as f64 + 0.2).sin())
 }
@@ -47,7 +47,7 @@ fn benches(c: &mut Criterion) {
     let tank = Tank::default();
     let body = forward_with_jacobian(&p, &q).0.body_polyline();
 
-    c.bench_function("baseline/naive_tip_isometry_chain", |b| {
+    c.bench_function("baseline_naive_tip_isometry_chain", |b| {
         b.iter(|| naive_tip(black_box(&q)))
     });
     c.bench_function("fk_and_tip_jacobian", |b| {

@@ -2,7 +2,7 @@
 //!
 //! # The bound
 //!
-//! The solve goes joint by joint (MODEL.md): with joints 1…k−1 solved as q̂_i = q_i + δq_i, their
+//! The solve goes joint by joint (ARCHITECTURE.md): with joints 1…k−1 solved as q̂_i = q_i + δq_i, their
 //! share is subtracted from joint k's three cables and joint k's two angles are the least-squares
 //! fit. Write J_ki for the 3×2 block of the cable Jacobian ∂ΔL/∂q at the pose (rows: joint k's
 //! cables, columns: joint i's angles) and n_k for the noise on joint k's cables. To first order
@@ -114,7 +114,7 @@ fn solve(p: &RobotParams, dl: &CableChanges) -> kinematics::cables::Decoupled {
     cables_to_joints(p, dl, &DecoupleOptions::default()).expect("noisy cables still solve")
 }
 
-/// Azimuth of joint k's (0-based) cable m, from MODEL.md: βk = 12°·k, then +120°, +240°.
+/// Azimuth of joint k's (0-based) cable m, by the conventions: βk = 12°·k, then +120°, +240°.
 fn beta(k: usize, m: usize) -> f64 {
     (12.0 * k as f64).to_radians() + m as f64 * 2.0 * PI / 3.0
 }

@@ -1,6 +1,6 @@
 //! Forward kinematics against a second, independent formulation: the product of exponentials.
 //!
-//! Everything here is built from MODEL.md's geometry, not from the crate's chain walk:
+//! Everything here is built from the geometry of ARCHITECTURE.md, not from the crate's chain walk:
 //! - the base frame is Rot(Y, +90°), made here by Rodrigues' formula (local z → world x, local x →
 //!   world −z, local y → world y);
 //! - at the zero pose joint i (1-based) has its centre Q_i = (pitch·(i−1) + d/2, 0, 0);
@@ -143,7 +143,7 @@ fn max_abs3(m: &Matrix3<f64>) -> f64 {
     m.abs().max()
 }
 
-/// The screws come out as MODEL.md describes them in words.
+/// The screws come out as ARCHITECTURE.md describes them in words.
 #[test]
 fn the_screws_are_the_described_axes() {
     let p = RobotParams::default();
@@ -159,7 +159,7 @@ fn the_screws_are_the_described_axes() {
     assert!((pos(&poe.home) - Vector3::new(2.0, 0.0, 0.0)).norm() < 1e-15);
 }
 
-/// The independent formulation reproduces MODEL.md's published tips (given to 1e-9 mm), so it
+/// The independent formulation reproduces the reference vectors' tips (given to 1e-9 mm), so it
 /// is a fair referee for the crate.
 #[test]
 fn poe_gives_the_model_md_tips() {
@@ -184,7 +184,7 @@ fn poe_gives_the_model_md_tips() {
         let tip = pos(&poe.tip(&q)) * 1e3;
         assert!(
             (tip - mm).abs().max() < 2e-9,
-            "PoE tip {tip:?} mm vs MODEL.md {mm:?}"
+            "PoE tip {tip:?} mm vs reference {mm:?}"
         );
     }
 }

@@ -39,7 +39,7 @@ fn damped_step<const M: usize>(
     Angles::from_column_slice((j.transpose() * y).as_slice())
 }
 
-/// A bent pose, away from the singularity: MODEL.md's vector 1.
+/// A bent pose, away from the singularity: reference vector 1.
 fn bent_pose() -> Angles {
     Angles::from_fn(|j, _| 0.3 * (0.7 * j as f64 + 0.2).sin())
 }

@@ -1,4 +1,4 @@
-//! MODEL.md's two test vectors, on the default geometry.
+//! The two reference vectors (ARCHITECTURE.md), on the default geometry.
 
 use kinematics::cables::{cables_to_joints, joints_to_cables, DecoupleOptions};
 use kinematics::fk::forward;
@@ -56,7 +56,7 @@ fn vector1_cables() {
     for (c, expected) in VECTOR1_CABLES_MM.iter().enumerate() {
         assert!(
             (dl[c] - expected).abs() < 1e-8,
-            "ΔL{} = {} mm, MODEL.md says {expected}",
+            "ΔL{} = {} mm, the reference says {expected}",
             c + 1,
             dl[c]
         );

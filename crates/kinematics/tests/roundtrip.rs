@@ -1,4 +1,4 @@
-//! Joints → cables → joints round trip of the decoupling solve (MODEL.md: the solve goes joint by
+//! Joints → cables → joints round trip of the decoupling solve (ARCHITECTURE.md: the solve goes joint by
 //! joint, three cables for two angles, least squares), over poses drawn uniformly within the ±45°
 //! joint limits: from the solver's own small-angle start and from arbitrary starts within the
 //! limits. A consistent cable set must give the pose back to 1e-12 rad with a residual ≤ 1e-12 m.
@@ -29,7 +29,7 @@ fn max_abs_diff(a: &Angles, b: &Angles) -> f64 {
     (a - b).abs().max()
 }
 
-/// The MODEL.md default is ±45°: the strategy above really covers the whole range.
+/// The default is ±45°: the strategy above really covers the whole range.
 #[test]
 fn the_limits_are_the_model_defaults() {
     assert!((limit() - 45f64.to_radians()).abs() < 1e-15);
