@@ -35,6 +35,8 @@ struct Cli {
 enum Command {
     /// The kinematics calculator: joint angles → tip, frames and cables, or cables → joint angles.
     Kin(crate::kin::KinArgs),
+    /// Plan the mission offline: one CSV row per control tick and a JSON summary.
+    Plan(crate::plan_cmd::PlanArgs),
     /// Start the whole process set and run the mission (the default with no subcommand).
     Launch,
     /// Run the trajectory planner process.
@@ -105,6 +107,7 @@ pub fn run() -> Result<()> {
     };
     match cli.command {
         Some(Command::Kin(args)) => crate::kin::run(&args),
+        Some(Command::Plan(args)) => crate::plan_cmd::run(&args),
         Some(Command::Launch) | None => launch(),
         Some(Command::Planner) => Ok(planner::run()?),
         Some(Command::Decoupler) => Ok(decoupler::run()?),

@@ -3,6 +3,7 @@
 
 mod cli;
 mod kin;
+mod plan_cmd;
 
 use std::process::ExitCode;
 

@@ -1,0 +1,189 @@
+//! The tip's reference: Cartesian segments (spatial lines and arcs) with quintic time scaling,
+//! one after another, each starting and ending at rest.
+
+use crate::scenario::{Scenario, SegmentConfig};
+use kinematics::trajectory::{ArcPath, LinearPath, Path3, Sample3, Segment};
+use kinematics::{Angles, KinError};
+use nalgebra::Vector3;
+
+/// A line or an arc.
+#[derive(Debug, Clone)]
+pub enum AnyPath {
+    Line(LinearPath),
+    Arc(ArcPath),
+}
+
+impl Path3 for AnyPath {
+    fn point(&self, s: f64) -> Vector3<f64> {
+        match self {
+            AnyPath::Line(p) => p.point(s),
+            AnyPath::Arc(p) => p.point(s),
+        }
+    }
+    fn tangent(&self, s: f64) -> Vector3<f64> {
+        match self {
+            AnyPath::Line(p) => p.tangent(s),
+            AnyPath::Arc(p) => p.tangent(s),
+        }
+    }
+    fn curvature_vec(&self, s: f64) -> Vector3<f64> {
+        match self {
+            AnyPath::Line(p) => p.curvature_vec(s),
+            AnyPath::Arc(p) => p.curvature_vec(s),
+        }
+    }
+    fn length(&self) -> f64 {
+        match self {
+            AnyPath::Line(p) => p.length(),
+            AnyPath::Arc(p) => p.length(),
+        }
+    }
+}
+
+/// One named segment of the mission and when it starts.
+#[derive(Debug, Clone)]
+pub struct MissionSegment {
+    /// What the segment does, e.g. "insert".
+    pub name: String,
+    /// Mission time at which it starts, s.
+    pub start: f64,
+    pub segment: Segment<AnyPath>,
+}
+
+/// The whole reference path of the tip.
+#[derive(Debug, Clone)]
+pub struct Mission {
+    pub segments: Vec<MissionSegment>,
+    /// The joint angles the mission starts from (the straight arm), rad.
+    pub start_q: Angles,
+}
+
+impl Mission {
+    /// Builds the scenario's mission: its own segments, or the paper's oil-tank task.
+    pub fn new(sc: &Scenario) -> Result<Self, KinError> {
+        let start_q = Angles::zeros();
+        let start = kinematics::fk::tip(&sc.robot, &start_q).origin;
+        let m = &sc.config.mission;
+        let mut out = Vec::new();
+        let mut t = 0.0;
+        let mut at = start;
+        let mut push = |name: String, path: AnyPath, duration: f64, at: &mut Vector3<f64>| {
+            let seg = Segment::new(path, duration)?;
+            *at = seg.path().point(1.0);
+            out.push(MissionSegment {
+                name,
+                start: t,
+                segment: seg,
+            });
+            t += duration;
+            Ok::<(), KinError>(())
+        };
+        if m.segments.is_empty() {
+            let tank = &sc.tank;
+            let axis = tank.axis_point();
+            let entry = Vector3::new(
+                tank.near_x() - m.approach_standoff_mm * 1e-3,
+                axis.y,
+                axis.z,
+            );
+            let centre = Vector3::new(tank.far_x() - m.circle_standoff_mm * 1e-3, axis.y, axis.z);
+            // The circle starts on the side of the axis that faces the base line (the world x
+            // axis), where the arm comes from.
+            let radial = Vector3::new(0.0, -axis.y, -axis.z).normalize();
+            let on_circle = centre + radial * (m.circle_radius_mm * 1e-3);
+            let line = |a: Vector3<f64>, b: Vector3<f64>| LinearPath::new(a, b).map(AnyPath::Line);
+            let lined_up = entry - Vector3::x() * (m.line_up_mm * 1e-3);
+            push(
+                "approach".into(),
+                line(at, lined_up)?,
+                m.approach_s,
+                &mut at,
+            )?;
+            push("line up".into(), line(at, entry)?, m.line_up_s, &mut at)?;
+            push("insert".into(), line(at, centre)?, m.insert_s, &mut at)?;
+            push(
+                "to circle".into(),
+                line(at, on_circle)?,
+                m.to_circle_s,
+                &mut at,
+            )?;
+            let circle = ArcPath::from_centre_normal_radius(
+                centre,
+                Vector3::x(),
+                m.circle_radius_mm * 1e-3,
+                on_circle,
+                2.0 * std::f64::consts::PI,
+            )?;
+            push("circle".into(), AnyPath::Arc(circle), m.circle_s, &mut at)?;
+            push(
+                "from circle".into(),
+                line(at, centre)?,
+                m.from_circle_s,
+                &mut at,
+            )?;
+            push("withdraw".into(), line(at, entry)?, m.withdraw_s, &mut at)?;
+        } else {
+            let mm = |p: &[f64; 3]| Vector3::new(p[0], p[1], p[2]) * 1e-3;
+            for (i, s) in m.segments.iter().enumerate() {
+                let name = format!("segment {}", i + 1);
+                match s {
+                    SegmentConfig::Line { to_mm, duration_s } => {
+                        let p = AnyPath::Line(LinearPath::new(at, mm(to_mm))?);
+                        push(name, p, *duration_s, &mut at)?;
+                    }
+                    SegmentConfig::Arc {
+                        via_mm,
+                        to_mm,
+                        duration_s,
+                    } => {
+                        let p = ArcPath::through_three_points(at, mm(via_mm), mm(to_mm))?;
+                        push(name, AnyPath::Arc(p), *duration_s, &mut at)?;
+                    }
+                    SegmentConfig::Circle {
+                        centre_mm,
+                        normal,
+                        duration_s,
+                    } => {
+                        let n = Vector3::new(normal[0], normal[1], normal[2]);
+                        let c = mm(centre_mm);
+                        let r = (at - c).norm();
+                        let p = ArcPath::from_centre_normal_radius(
+                            c,
+                            n,
+                            r,
+                            at,
+                            2.0 * std::f64::consts::PI,
+                        )?;
+                        push(name, AnyPath::Arc(p), *duration_s, &mut at)?;
+                    }
+                }
+            }
+        }
+        Ok(Self {
+            segments: out,
+            start_q,
+        })
+    }
+
+    /// Total duration, s.
+    pub fn duration(&self) -> f64 {
+        self.segments
+            .last()
+            .map(|s| s.start + s.segment.duration())
+            .unwrap_or(0.0)
+    }
+
+    /// Index of the segment running at time `t` (the last one after the end).
+    pub fn segment_at(&self, t: f64) -> usize {
+        self.segments
+            .iter()
+            .rposition(|s| s.start <= t)
+            .unwrap_or(0)
+    }
+
+    /// The tip's reference position, velocity and acceleration at mission time `t` (s).
+    pub fn reference(&self, t: f64) -> Sample3 {
+        let s = &self.segments[self.segment_at(t)];
+        s.segment.eval(t - s.start)
+    }
+}

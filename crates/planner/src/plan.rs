@@ -1,0 +1,374 @@
+//! The whole mission, planned tick by tick and checked before anything moves.
+//!
+//! Every tick is checked, and so is the midpoint between every two ticks (joint angles
+//! interpolated linearly, the reference at the mid time): body clearance, tip error, joint limits
+//! and cable stroke. A plan that breaks a limit anywhere is refused with the segment and the reason.
+
+use crate::mission::Mission;
+use crate::resolver::{Resolver, ResolverGains};
+use crate::scenario::Scenario;
+use kinematics::cables::joints_to_cables;
+use kinematics::fk::forward;
+use kinematics::trajectory::Path3;
+use kinematics::{angle_name, cable_name, Angles, KinError, ANGLES, CABLES};
+use nalgebra::Vector3;
+use serde::Serialize;
+use std::time::Instant;
+
+/// One control tick of the plan.
+#[derive(Debug, Clone, Copy)]
+pub struct PlanTick {
+    /// Mission time, s.
+    pub t: f64,
+    /// Joint targets, rad.
+    pub q: Angles,
+    /// Joint velocities, rad/s.
+    pub qd: Angles,
+    /// Tip position of `q`, m.
+    pub tip: Vector3<f64>,
+}
+
+/// A planned mission and what it measured.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub ticks: Vec<PlanTick>,
+    pub summary: Summary,
+}
+
+/// An extreme value: where and when.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Extreme {
+    pub value: f64,
+    /// `Theta1`…`Theta20` or `DeltaL1`…`DeltaL30`.
+    pub name: String,
+    pub t_s: f64,
+}
+
+/// Least and greatest of a quantity.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Range {
+    pub min: Extreme,
+    pub max: Extreme,
+}
+
+/// The least body clearance of the plan.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct ClearanceReport {
+    pub value_mm: f64,
+    pub t_s: f64,
+    /// The mission segment running then.
+    pub segment: String,
+    /// The body link: 0 is base to Q1, i is Qi to Qi+1, 10 is Q10 to the tip.
+    pub link: usize,
+    pub surface: String,
+    /// The nearest body point, mm.
+    pub point_mm: [f64; 3],
+}
+
+/// Per-tick planning cost, µs.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Cost {
+    pub median_us: f64,
+    pub p99_us: f64,
+    pub max_us: f64,
+}
+
+/// What `cablearm plan` prints.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Summary {
+    pub duration_s: f64,
+    pub ticks: usize,
+    pub rate_hz: f64,
+    pub max_tip_error_mm: f64,
+    pub max_tip_error_t_s: f64,
+    pub min_clearance: ClearanceReport,
+    pub joint_range_deg: Range,
+    pub cable_range_mm: Range,
+    pub max_joint_speed_deg_s: f64,
+    pub planning_cost: Cost,
+}
+
+/// Why a scenario cannot be done. Said before anything moves.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    #[error("the mission cannot be built: {0}")]
+    Mission(#[from] KinError),
+    #[error("segment \"{segment}\" cannot be done: {reason}")]
+    Infeasible { segment: String, reason: String },
+    #[error("the control rate must be a positive number of Hz, got {0}")]
+    Rate(f64),
+}
+
+/// Plans the scenario's mission at `rate_hz` and checks it.
+pub fn plan(sc: &Scenario, rate_hz: f64) -> Result<Plan, PlanError> {
+    if !(rate_hz.is_finite() && rate_hz > 0.0) {
+        return Err(PlanError::Rate(rate_hz));
+    }
+    let mission = Mission::new(sc)?;
+    let robot = &sc.robot;
+    // Reach: a point farther from the base than the arm is long cannot be touched.
+    for s in &mission.segments {
+        for k in 0..=16 {
+            let p = s.segment.path().point(k as f64 / 16.0);
+            if p.norm() > robot.length() {
+                return Err(PlanError::Infeasible {
+                    segment: s.name.clone(),
+                    reason: format!(
+                        "the point ({:.1}, {:.1}, {:.1}) mm is {:.1} mm from the base, beyond the arm's reach of {:.1} mm",
+                        p.x * 1e3,
+                        p.y * 1e3,
+                        p.z * 1e3,
+                        p.norm() * 1e3,
+                        robot.length() * 1e3
+                    ),
+                });
+            }
+        }
+    }
+    let limits = &sc.config.limits;
+    let dt = 1.0 / rate_hz;
+    let n = (mission.duration() * rate_hz).round() as usize;
+    let mut resolver = Resolver::new(
+        robot.clone(),
+        sc.tank.clone(),
+        ResolverGains {
+            cable_stroke: limits.cable_stroke_mm * 1e-3,
+            ..ResolverGains::default()
+        },
+        mission.start_q,
+    );
+    let mut ticks = Vec::with_capacity(n + 1);
+    let mut costs = Vec::with_capacity(n);
+    let tip0 = forward(robot, &mission.start_q).tip.origin;
+    ticks.push(PlanTick {
+        t: 0.0,
+        q: mission.start_q,
+        qd: Angles::zeros(),
+        tip: tip0,
+    });
+    let mut checker = Checker::new(sc, &mission);
+    checker.check(&ticks[0], 0.0)?;
+    for k in 1..=n {
+        // Times from the tick count, not accumulated: no drift, exact at whole milliseconds.
+        let t = k as f64 / rate_hz;
+        let now = mission.reference((k - 1) as f64 / rate_hz).pos;
+        let next = mission.reference(t).pos;
+        let started = Instant::now();
+        let tick = resolver.step(&now, &next, dt);
+        costs.push(started.elapsed().as_secs_f64() * 1e6);
+        let tip = kinematics::fk::tip(robot, &tick.q).origin;
+        let pt = PlanTick {
+            t,
+            q: tick.q,
+            qd: tick.qd,
+            tip,
+        };
+        // The instant half way to this tick, then the tick itself.
+        let prev = ticks[k - 1];
+        let mid = PlanTick {
+            t: (k as f64 - 0.5) / rate_hz,
+            q: (prev.q + pt.q) * 0.5,
+            qd: pt.qd,
+            tip: kinematics::fk::tip(robot, &((prev.q + pt.q) * 0.5)).origin,
+        };
+        checker.check(&mid, limits.max_tip_error_mm)?;
+        checker.check(&pt, limits.max_tip_error_mm)?;
+        ticks.push(pt);
+    }
+    costs.sort_by(f64::total_cmp);
+    let pick = |q: f64| costs[((costs.len() - 1) as f64 * q).round() as usize];
+    let summary = Summary {
+        duration_s: mission.duration(),
+        ticks: ticks.len(),
+        rate_hz,
+        max_tip_error_mm: checker.max_tip_error * 1e3,
+        max_tip_error_t_s: checker.max_tip_error_t,
+        min_clearance: checker.min_clearance.clone(),
+        joint_range_deg: checker.joints.range(),
+        cable_range_mm: checker.cables.range(),
+        max_joint_speed_deg_s: checker.max_speed.to_degrees(),
+        planning_cost: Cost {
+            median_us: pick(0.5),
+            p99_us: pick(0.99),
+            max_us: pick(1.0),
+        },
+    };
+    Ok(Plan { ticks, summary })
+}
+
+/// Running extremes of a family of named values.
+struct Extremes {
+    min: Extreme,
+    max: Extreme,
+}
+
+impl Extremes {
+    fn new() -> Self {
+        let e = |v| Extreme {
+            value: v,
+            name: String::new(),
+            t_s: 0.0,
+        };
+        Self {
+            min: e(f64::INFINITY),
+            max: e(f64::NEG_INFINITY),
+        }
+    }
+    fn add(&mut self, value: f64, name: impl Fn() -> String, t: f64) {
+        if value < self.min.value {
+            self.min = Extreme {
+                value,
+                name: name(),
+                t_s: t,
+            };
+        }
+        if value > self.max.value {
+            self.max = Extreme {
+                value,
+                name: name(),
+                t_s: t,
+            };
+        }
+    }
+    fn range(&self) -> Range {
+        Range {
+            min: self.min.clone(),
+            max: self.max.clone(),
+        }
+    }
+}
+
+/// Checks every instant it is shown against the scenario's limits and keeps the extremes.
+struct Checker<'a> {
+    sc: &'a Scenario,
+    mission: &'a Mission,
+    max_tip_error: f64,
+    max_tip_error_t: f64,
+    min_clearance: ClearanceReport,
+    joints: Extremes,
+    cables: Extremes,
+    max_speed: f64,
+}
+
+impl<'a> Checker<'a> {
+    fn new(sc: &'a Scenario, mission: &'a Mission) -> Self {
+        Self {
+            sc,
+            mission,
+            max_tip_error: 0.0,
+            max_tip_error_t: 0.0,
+            min_clearance: ClearanceReport {
+                value_mm: f64::INFINITY,
+                t_s: 0.0,
+                segment: String::new(),
+                link: 0,
+                surface: String::new(),
+                point_mm: [0.0; 3],
+            },
+            joints: Extremes::new(),
+            cables: Extremes::new(),
+            max_speed: 0.0,
+        }
+    }
+
+    fn fail(&self, t: f64, reason: String) -> PlanError {
+        PlanError::Infeasible {
+            segment: self.mission.segments[self.mission.segment_at(t)]
+                .name
+                .clone(),
+            reason: format!("at t = {t:.4} s {reason}"),
+        }
+    }
+
+    fn check(&mut self, tick: &PlanTick, max_tip_error_mm: f64) -> Result<(), PlanError> {
+        let sc = self.sc;
+        let limits = &sc.config.limits;
+        let t = tick.t;
+        if tick.q.iter().any(|v| !v.is_finite()) {
+            return Err(self.fail(t, "the joint targets are not finite".into()));
+        }
+        let reference = self.mission.reference(t).pos;
+        let err = (tick.tip - reference).norm();
+        if err > self.max_tip_error {
+            self.max_tip_error = err;
+            self.max_tip_error_t = t;
+        }
+        if t > 0.0 && err * 1e3 > max_tip_error_mm {
+            return Err(self.fail(
+                t,
+                format!(
+                    "the tip is {:.4} mm off its path (limit {max_tip_error_mm} mm)",
+                    err * 1e3
+                ),
+            ));
+        }
+        for (j, v) in tick.q.iter().enumerate() {
+            let deg = v.to_degrees();
+            self.joints.add(deg, || angle_name(j), t);
+            if deg.abs() > limits.max_angle_deg {
+                return Err(self.fail(
+                    t,
+                    format!(
+                        "{} reaches {deg:.3}°, beyond ±{}°",
+                        angle_name(j),
+                        limits.max_angle_deg
+                    ),
+                ));
+            }
+        }
+        self.max_speed = self.max_speed.max(tick.qd.abs().max());
+        let dl = joints_to_cables(&sc.robot, &tick.q);
+        for c in 0..CABLES {
+            let mm = dl[c] * 1e3;
+            self.cables.add(mm, || cable_name(c), t);
+            if mm.abs() > limits.cable_stroke_mm {
+                return Err(self.fail(
+                    t,
+                    format!(
+                        "{} reaches {mm:.3} mm, beyond the stroke of ±{} mm",
+                        cable_name(c),
+                        limits.cable_stroke_mm
+                    ),
+                ));
+            }
+        }
+        let frames = forward(&sc.robot, &tick.q);
+        let c = sc
+            .tank
+            .clearance(&frames.body_polyline(), sc.robot.body_radius())
+            .map_err(|e| self.fail(t, e.to_string()))?;
+        if c.value * 1e3 < self.min_clearance.value_mm {
+            self.min_clearance = ClearanceReport {
+                value_mm: c.value * 1e3,
+                t_s: t,
+                segment: self.mission.segments[self.mission.segment_at(t)]
+                    .name
+                    .clone(),
+                link: c.segment,
+                surface: c.surface.name().to_string(),
+                point_mm: [
+                    c.body_point.x * 1e3,
+                    c.body_point.y * 1e3,
+                    c.body_point.z * 1e3,
+                ],
+            };
+        }
+        if c.value * 1e3 < limits.min_clearance_mm {
+            return Err(self.fail(
+                t,
+                format!(
+                    "the body comes within {:.3} mm of the {} (link {}, at ({:.1}, {:.1}, {:.1}) mm), less than {} mm",
+                    c.value * 1e3,
+                    c.surface.name(),
+                    c.segment,
+                    c.body_point.x * 1e3,
+                    c.body_point.y * 1e3,
+                    c.body_point.z * 1e3,
+                    limits.min_clearance_mm
+                ),
+            ));
+        }
+        let _ = ANGLES;
+        Ok(())
+    }
+}

@@ -1,0 +1,71 @@
+//! `cablearm plan`: the mission planned offline, one CSV row per control tick and a JSON summary.
+//! A stable interface.
+
+use crate::cli::input_error;
+use anyhow::{Context, Result};
+use planner::scenario::Scenario;
+use std::io::Write;
+use std::path::PathBuf;
+
+#[derive(Debug, clap::Args)]
+pub struct PlanArgs {
+    /// Scenario (TOML: robot, tank, mission, limits); the paper's oil-tank task when absent.
+    #[arg(long, value_name = "FILE.toml")]
+    scenario: Option<PathBuf>,
+    /// Control rate, Hz.
+    #[arg(long, value_name = "HZ", default_value_t = 1000.0)]
+    rate: f64,
+    /// Where to write one row per tick: t_s, q1_rad … q20_rad, tip_x_mm, tip_y_mm, tip_z_mm.
+    #[arg(long, value_name = "FILE")]
+    csv: Option<PathBuf>,
+}
+
+/// Loads a scenario file, or the default scenario.
+pub fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
+    match path {
+        None => Ok(Scenario::default()),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| input_error(format!("cannot read --scenario {}: {e}", p.display())))?;
+            Scenario::from_toml_str(&text).map_err(|e| input_error(format!("{}: {e}", p.display())))
+        }
+    }
+}
+
+pub fn run(args: &PlanArgs) -> Result<()> {
+    let sc = load_scenario(&args.scenario)?;
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        return Err(input_error(format!(
+            "--rate must be a positive number of Hz, got {}",
+            args.rate
+        )));
+    }
+    let plan = planner::plan::plan(&sc, args.rate).map_err(|e| input_error(e.to_string()))?;
+    if let Some(path) = &args.csv {
+        let file = std::fs::File::create(path)
+            .with_context(|| format!("cannot create --csv {}", path.display()))?;
+        let mut w = std::io::BufWriter::new(file);
+        let mut header = String::from("t_s");
+        for i in 1..=kinematics::ANGLES {
+            header.push_str(&format!(",q{i}_rad"));
+        }
+        header.push_str(",tip_x_mm,tip_y_mm,tip_z_mm");
+        writeln!(w, "{header}")?;
+        for t in &plan.ticks {
+            write!(w, "{:.6}", t.t)?;
+            for v in t.q.iter() {
+                write!(w, ",{v:.15e}")?;
+            }
+            writeln!(
+                w,
+                ",{:.9},{:.9},{:.9}",
+                t.tip.x * 1e3,
+                t.tip.y * 1e3,
+                t.tip.z * 1e3
+            )?;
+        }
+        w.flush()?;
+    }
+    println!("{}", serde_json::to_string(&plan.summary)?);
+    Ok(())
+}
