@@ -93,6 +93,19 @@ impl Mission {
             let on_circle = centre + radial * (m.circle_radius_mm * 1e-3);
             let line = |a: Vector3<f64>, b: Vector3<f64>| LinearPath::new(a, b).map(AnyPath::Line);
             let lined_up = entry - Vector3::x() * (m.line_up_mm * 1e-3);
+            // Lift-off: the straight arm cannot move its tip along itself, so the path leaves
+            // sideways (tangent across the arm, toward the tank) and curves back, which the
+            // arm's bending follows without asking for motion it does not have.
+            let side = Vector3::new(0.0, axis.y, axis.z).normalize();
+            let lift_radius = m.lift_off_radius_mm * 1e-3;
+            let lift = ArcPath::from_centre_normal_radius(
+                at - Vector3::x() * lift_radius,
+                Vector3::x().cross(&side),
+                lift_radius,
+                at,
+                m.lift_off_deg.to_radians(),
+            )?;
+            push("lift off".into(), AnyPath::Arc(lift), m.lift_off_s, &mut at)?;
             push(
                 "approach".into(),
                 line(at, lined_up)?,

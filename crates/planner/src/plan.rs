@@ -101,6 +101,15 @@ pub enum PlanError {
 
 /// Plans the scenario's mission at `rate_hz` and checks it.
 pub fn plan(sc: &Scenario, rate_hz: f64) -> Result<Plan, PlanError> {
+    let gains = ResolverGains {
+        cable_stroke: sc.config.limits.cable_stroke_mm * 1e-3,
+        ..ResolverGains::default()
+    };
+    plan_with(sc, rate_hz, gains)
+}
+
+/// [`plan`] with resolver gains of one's own.
+pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Plan, PlanError> {
     if !(rate_hz.is_finite() && rate_hz > 0.0) {
         return Err(PlanError::Rate(rate_hz));
     }
@@ -128,15 +137,7 @@ pub fn plan(sc: &Scenario, rate_hz: f64) -> Result<Plan, PlanError> {
     let limits = &sc.config.limits;
     let dt = 1.0 / rate_hz;
     let n = (mission.duration() * rate_hz).round() as usize;
-    let mut resolver = Resolver::new(
-        robot.clone(),
-        sc.tank.clone(),
-        ResolverGains {
-            cable_stroke: limits.cable_stroke_mm * 1e-3,
-            ..ResolverGains::default()
-        },
-        mission.start_q,
-    );
+    let mut resolver = Resolver::new(robot.clone(), sc.tank.clone(), gains, mission.start_q);
     let mut ticks = Vec::with_capacity(n + 1);
     let mut costs = Vec::with_capacity(n);
     let tip0 = forward(robot, &mission.start_q).tip.origin;

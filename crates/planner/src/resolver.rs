@@ -39,6 +39,9 @@ pub struct ResolverGains {
     pub crossing: f64,
     /// Insertion depth over which the heading task hands over to the crossing task, m.
     pub handover: f64,
+    /// Half-width of the zone around a joint centre in which the crossing task blends the two
+    /// links that meet there, m.
+    pub corner_blend: f64,
     /// Clearance below which a body segment is pushed away, m.
     pub repel_within: f64,
     /// Strength of that push, m/s at zero clearance.
@@ -59,6 +62,10 @@ pub struct ResolverGains {
     pub cable_push: f64,
     /// Damping of the stacked solve, m.
     pub damping: f64,
+    /// Mobility of the tip along its heading below which that direction is damped, m/rad.
+    pub singular_threshold: f64,
+    /// Damping of that direction at zero mobility, m.
+    pub singular_damping: f64,
 }
 
 impl Default for ResolverGains {
@@ -70,6 +77,7 @@ impl Default for ResolverGains {
             heading_lever: 0.2,
             crossing: 20.0,
             handover: 0.05,
+            corner_blend: 0.03,
             repel_within: 0.03,
             repel: 0.05,
             limit_zone: 0.8,
@@ -80,6 +88,8 @@ impl Default for ResolverGains {
             cable_zone: 0.9,
             cable_push: 2.0,
             damping: 1e-3,
+            singular_threshold: 0.1,
+            singular_damping: 0.001,
         }
     }
 }
@@ -180,15 +190,48 @@ impl Resolver {
 
         // 3. The point where the body crosses the near wall's plane, held on the axis.
         if w_cross > 0.0 {
-            if let Some((seg, p, dir)) = crossing(st, &self.tank) {
-                let jm = material_jacobian(st, seg, &p);
-                let (ry, rz) = (dir.y / dir.x, dir.z / dir.x);
-                for j in 0..ANGLES {
-                    rows[(5, j)] = w_cross * (jm[(1, j)] - ry * jm[(0, j)]);
-                    rows[(6, j)] = w_cross * (jm[(2, j)] - rz * jm[(0, j)]);
+            if let Some((link, _, _)) = crossing(st, &self.tank) {
+                let axis = self.tank.axis_point();
+                // The polyline has a corner at each joint centre, where the crossing moves from
+                // one link to the next; near a corner the two links' crossings are blended so the
+                // task, and with it the joint velocity, changes smoothly.
+                let pts = st.body_polyline();
+                let x0 = self.tank.near_x();
+                let w = g.corner_blend;
+                let mut parts = [(link, 1.0), (link, 0.0)];
+                for corner in [link, link + 1] {
+                    if corner == 0 || corner >= pts.len() - 1 {
+                        continue;
+                    }
+                    let u = (pts[corner].x - x0) / w;
+                    if u.abs() < 1.0 {
+                        // u = −1: the corner is outside, the crossing on the link after it.
+                        let s = ((1.0 - u) / 2.0).clamp(0.0, 1.0);
+                        let after = s * s * (3.0 - 2.0 * s);
+                        parts = [(corner, after), (corner - 1, 1.0 - after)];
+                        break;
+                    }
                 }
-                want[5] = w_cross * g.crossing * (axis.y - p.y);
-                want[6] = w_cross * g.crossing * (axis.z - p.z);
+                for (l, weight) in parts {
+                    if weight <= 0.0 {
+                        continue;
+                    }
+                    let (a, b) = (pts[l], pts[l + 1]);
+                    let dir = b - a;
+                    if dir.x.abs() < 1e-9 {
+                        continue;
+                    }
+                    let p = a + dir * ((x0 - a.x) / dir.x);
+                    let jm = material_jacobian(st, l, &p);
+                    let (ry, rz) = (dir.y / dir.x, dir.z / dir.x);
+                    let k = w_cross * weight;
+                    for j in 0..ANGLES {
+                        rows[(5, j)] += k * (jm[(1, j)] - ry * jm[(0, j)]);
+                        rows[(6, j)] += k * (jm[(2, j)] - rz * jm[(0, j)]);
+                    }
+                    want[5] += k * g.crossing * (axis.y - p.y);
+                    want[6] += k * g.crossing * (axis.z - p.z);
+                }
             }
         }
 
@@ -237,10 +280,25 @@ impl Resolver {
             }
         }
 
-        // One damped solve: qd = z + Tᵀ (T Tᵀ + λ²I)⁻¹ (v − T z).
+        // One damped solve: qd = z + Tᵀ (T Tᵀ + Λ)⁻¹ (v − T z).
         let mut a = rows * rows.transpose();
         for i in 0..ROWS {
             a[(i, i)] += g.damping * g.damping;
+        }
+        // The arm near straight cannot move its tip along itself: the singular direction is the
+        // tip's heading h. Damp that direction alone, as much as it lacks mobility (Maciejewski
+        // and Klein's rule on σ_h = |J_pᵀ h|), so the other directions track exactly.
+        let h = st.tip.rotation.column(2).into_owned();
+        let sigma = (jac.fixed_rows::<3>(0).transpose() * h).norm();
+        if sigma < g.singular_threshold {
+            let lam2 = g.singular_damping.powi(2)
+                * (1.0 - (sigma / g.singular_threshold).powi(2))
+                * g.tip_weight.powi(2);
+            for r in 0..3 {
+                for c in 0..3 {
+                    a[(r, c)] += lam2 * h[r] * h[c];
+                }
+            }
         }
         let rhs = want - rows * null;
         let y = a

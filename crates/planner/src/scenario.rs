@@ -25,6 +25,10 @@ pub struct ScenarioConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct MissionConfig {
+    /// The first move leaves the straight arm sideways along an arc of this radius, mm ...
+    pub lift_off_radius_mm: f64,
+    /// ... turning by this angle, deg.
+    pub lift_off_deg: f64,
     /// Where the insertion starts: this far before the near wall, on the tank axis, mm.
     pub approach_standoff_mm: f64,
     /// The approach ends this much farther back along the axis, so the tip comes in from outside
@@ -34,7 +38,8 @@ pub struct MissionConfig {
     pub circle_standoff_mm: f64,
     /// Radius of the circle the tip traces around the axis, mm.
     pub circle_radius_mm: f64,
-    /// Durations of the default mission's seven segments, s.
+    /// Durations of the default mission's eight segments, s.
+    pub lift_off_s: f64,
     pub approach_s: f64,
     pub line_up_s: f64,
     pub insert_s: f64,
@@ -49,11 +54,14 @@ pub struct MissionConfig {
 impl Default for MissionConfig {
     fn default() -> Self {
         Self {
+            lift_off_radius_mm: 800.0,
+            lift_off_deg: 15.0,
             approach_standoff_mm: 100.0,
             line_up_mm: 250.0,
             circle_standoff_mm: 50.0,
             circle_radius_mm: 30.0,
-            approach_s: 14.0,
+            lift_off_s: 3.0,
+            approach_s: 11.0,
             line_up_s: 6.0,
             insert_s: 15.0,
             to_circle_s: 5.0,
@@ -143,6 +151,9 @@ impl Scenario {
             ("mission.circle_standoff_mm", m.circle_standoff_mm),
             ("mission.circle_radius_mm", m.circle_radius_mm),
             ("mission.line_up_mm", m.line_up_mm),
+            ("mission.lift_off_radius_mm", m.lift_off_radius_mm),
+            ("mission.lift_off_deg", m.lift_off_deg),
+            ("mission.lift_off_s", m.lift_off_s),
             ("mission.approach_s", m.approach_s),
             ("mission.line_up_s", m.line_up_s),
             ("mission.insert_s", m.insert_s),

@@ -1,0 +1,219 @@
+//! The default oil-tank mission, planned and then checked independently of the planner's own
+//! checks: clearance densely between ticks, limits, tip tracking, continuity, the circle of P.
+
+use kinematics::cables::joints_to_cables;
+use kinematics::fk::{forward, tip};
+use kinematics::Angles;
+use planner::mission::Mission;
+use planner::plan::{plan, Plan, PlanError};
+use planner::scenario::Scenario;
+use std::sync::OnceLock;
+
+/// The default plan, computed once for all tests of this file.
+fn default_plan() -> &'static (Scenario, Plan) {
+    static PLAN: OnceLock<(Scenario, Plan)> = OnceLock::new();
+    PLAN.get_or_init(|| {
+        let sc = Scenario::default();
+        let p = plan(&sc, 1000.0).expect("the default mission plans");
+        (sc, p)
+    })
+}
+
+#[test]
+fn the_mission_is_the_papers() {
+    let (sc, p) = default_plan();
+    assert_eq!(p.ticks.len(), 80_001);
+    assert!((p.ticks.last().unwrap().t - 80.0).abs() < 1e-12);
+    let first = &p.ticks[0];
+    assert_eq!(first.q, Angles::zeros());
+    assert!((first.tip - nalgebra::Vector3::new(2.0, 0.0, 0.0)).norm() < 1e-15);
+    // It ends withdrawn: the tip out of the tank, before the near wall.
+    let last = p.ticks.last().unwrap();
+    assert!(
+        last.tip.x < sc.tank.near_x() - 0.05,
+        "tip ends at {:?}",
+        last.tip
+    );
+}
+
+/// Clearance at 8 instants inside every tick interval (joint targets interpolated linearly, as a
+/// drive following them would), never below 5 mm.
+#[test]
+fn the_body_never_comes_within_5_mm_of_the_tank_even_between_ticks() {
+    let (sc, p) = default_plan();
+    let mut least = f64::INFINITY;
+    for w in p.ticks.windows(2) {
+        for k in 0..8 {
+            let s = k as f64 / 8.0;
+            let q = w[0].q * (1.0 - s) + w[1].q * s;
+            let body = forward(&sc.robot, &q).body_polyline();
+            let c = sc.tank.clearance(&body, sc.robot.body_radius()).unwrap();
+            least = least.min(c.value);
+            assert!(
+                c.value >= 5e-3,
+                "at t = {:.4} s the {} is {:.3} mm from link {}",
+                w[0].t + s * (w[1].t - w[0].t),
+                c.surface.name(),
+                c.value * 1e3,
+                c.segment
+            );
+        }
+    }
+    assert!((least * 1e3 - p.summary.min_clearance.value_mm).abs() < 0.01);
+}
+
+#[test]
+fn every_angle_and_cable_stays_within_its_limit() {
+    let (sc, p) = default_plan();
+    let limit = 45f64.to_radians();
+    for t in &p.ticks {
+        let worst = t.q.abs().max();
+        assert!(worst <= limit, "t = {} s: {}°", t.t, worst.to_degrees());
+        let dl = joints_to_cables(&sc.robot, &t.q);
+        assert!(
+            dl.abs().max() <= 0.060,
+            "t = {} s: {} mm",
+            t.t,
+            dl.abs().max() * 1e3
+        );
+    }
+}
+
+#[test]
+fn the_tip_stays_within_0_1_mm_of_its_path() {
+    let (sc, p) = default_plan();
+    let mission = Mission::new(sc).unwrap();
+    for w in p.ticks.windows(2) {
+        for k in 0..4 {
+            let s = k as f64 / 4.0;
+            let t = w[0].t + s * (w[1].t - w[0].t);
+            let q = w[0].q * (1.0 - s) + w[1].q * s;
+            let err = (tip(&sc.robot, &q).origin - mission.reference(t).pos).norm();
+            assert!(
+                err <= 1e-4,
+                "t = {t:.4} s: the tip is {:.4} mm off",
+                err * 1e3
+            );
+        }
+    }
+}
+
+/// Joint velocities change by at most a small step between ticks, everywhere, segment joins
+/// included: no jumps. The bound is what a smooth motion at the plan's own peak acceleration
+/// would give, with a factor of 4 for slack; a jump of 1°/s in one tick would be 50 times over.
+#[test]
+fn joint_velocities_and_accelerations_are_continuous() {
+    let (_, p) = default_plan();
+    let dt = 1e-3;
+    let acc: Vec<Angles> = p
+        .ticks
+        .windows(2)
+        .map(|w| (w[1].qd - w[0].qd) / dt)
+        .collect();
+    let peak_acc = acc.iter().map(|a| a.abs().max()).fold(0.0, f64::max);
+    assert!(peak_acc < 1.0, "peak joint acceleration {peak_acc} rad/s²");
+    for (k, w) in p.ticks.windows(2).enumerate().skip(1) {
+        let jump = (w[1].qd - w[0].qd).abs().max();
+        assert!(
+            jump <= 4.0 * peak_acc * dt + 1e-9,
+            "velocity jump {jump} rad/s at tick {k}"
+        );
+    }
+    // Accelerations, too, change little from one tick to the next.
+    let peak_jerk = acc
+        .windows(2)
+        .map(|w| ((w[1] - w[0]) / dt).abs().max())
+        .fold(0.0, f64::max);
+    assert!(peak_jerk < 50.0, "peak joint jerk {peak_jerk} rad/s³");
+    // At the joins of the mission's segments the tip is at rest (the body may still settle in
+    // the null space, smoothly: the bound above holds there too).
+    let mission = Mission::new(&Scenario::default()).unwrap();
+    for s in &mission.segments[1..] {
+        let k = (s.start * 1000.0).round() as usize;
+        let moved = (p.ticks[k + 1].tip - p.ticks[k].tip).norm();
+        assert!(
+            moved < 1e-6,
+            "the tip moves {moved} m in the tick at the start of {}",
+            s.name
+        );
+    }
+}
+
+#[test]
+fn the_tip_covers_the_whole_circle_of_p() {
+    let (sc, p) = default_plan();
+    let mission = Mission::new(sc).unwrap();
+    let circle = mission
+        .segments
+        .iter()
+        .find(|s| s.name == "circle")
+        .unwrap();
+    let axis = sc.tank.axis_point();
+    let mut bins = [false; 72];
+    for t in &p.ticks {
+        if t.t >= circle.start && t.t <= circle.start + circle.segment.duration() {
+            let (y, z) = (t.tip.y - axis.y, t.tip.z - axis.z);
+            let r = (y * y + z * z).sqrt();
+            assert!(
+                (r - 0.030).abs() < 1e-4,
+                "radius {} mm at {} s",
+                r * 1e3,
+                t.t
+            );
+            assert!((t.tip.x - (sc.tank.far_x() - 0.050)).abs() < 1e-4);
+            let a = z.atan2(y).rem_euclid(std::f64::consts::TAU);
+            bins[(a / std::f64::consts::TAU * 72.0) as usize % 72] = true;
+        }
+    }
+    assert!(bins.iter().all(|b| *b), "the tip missed part of the circle");
+}
+
+#[test]
+fn an_unreachable_point_is_refused_before_anything_moves() {
+    let sc = Scenario::from_toml_str(
+        "[[mission.segments]]\nkind = \"line\"\nto_mm = [1500, 1500, 751]\nduration_s = 10\n",
+    )
+    .unwrap();
+    match plan(&sc, 1000.0) {
+        Err(PlanError::Infeasible { segment, reason }) => {
+            assert_eq!(segment, "segment 1");
+            assert!(reason.contains("beyond the arm's reach"), "{reason}");
+        }
+        other => panic!("expected a refusal, got {:?}", other.map(|p| p.summary)),
+    }
+}
+
+#[test]
+fn a_path_through_the_wall_is_refused_naming_the_segment() {
+    // Lined up 120 mm off the axis, then straight on: into the near wall's face, off the opening.
+    let sc = Scenario::from_toml_str(
+        "[[mission.segments]]\nkind = \"line\"\nto_mm = [900, 550, 751]\nduration_s = 14\n\
+         [[mission.segments]]\nkind = \"line\"\nto_mm = [1150, 550, 871]\nduration_s = 6\n\
+         [[mission.segments]]\nkind = \"line\"\nto_mm = [1400, 550, 871]\nduration_s = 10\n",
+    )
+    .unwrap();
+    match plan(&sc, 1000.0) {
+        Err(PlanError::Infeasible { segment, reason }) => {
+            assert_eq!(segment, "segment 3", "{reason}");
+            assert!(reason.contains("near wall"), "{reason}");
+        }
+        other => panic!("expected a refusal, got {:?}", other.map(|p| p.summary)),
+    }
+}
+
+#[test]
+fn bad_scenarios_are_refused_naming_the_key() {
+    for (text, key) in [
+        ("[mission]\ncircle_radius_mm = 200\n", "circle_radius_mm"),
+        ("[mission]\ninsert_s = -1\n", "insert_s"),
+        ("[mission]\nfoo = 1\n", "foo"),
+        ("[robot]\nhole_radius_mm = -3\n", "hole_radius_mm"),
+        ("[tank]\nradius_mm = 0\n", "radius_mm"),
+        ("[limits]\nmax_angle_deg = 60\n", "max_angle_deg"),
+        ("[[mission.segments]]\nkind = \"spiral\"\n", "spiral"),
+    ] {
+        let e = Scenario::from_toml_str(text).unwrap_err().to_string();
+        assert!(e.contains(key), "{text:?} gave {e:?}");
+        assert!(!e.contains('\n'), "{e:?} is not one line");
+    }
+}
