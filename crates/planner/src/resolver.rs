@@ -62,6 +62,9 @@ pub struct ResolverGains {
     pub cable_push: f64,
     /// Damping of the stacked solve, m.
     pub damping: f64,
+    /// The paper's resolution instead: the damped pseudo-inverse of the tip task alone, no body
+    /// tasks, no null-space motion. For comparison; it does not avoid the tank.
+    pub plain: bool,
     /// Mobility of the tip along its heading below which that direction is damped, m/rad.
     pub singular_threshold: f64,
     /// Damping of that direction at zero mobility, m.
@@ -88,6 +91,7 @@ impl Default for ResolverGains {
             cable_zone: 0.9,
             cable_push: 2.0,
             damping: 1e-3,
+            plain: false,
             singular_threshold: 0.1,
             singular_damping: 0.001,
         }
@@ -165,7 +169,9 @@ impl Resolver {
         // Depth counts only for a tip inside the tank's cylinder, not one merely beyond the plane.
         let axis = self.tank.axis_point();
         let radial = ((tip.y - axis.y).powi(2) + (tip.z - axis.z).powi(2)).sqrt();
-        let depth = if radial < self.tank.radius() {
+        let depth = if g.plain {
+            -1.0
+        } else if radial < self.tank.radius() {
             tip.x - self.tank.near_x()
         } else {
             -1.0
@@ -175,7 +181,7 @@ impl Resolver {
         let w_head = 1.0 - w_cross;
 
         // 2. Heading h (the tip frame's z) toward +x: ḣ = ω × h, rows y and z.
-        if w_head > 0.0 {
+        if w_head > 0.0 && !g.plain {
             let h = st.tip.rotation.column(2).into_owned();
             let k = w_head * g.heading_lever;
             for j in 0..ANGLES {
@@ -236,48 +242,9 @@ impl Resolver {
         }
 
         // Null-space motion: clearance, limits, posture.
-        let mut null = self.q * -g.posture;
-        let limit = self.robot.joint_limit();
-        for j in 0..ANGLES {
-            let over = self.q[j].abs() / limit - g.limit_zone;
-            if over > 0.0 {
-                let r = over / (1.0 - g.limit_zone);
-                null[j] -= self.q[j].signum() * g.limit_push * r * r;
-            }
-        }
-        // Cables: a gentle pull of every change toward zero, and a firm push back near the stroke.
-        let (dl, cj) = joints_to_cables_with_jacobian(&self.robot, &self.q);
-        let mut pull = CableChanges::zeros();
-        for c in 0..CABLES {
-            let u = dl[c] / g.cable_stroke;
-            let over = u.abs() - g.cable_zone;
-            let mut w = g.cable_pull * u;
-            if over > 0.0 {
-                let r = over / (1.0 - g.cable_zone);
-                w += u.signum() * g.cable_push * r * r;
-            }
-            pull[c] = -w * g.cable_stroke;
-        }
-        // Joint motion whose first-order cable motion is that pull, scaled per cable length.
-        null += cj.transpose() * pull / (self.robot.hole_radius() * self.robot.hole_radius());
-        let pts = st.body_polyline();
-        let reach = g.repel_within + self.robot.body_radius();
-        for seg in 1..pts.len() - 1 {
-            if let Some(d) = self
-                .tank
-                .segment_distance_below(pts[seg], pts[seg + 1], 1e-5, reach)
-            {
-                if d.distance <= 0.0 {
-                    continue;
-                }
-                let n = (d.body_point - d.surface_point) / d.distance;
-                let r = (reach - d.distance) / g.repel_within;
-                let jm = material_jacobian(st, seg, &d.body_point);
-                // Joint motion that moves the body point along n, scaled by its leverage.
-                let push = jm.transpose() * n;
-                let lever2 = push.norm_squared().max(1e-9);
-                null += push * (g.repel * r * r / lever2.sqrt());
-            }
+        let mut null = Angles::zeros();
+        if !g.plain {
+            self.add_null_motion(st, &mut null);
         }
 
         // One damped solve: qd = z + Tᵀ (T Tᵀ + Λ)⁻¹ (v − T z).
@@ -306,6 +273,54 @@ impl Resolver {
             .map(|c| c.solve(&rhs))
             .unwrap_or_else(SVector::zeros);
         null + rows.transpose() * y
+    }
+
+    /// The null-space motion: clearance, joint limits, cables, posture (rad/s).
+    fn add_null_motion(&self, st: &TipState, null: &mut Angles) {
+        let g = &self.gains;
+        *null -= self.q * g.posture;
+        let limit = self.robot.joint_limit();
+        for j in 0..ANGLES {
+            let over = self.q[j].abs() / limit - g.limit_zone;
+            if over > 0.0 {
+                let r = over / (1.0 - g.limit_zone);
+                null[j] -= self.q[j].signum() * g.limit_push * r * r;
+            }
+        }
+        // Cables: a gentle pull of every change toward zero, and a firm push back near the stroke.
+        let (dl, cj) = joints_to_cables_with_jacobian(&self.robot, &self.q);
+        let mut pull = CableChanges::zeros();
+        for c in 0..CABLES {
+            let u = dl[c] / g.cable_stroke;
+            let over = u.abs() - g.cable_zone;
+            let mut w = g.cable_pull * u;
+            if over > 0.0 {
+                let r = over / (1.0 - g.cable_zone);
+                w += u.signum() * g.cable_push * r * r;
+            }
+            pull[c] = -w * g.cable_stroke;
+        }
+        // Joint motion whose first-order cable motion is that pull, scaled per cable length.
+        *null += cj.transpose() * pull / (self.robot.hole_radius() * self.robot.hole_radius());
+        let pts = st.body_polyline();
+        let reach = g.repel_within + self.robot.body_radius();
+        for seg in 1..pts.len() - 1 {
+            if let Some(d) = self
+                .tank
+                .segment_distance_below(pts[seg], pts[seg + 1], 1e-5, reach)
+            {
+                if d.distance <= 0.0 {
+                    continue;
+                }
+                let n = (d.body_point - d.surface_point) / d.distance;
+                let r = (reach - d.distance) / g.repel_within;
+                let jm = material_jacobian(st, seg, &d.body_point);
+                // Joint motion that moves the body point along n, scaled by its leverage.
+                let push = jm.transpose() * n;
+                let lever2 = push.norm_squared().max(1e-9);
+                *null += push * (g.repel * r * r / lever2.sqrt());
+            }
+        }
     }
 }
 
