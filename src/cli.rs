@@ -37,7 +37,7 @@ enum Command {
     Kin(crate::kin::KinArgs),
     /// Plan the mission offline: one CSV row per control tick and a JSON summary.
     Plan(crate::plan_cmd::PlanArgs),
-    /// Start the whole process set and run the mission (the default with no subcommand).
+    /// Run the mission on the built-in defaults (the default with no subcommand).
     Launch,
     /// Run the trajectory planner process.
     Planner,
@@ -116,32 +116,41 @@ pub fn run() -> Result<()> {
     }
 }
 
-/// The launcher. Until the process set exists it shows the arm and the mission scene at rest.
+/// The launcher. Until the live process set exists it plans the mission on the built-in defaults
+/// and reports it.
 fn launch() -> Result<()> {
-    use kinematics::scene::Tank;
-    let p = kinematics::RobotParams::default();
-    let frames = kinematics::fk::forward(&p, &kinematics::Angles::zeros());
-    let tank = Tank::default();
-    let clearance = tank.clearance(&frames.body_polyline(), p.body_radius())?;
-    let tip = frames.tip.origin * 1e3;
+    let sc = planner::scenario::Scenario::default();
+    let rate = 1000.0;
     println!(
-        "cablearm: {}-joint cable-driven arm, {:.0} mm long, 30 cables",
+        "cablearm: {}-joint cable-driven arm, {:.0} mm long, 30 cables; the oil-tank mission at {rate:.0} Hz",
         kinematics::JOINTS,
-        p.length() * 1e3
+        sc.robot.length() * 1e3
+    );
+    let plan = planner::plan::plan(&sc, rate)?;
+    let s = &plan.summary;
+    let c = &s.min_clearance;
+    let (j, l) = (&s.joint_range_deg, &s.cable_range_mm);
+    println!(
+        "  planned {:.0} s, {} ticks, every tick and half tick checked",
+        s.duration_s, s.ticks
+    );
+    println!("  tip error at most {:.4} mm", s.max_tip_error_mm);
+    println!(
+        "  least body clearance {:.3} mm ({}, link {}, during \"{}\" at {:.2} s)",
+        c.value_mm, c.surface, c.link, c.segment, c.t_s
     );
     println!(
-        "  at rest: tip at ({:.1}, {:.1}, {:.1}) mm",
-        tip.x, tip.y, tip.z
+        "  joint angles [{:.3}° at {}, {:.1} s; {:.3}° at {}, {:.1} s]",
+        j.min.value, j.min.name, j.min.t_s, j.max.value, j.max.name, j.max.t_s
     );
     println!(
-        "  oil tank: opening of {:.0} mm radius at x = {:.0} mm; body clearance to it {:.1} mm ({})",
-        tank.near_opening_radius() * 1e3,
-        tank.near_x() * 1e3,
-        clearance.value * 1e3,
-        clearance.surface.name()
+        "  cable changes [{:.4} mm at {}, {:.1} s; {:.4} mm at {}, {:.1} s]",
+        l.min.value, l.min.name, l.min.t_s, l.max.value, l.max.name, l.max.t_s
     );
     println!(
-        "  the live process set is not available in this version yet; `cablearm kin --help` is"
+        "  planning cost {:.1} µs per tick (median), {:.1} µs (p99)",
+        s.planning_cost.median_us, s.planning_cost.p99_us
     );
+    println!("  the live process set is not available in this version yet; `cablearm plan --csv FILE` writes the joint targets");
     Ok(())
 }

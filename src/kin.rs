@@ -16,7 +16,12 @@ pub struct KinArgs {
     #[arg(long, value_name = "L1,…,L30", allow_hyphen_values = true)]
     cables_mm: Option<String>,
     /// Largest misfit of a joint's three cables (mm) still taken as a consistent cable set.
-    #[arg(long, value_name = "MM", default_value_t = 0.01)]
+    #[arg(
+        long,
+        value_name = "MM",
+        default_value_t = 0.01,
+        allow_negative_numbers = true
+    )]
     tolerance_mm: f64,
     #[command(flatten)]
     params: ParamsArg,

@@ -13,7 +13,12 @@ pub struct PlanArgs {
     #[arg(long, value_name = "FILE.toml")]
     scenario: Option<PathBuf>,
     /// Control rate, Hz.
-    #[arg(long, value_name = "HZ", default_value_t = 1000.0)]
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 1000.0,
+        allow_negative_numbers = true
+    )]
     rate: f64,
     /// Where to write one row per tick: t_s, q1_rad … q20_rad, tip_x_mm, tip_y_mm, tip_z_mm.
     #[arg(long, value_name = "FILE")]

@@ -22,7 +22,9 @@ fn run(gains: ResolverGains) -> (f64, f64) {
         let tick = r.step(&now, &next, 1.0 / rate);
         if k % 10 == 0 {
             let frames = forward(&sc.robot, &tick.q);
-            let c = sc.tank.clearance(&frames.body_polyline(), sc.robot.body_radius());
+            let c = sc
+                .tank
+                .clearance(&frames.body_polyline(), sc.robot.body_radius());
             least = least.min(c.unwrap().value);
             let state = kinematics::fk::tip_state(&sc.robot, &tick.q);
             // Only while the tip is inside the tank: then the body must pass the opening.
@@ -70,11 +72,23 @@ fn the_plain_pseudo_inverse_hits_the_wall_and_the_planner_does_not() {
         ours.0 * 1e3,
         ours.1 * 1e3
     );
-    assert!(plain.0 < 0.0, "the plain resolution did not touch: {} mm", plain.0 * 1e3);
+    assert!(
+        plain.0 < 0.0,
+        "the plain resolution did not touch: {} mm",
+        plain.0 * 1e3
+    );
     // Outside the 80 mm opening by more than the body's radius: through the wall.
-    assert!(plain.1 > 0.08, "the plain resolution crossed within {} mm", plain.1 * 1e3);
+    assert!(
+        plain.1 > 0.08,
+        "the plain resolution crossed within {} mm",
+        plain.1 * 1e3
+    );
     assert!(ours.0 >= 5e-3);
     // A 40 mm body through an 80 mm opening with 5 mm to spare may pass up to 35 mm off the
     // axis; the remote centre of motion keeps it within a few millimetres.
-    assert!(ours.1 < 5e-3, "the planner crossed {} mm off the axis", ours.1 * 1e3);
+    assert!(
+        ours.1 < 5e-3,
+        "the planner crossed {} mm off the axis",
+        ours.1 * 1e3
+    );
 }
