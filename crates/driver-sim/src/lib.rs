@@ -1,6 +1,9 @@
 //! The simulated cable motor driver: 30 cable axes with lag, speed and acceleration limits, stroke, encoder, tension and a watchdog.
 //!
-//! Not built yet: [`run`] refuses with a clear message until the process exists.
+//! [`model`] is the drive model; the process around it is not built yet: [`run`] refuses with a
+//! clear message until it exists.
+
+pub mod model;
 
 /// Why the process could not run.
 #[derive(Debug, thiserror::Error)]

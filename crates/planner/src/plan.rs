@@ -85,6 +85,8 @@ pub struct Summary {
     pub joint_range_deg: Range,
     pub cable_range_mm: Range,
     pub max_joint_speed_deg_s: f64,
+    /// Fastest cable change between two ticks, mm/s (the drives' limit is 20 mm/s by default).
+    pub max_cable_speed_mm_s: f64,
     pub planning_cost: Cost,
 }
 
@@ -148,6 +150,8 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
         tip: tip0,
     });
     let mut checker = Checker::new(sc, &mission);
+    let mut last_cables = joints_to_cables(robot, &mission.start_q);
+    let mut max_cable_speed = 0.0f64;
     checker.check(&ticks[0], 0.0)?;
     for k in 1..=n {
         // Times from the tick count, not accumulated: no drift, exact at whole milliseconds.
@@ -174,6 +178,9 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
         };
         checker.check(&mid, limits.max_tip_error_mm)?;
         checker.check(&pt, limits.max_tip_error_mm)?;
+        let cables = joints_to_cables(robot, &pt.q);
+        max_cable_speed = max_cable_speed.max((cables - last_cables).abs().max() * rate_hz);
+        last_cables = cables;
         ticks.push(pt);
     }
     costs.sort_by(f64::total_cmp);
@@ -188,6 +195,7 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
         joint_range_deg: checker.joints.range(),
         cable_range_mm: checker.cables.range(),
         max_joint_speed_deg_s: checker.max_speed.to_degrees(),
+        max_cable_speed_mm_s: max_cable_speed * 1e3,
         planning_cost: Cost {
             median_us: pick(0.5),
             p99_us: pick(0.99),

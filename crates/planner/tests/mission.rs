@@ -79,6 +79,20 @@ fn every_angle_and_cable_stays_within_its_limit() {
     }
 }
 
+/// The cable drives follow at most 20 mm/s: the plan never asks for more.
+#[test]
+fn the_cables_never_move_faster_than_the_drives() {
+    let (sc, p) = default_plan();
+    let mut fastest = 0.0f64;
+    for w in p.ticks.windows(2) {
+        let a = joints_to_cables(&sc.robot, &w[0].q);
+        let b = joints_to_cables(&sc.robot, &w[1].q);
+        fastest = fastest.max((b - a).abs().max() / (w[1].t - w[0].t));
+    }
+    assert!(fastest < 0.020, "{} mm/s", fastest * 1e3);
+    assert!((fastest * 1e3 - p.summary.max_cable_speed_mm_s).abs() < 1e-6);
+}
+
 #[test]
 fn the_tip_stays_within_0_1_mm_of_its_path() {
     let (sc, p) = default_plan();
