@@ -1,6 +1,9 @@
 //! The decoupler process: joint targets to the 30 cable commands (Eq. 13), and measured cables back to joint angles, tip and clearance (the decoupling solve).
 //!
-//! Not built yet: [`run`] refuses with a clear message until the process exists.
+//! [`maps`] holds the two maps with the target guard; the process around them is not built yet:
+//! [`run`] refuses with a clear message until it exists.
+
+pub mod maps;
 
 /// Why the process could not run.
 #[derive(Debug, thiserror::Error)]
