@@ -60,17 +60,27 @@ pub struct ParamsArg {
 impl ParamsArg {
     /// Loads and validates the robot parameters, or the defaults.
     pub fn load(&self) -> Result<kinematics::RobotParams> {
-        match &self.params {
-            None => Ok(kinematics::RobotParams::default()),
-            Some(path) => {
-                let text = std::fs::read_to_string(path).map_err(|e| {
-                    input_error(format!("cannot read --params {}: {e}", path.display()))
-                })?;
-                kinematics::RobotParams::from_toml_str(&text)
-                    .map_err(|e| input_error(format!("{}: {e}", path.display())))
-            }
-        }
+        load_file(
+            "--params",
+            &self.params,
+            kinematics::RobotParams::from_toml_str,
+        )
     }
+}
+
+/// Reads the file named by `flag` and parses it, or gives the default when no file is named.
+/// Either failure is an input error that names the flag or the file.
+pub fn load_file<T: Default, E: std::fmt::Display>(
+    flag: &str,
+    path: &Option<PathBuf>,
+    parse: impl FnOnce(&str) -> Result<T, E>,
+) -> Result<T> {
+    let Some(path) = path else {
+        return Ok(T::default());
+    };
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| input_error(format!("cannot read {flag} {}: {e}", path.display())))?;
+    parse(&text).map_err(|e| input_error(format!("{}: {e}", path.display())))
 }
 
 pub fn init_logging() {

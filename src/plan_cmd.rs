@@ -27,14 +27,7 @@ pub struct PlanArgs {
 
 /// Loads a scenario file, or the default scenario.
 pub fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
-    match path {
-        None => Ok(Scenario::default()),
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .map_err(|e| input_error(format!("cannot read --scenario {}: {e}", p.display())))?;
-            Scenario::from_toml_str(&text).map_err(|e| input_error(format!("{}: {e}", p.display())))
-        }
-    }
+    crate::cli::load_file("--scenario", path, Scenario::from_toml_str)
 }
 
 pub fn run(args: &PlanArgs) -> Result<()> {

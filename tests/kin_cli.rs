@@ -1,25 +1,10 @@
 //! `cablearm kin`, run as the real binary: its JSON on good input, and exit code 2 with one line
 //! naming the problem on every kind of bad input.
 
+mod common;
+
+use common::{cablearm, json, list};
 use serde_json::Value;
-use std::process::{Command, Output};
-
-fn cablearm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cablearm"))
-        .args(args)
-        .output()
-        .expect("the cablearm binary runs")
-}
-
-fn json(out: &Output) -> Value {
-    assert!(
-        out.status.success(),
-        "exit {:?}, stderr: {}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
-}
 
 fn numbers(v: &Value) -> Vec<f64> {
     v.as_array()
@@ -27,13 +12,6 @@ fn numbers(v: &Value) -> Vec<f64> {
         .iter()
         .map(|x| x.as_f64().expect("a number"))
         .collect()
-}
-
-fn list(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:.17e}"))
-        .collect::<Vec<_>>()
-        .join(",")
 }
 
 const VECTOR2_DEG: [f64; 20] = [
@@ -134,19 +112,7 @@ fn params_file_changes_the_robot() {
 
 /// Runs `args`, expects exit code 2, nothing on stdout and one stderr line containing `needle`.
 fn refused(args: &[&str], needle: &str) {
-    let out = cablearm(args);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: stderr {stderr}");
-    assert!(out.stdout.is_empty(), "{args:?} printed to stdout");
-    assert_eq!(
-        stderr.trim_end().lines().count(),
-        1,
-        "{args:?}: not one line: {stderr}"
-    );
-    assert!(
-        stderr.contains(needle),
-        "{args:?}: {stderr:?} does not name {needle:?}"
-    );
+    common::refused(args, &[needle]);
 }
 
 #[test]

@@ -2,27 +2,12 @@
 //! the control rate, a scenario file that changes the mission, and exit code 2 with one line
 //! naming the problem on every kind of bad input.
 
+mod common;
+
+use common::{cablearm, json, list, refused};
 use serde_json::Value;
 use std::path::PathBuf;
-use std::process::{Command, Output};
 use std::sync::OnceLock;
-
-fn cablearm(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_cablearm"))
-        .args(args)
-        .output()
-        .expect("the cablearm binary runs")
-}
-
-fn json(out: &Output) -> Value {
-    assert!(
-        out.status.success(),
-        "exit {:?}, stderr: {}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
-}
 
 fn num(v: &Value) -> f64 {
     v.as_f64().unwrap_or_else(|| panic!("{v} is not a number"))
@@ -357,13 +342,6 @@ fn joint_range_is_the_csvs_own() {
     }
 }
 
-fn list(v: &[f64]) -> String {
-    v.iter()
-        .map(|x| format!("{x:.17e}"))
-        .collect::<Vec<_>>()
-        .join(",")
-}
-
 #[test]
 fn cable_range_is_reached_by_the_named_cable_at_its_time() {
     let (s, csv) = default_plan();
@@ -459,30 +437,6 @@ fn scenario_file_changes_the_circle() {
     assert_eq!(num(&s["duration_s"]), SEGMENTS_S.iter().sum::<f64>());
     assert_eq!(csv.header, expected_header());
     check_circle(&csv, 20.0);
-}
-
-/// Runs `args`, expects exit code 2, nothing on stdout and one stderr line containing every
-/// one of `needles`.
-fn refused(args: &[&str], needles: &[&str]) {
-    let out = cablearm(args);
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{args:?}: stderr {stderr}");
-    assert!(
-        out.stdout.is_empty(),
-        "{args:?} printed to stdout: {}",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    assert_eq!(
-        stderr.trim_end().lines().count(),
-        1,
-        "{args:?}: not one line: {stderr}"
-    );
-    for needle in needles {
-        assert!(
-            stderr.contains(needle),
-            "{args:?}: {stderr:?} does not name {needle:?}"
-        );
-    }
 }
 
 #[test]

@@ -1,0 +1,57 @@
+//! What the integration tests share: running the real binary and judging its answers.
+
+#![allow(dead_code)] // each test binary uses its own part of this
+
+use serde_json::Value;
+use std::process::{Command, Output};
+
+/// Runs the `cablearm` binary with `args`.
+pub fn cablearm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_cablearm"))
+        .args(args)
+        .output()
+        .expect("the cablearm binary runs")
+}
+
+/// The one JSON object a successful run printed.
+pub fn json(out: &Output) -> Value {
+    assert!(
+        out.status.success(),
+        "exit {:?}, stderr: {}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+}
+
+/// Numbers as a comma-separated list that parses back to the same values.
+pub fn list(v: &[f64]) -> String {
+    v.iter()
+        .map(|x| format!("{x:.17e}"))
+        .collect::<Vec<_>>()
+        .join(",")
+}
+
+/// Runs `args`, expects exit code 2, nothing on stdout and one stderr line containing every one
+/// of `needles`.
+pub fn refused(args: &[&str], needles: &[&str]) {
+    let out = cablearm(args);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: stderr {stderr}");
+    assert!(
+        out.stdout.is_empty(),
+        "{args:?} printed to stdout: {}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    assert_eq!(
+        stderr.trim_end().lines().count(),
+        1,
+        "{args:?}: not one line: {stderr}"
+    );
+    for needle in needles {
+        assert!(
+            stderr.contains(needle),
+            "{args:?}: {stderr:?} does not name {needle:?}"
+        );
+    }
+}
