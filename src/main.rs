@@ -4,6 +4,7 @@
 mod cli;
 mod kin;
 mod plan_cmd;
+mod plot;
 
 use std::process::ExitCode;
 

@@ -23,6 +23,9 @@ pub struct PlanArgs {
     /// Where to write one row per tick: t_s, q1_rad … q20_rad, tip_x_mm, tip_y_mm, tip_z_mm.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
+    /// Where to draw the planned path with the tank and the arm (SVG: top, side and end views).
+    #[arg(long, value_name = "FILE.svg")]
+    svg: Option<PathBuf>,
 }
 
 /// Loads a scenario file, or the default scenario.
@@ -63,6 +66,9 @@ pub fn run(args: &PlanArgs) -> Result<()> {
             )?;
         }
         w.flush()?;
+    }
+    if let Some(path) = &args.svg {
+        crate::plot::mission_svg(path, &sc, &plan)?;
     }
     println!("{}", serde_json::to_string(&plan.summary)?);
     Ok(())

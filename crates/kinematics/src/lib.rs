@@ -16,8 +16,10 @@
 //! - [`fk`]: forward kinematics of every frame and the tip's 6×20 geometric Jacobian;
 //! - [`ik`]: a damped least-squares IK step with a null-space term;
 //! - [`trajectory`]: quintic time scaling, spatial linear and circular interpolation;
-//! - [`scene`]: the oil tank and the clearance of the arm's body to it.
+//! - [`scene`]: the oil tank and the clearance of the arm's body to it;
+//! - [`body`]: the clearance of the body to itself.
 
+pub mod body;
 pub mod cables;
 mod error;
 pub mod fk;

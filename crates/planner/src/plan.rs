@@ -1,16 +1,17 @@
 //! The whole mission, planned tick by tick and checked before anything moves.
 //!
 //! Every tick is checked, and so is the midpoint between every two ticks (joint angles
-//! interpolated linearly, the reference at the mid time): body clearance, tip error, joint limits
-//! and cable stroke. A plan that breaks a limit anywhere is refused with the segment and the reason.
+//! interpolated linearly, the reference at the mid time): body clearance to the tank and to
+//! itself, tip error, joint limits and cable stroke. A plan that breaks a limit anywhere is refused with the segment and the reason.
 
 use crate::mission::Mission;
 use crate::resolver::{Resolver, ResolverGains};
 use crate::scenario::Scenario;
+use kinematics::body::self_clearance;
 use kinematics::cables::joints_to_cables;
 use kinematics::fk::forward;
 use kinematics::trajectory::Path3;
-use kinematics::{angle_name, cable_name, Angles, KinError, ANGLES, CABLES};
+use kinematics::{angle_name, cable_name, Angles, KinError, CABLES};
 use nalgebra::Vector3;
 use serde::Serialize;
 use std::time::Instant;
@@ -82,6 +83,9 @@ pub struct Summary {
     pub max_tip_error_mm: f64,
     pub max_tip_error_t_s: f64,
     pub min_clearance: ClearanceReport,
+    /// Least clearance of the body to itself (links at least two apart), mm, and when.
+    pub min_self_clearance_mm: f64,
+    pub min_self_clearance_t_s: f64,
     pub joint_range_deg: Range,
     pub cable_range_mm: Range,
     pub max_joint_speed_deg_s: f64,
@@ -192,6 +196,8 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
         max_tip_error_mm: checker.max_tip_error * 1e3,
         max_tip_error_t_s: checker.max_tip_error_t,
         min_clearance: checker.min_clearance.clone(),
+        min_self_clearance_mm: checker.min_self.0 * 1e3,
+        min_self_clearance_t_s: checker.min_self.1,
         joint_range_deg: checker.joints.range(),
         cable_range_mm: checker.cables.range(),
         max_joint_speed_deg_s: checker.max_speed.to_degrees(),
@@ -257,6 +263,7 @@ struct Checker<'a> {
     joints: Extremes,
     cables: Extremes,
     max_speed: f64,
+    min_self: (f64, f64),
 }
 
 impl<'a> Checker<'a> {
@@ -277,6 +284,7 @@ impl<'a> Checker<'a> {
             joints: Extremes::new(),
             cables: Extremes::new(),
             max_speed: 0.0,
+            min_self: (f64::INFINITY, 0.0),
         }
     }
 
@@ -377,7 +385,22 @@ impl<'a> Checker<'a> {
                 ),
             ));
         }
-        let _ = ANGLES;
+        let own = self_clearance(&frames.body_polyline(), sc.robot.body_radius());
+        if own.value < self.min_self.0 {
+            self.min_self = (own.value, t);
+        }
+        if own.value * 1e3 < limits.min_clearance_mm {
+            return Err(self.fail(
+                t,
+                format!(
+                    "the body comes within {:.3} mm of itself (links {} and {}), less than {} mm",
+                    own.value * 1e3,
+                    own.links.0,
+                    own.links.1,
+                    limits.min_clearance_mm
+                ),
+            ));
+        }
         Ok(())
     }
 }

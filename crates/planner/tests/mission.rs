@@ -62,6 +62,35 @@ fn the_body_never_comes_within_5_mm_of_the_tank_even_between_ticks() {
     assert!((least * 1e3 - p.summary.min_clearance.value_mm).abs() < 0.01);
 }
 
+/// Links at least two apart never come within 5 mm of each other (capsules of the body radius),
+/// checked by brute force on a subsample, independently of the planner's own check.
+#[test]
+fn the_body_never_touches_itself() {
+    let (sc, p) = default_plan();
+    let r = sc.robot.body_radius();
+    for t in p.ticks.iter().step_by(500) {
+        let pts = forward(&sc.robot, &t.q).body_polyline();
+        for i in 0..pts.len() - 1 {
+            for j in i + 2..pts.len() - 1 {
+                for a in 0..=40 {
+                    for b in 0..=40 {
+                        let pa = pts[i] + (pts[i + 1] - pts[i]) * (a as f64 / 40.0);
+                        let pb = pts[j] + (pts[j + 1] - pts[j]) * (b as f64 / 40.0);
+                        let gap = (pa - pb).norm() - 2.0 * r;
+                        assert!(
+                            gap >= 5e-3,
+                            "t = {} s: links {i} and {j} {} mm apart",
+                            t.t,
+                            gap * 1e3
+                        );
+                    }
+                }
+            }
+        }
+    }
+    assert!(p.summary.min_self_clearance_mm >= 5.0);
+}
+
 #[test]
 fn every_angle_and_cable_stays_within_its_limit() {
     let (sc, p) = default_plan();
