@@ -489,3 +489,22 @@ fn bad_rates_are_refused() {
 fn negative_rate_as_its_own_word_is_refused_naming_rate() {
     refused(&["plan", "--rate", "-5"], &["--rate", "-5"]);
 }
+
+#[test]
+fn svg_draws_the_three_views_with_the_tank() {
+    let dir = temp_dir("svg");
+    let file = dir.join("mission.svg");
+    let out = cablearm(&["plan", "--rate", "100", "--svg", file.to_str().unwrap()]);
+    json(&out);
+    let svg = std::fs::read_to_string(&file).expect("the SVG was written");
+    assert!(
+        svg.starts_with("<svg") || svg.contains("<svg "),
+        "not an SVG"
+    );
+    for title in ["top view", "side view", "end view", "near wall", "tip path"] {
+        assert!(svg.contains(title), "the SVG has no {title:?}");
+    }
+    // A path of polylines, not an empty frame.
+    assert!(svg.matches("<polyline").count() >= 10);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
