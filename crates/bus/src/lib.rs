@@ -1,4 +1,48 @@
-//! The samples the processes exchange and the shared-memory plumbing (iceoryx2) they exchange them over.
+//! The samples the processes exchange and the shared-memory plumbing (iceoryx2) they exchange
+//! them over.
 //!
-//! Not built yet: this crate holds the place of the bus in the workspace so that every part has
-//! its home from the start.
+//! - [`samples`]: one fixed-layout, padding-free `#[repr(C)]` sample type per [`Stream`], in SI
+//!   units. Their bytes are, on a little-endian host, exactly the CDR body of the ros2msg schema
+//!   each stream publishes ([`Stream::schema_text`]), so a recorder writes them to MCAP as they are.
+//! - [`codes`]: the process and state enums and the fault codes carried by [`Status`] and
+//!   [`CableState`].
+//! - [`cdr`]: the 4-byte CDR header and the copy to and from an MCAP payload.
+//! - [`Bus`], [`Publisher`], [`Subscriber`]: one iceoryx2 node per process, one pub/sub service
+//!   (history 1, safe overflow) plus an event service of the same name per stream, so a
+//!   [`Waiter`] can sleep until data arrives.
+//! - [`Waiter`], [`wait_any`]: WaitSet-based waiting on several subscribers, deadlines and an
+//!   interval; SIGINT/SIGTERM end the wait ([`stop_requested`]).
+//!
+//! Every run has its own iceoryx2 prefix derived from the run id ([`run_prefix`]), so runs and
+//! parallel tests never see each other's services. Opening a run sweeps that run's dead nodes;
+//! [`sweep_dead_runs`] sweeps what crashed runs left behind.
+
+#![warn(missing_docs)]
+
+#[cfg(not(target_endian = "little"))]
+compile_error!(
+    "the bus samples are their own CDR little-endian body: a little-endian host is required"
+);
+
+mod bus;
+pub mod cdr;
+pub mod codes;
+pub mod samples;
+pub mod schema;
+mod wait;
+
+pub use bus::{
+    run_prefix, sweep_dead_runs, Bus, BusError, Publisher, Subscriber, Sweep, BUS_ROOT,
+    DEFAULT_BUFFER, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS,
+};
+pub use cdr::{cdr_payload, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
+pub use codes::{cable_fault, fault, Process, ProcessState};
+pub use samples::{
+    CableCommand, CableState, JointEstimate, JointTarget, Sample, Status, Stream, Time, ANGLES,
+    CABLES,
+};
+pub use wait::{stop_requested, wait_any, Ended, Listens, WaitOutcome, Waiter, Wake};
+
+/// The iceoryx2 crate this bus is built on, re-exported so callers name the same version
+/// (e.g. to attach a [`Subscriber::listener`] to a WaitSet of their own).
+pub use iceoryx2;

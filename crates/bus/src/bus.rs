@@ -1,0 +1,670 @@
+//! The iceoryx2 plumbing: one [`Bus`] (node) per process, typed [`Publisher`]s and
+//! [`Subscriber`]s per stream.
+
+use core::cell::Cell;
+use core::marker::PhantomData;
+use core::mem::ManuallyDrop;
+use core::time::Duration;
+
+use iceoryx2::config::Config;
+use iceoryx2::identifiers::UniquePublisherId;
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::port::notifier::Notifier;
+use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::prelude::{
+    ipc, CallbackProgression, FileName, Node, NodeBuilder, NodeName, Path, SemanticString,
+};
+use iceoryx2::service::service_name::ServiceName;
+
+use crate::samples::{Sample, Stream, Time};
+use crate::wait::{latch_stop, stop_latched};
+
+/// Where iceoryx2 keeps its metadata (service and node files): tmpfs, shared by all runs (each
+/// run has its own file prefix). Shared memory itself always lives in `/dev/shm`. Falls back to
+/// iceoryx2's default (`/tmp/iceoryx2/`) where `/dev/shm` does not exist.
+pub const BUS_ROOT: &str = "/dev/shm/cablearm/";
+/// Samples a late subscriber gets on connecting: the latest one.
+pub const HISTORY: usize = 1;
+/// Subscriber slots per stream: 8 for the process set and 8 more for monitors that attach later.
+pub const MAX_SUBSCRIBERS: usize = 16;
+/// Publisher slots per stream (every process publishes [`Stream::Status`]; spare for restarts).
+pub const MAX_PUBLISHERS: usize = 8;
+/// Nodes (processes, or buses in one process) that may open a stream at once.
+pub const MAX_NODES: usize = 32;
+/// Largest subscriber buffer a stream offers (samples); a recorder asks for this.
+pub const MAX_BUFFER: usize = 32;
+/// Buffer of a [`Bus::subscriber`] (samples); when full the oldest sample is overwritten.
+pub const DEFAULT_BUFFER: usize = 4;
+
+/// Errors of the bus; each message is one line.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    /// The run id or node name cannot be used.
+    #[error("invalid {what} {value:?}: {reason}")]
+    InvalidName {
+        /// What was named (`run id`, `node name`).
+        what: &'static str,
+        /// The name given.
+        value: String,
+        /// Why it was refused.
+        reason: String,
+    },
+    /// The iceoryx2 node could not be created.
+    #[error("cannot open the bus for run {run_id:?}: {reason}")]
+    Node {
+        /// The run id.
+        run_id: String,
+        /// iceoryx2's error.
+        reason: String,
+    },
+    /// A stream's service could not be opened or created (e.g. a type or settings mismatch).
+    #[error("cannot open stream {stream}: {reason}")]
+    Service {
+        /// The stream.
+        stream: Stream,
+        /// iceoryx2's error.
+        reason: String,
+    },
+    /// A publisher, subscriber, notifier or listener could not be created (e.g. no slot left).
+    #[error("cannot create a {port} on {stream}: {reason}")]
+    Port {
+        /// Which port (`publisher`, `subscriber`, `notifier`, `listener`).
+        port: &'static str,
+        /// The stream.
+        stream: Stream,
+        /// iceoryx2's error.
+        reason: String,
+    },
+    /// The sample type does not belong to the stream asked for.
+    #[error("{type_name} travels on {expected}, not on {asked}")]
+    WrongStream {
+        /// The sample type.
+        type_name: &'static str,
+        /// Its stream.
+        expected: Stream,
+        /// The stream asked for.
+        asked: Stream,
+    },
+    /// Sending, notifying or receiving failed.
+    #[error("{op} on {stream} failed: {reason}")]
+    Io {
+        /// What failed (`loan`, `send`, `notify`, `receive`, `update connections`).
+        op: &'static str,
+        /// The stream.
+        stream: Stream,
+        /// iceoryx2's error.
+        reason: String,
+    },
+    /// Waiting failed (WaitSet creation, attachment or wait).
+    #[error("wait failed: {0}")]
+    Wait(String),
+    /// A CDR payload could not be decoded.
+    #[error("cannot decode CDR payload: {0}")]
+    Decode(String),
+}
+
+/// The iceoryx2 file prefix of a run: `ca_`, the run id's first 20 characters with anything but
+/// `[A-Za-z0-9_-]` replaced by `_`, `_`, and 8 hex digits of a hash of the whole run id, `_`.
+/// Different run ids give different prefixes (up to the hash), so runs never meet.
+pub fn run_prefix(run_id: &str) -> String {
+    let clean: String = run_id
+        .chars()
+        .take(20)
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '-' || c == '_' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect();
+    // FNV-1a, 64 bit: stable across builds and platforms.
+    let hash = run_id.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
+        (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
+    });
+    format!("ca_{clean}_{:08x}_", hash as u32 ^ (hash >> 32) as u32)
+}
+
+/// The iceoryx2 config of the run with file prefix `prefix`: iceoryx2's defaults (no config
+/// file is read) with that prefix and the root path [`BUS_ROOT`] (where `/dev/shm` exists).
+/// Dead nodes are swept explicitly after creation, to count them.
+fn run_config(prefix: &str) -> Result<Config, String> {
+    let mut config = Config::default();
+    config.global.prefix =
+        FileName::new(prefix.as_bytes()).map_err(|e| format!("prefix {prefix:?}: {e}"))?;
+    if std::path::Path::new("/dev/shm").is_dir() {
+        let root =
+            Path::new(BUS_ROOT.as_bytes()).map_err(|e| format!("root path {BUS_ROOT}: {e}"))?;
+        config.global.set_root_path(&root);
+    }
+    config.global.node.cleanup_dead_nodes_on_creation = false;
+    Ok(config)
+}
+
+/// Whether no node (alive, dead or unreadable) of the run with this config exists.
+fn run_is_empty(config: &Config) -> bool {
+    let mut any = false;
+    let listed = Node::<ipc::Service>::list(config, |_| {
+        any = true;
+        CallbackProgression::Stop
+    });
+    listed.is_ok() && !any
+}
+
+/// Removes the run's global management segment (a 16-byte node counter iceoryx2 never removes)
+/// once no node of the run is left. Harmless if a node is being created at the same time: node
+/// ids also hold the process id and creation time.
+fn tidy_run(config: &Config) {
+    if run_is_empty(config) {
+        // SAFETY: no node of this run exists (see above).
+        let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(config) };
+    }
+}
+
+/// What [`sweep_dead_runs`] did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct Sweep {
+    /// Runs (file prefixes) looked at.
+    pub runs: usize,
+    /// Dead nodes whose resources were removed.
+    pub dead_nodes: u64,
+}
+
+/// Removes what dead processes of any run left behind (a run whose processes were all
+/// `kill -9`ed is never opened again, so nothing else would). Best effort: looks for this
+/// crate's prefixes (`ca_…`) under [`BUS_ROOT`]`/nodes` and in `/dev/shm`, sweeps each run's dead
+/// nodes, and removes a run's last leftover once it has no node. Live runs are not disturbed.
+pub fn sweep_dead_runs() -> Sweep {
+    let mut prefixes = std::collections::BTreeSet::new();
+    let nodes_dir = std::path::Path::new(BUS_ROOT).join("nodes");
+    for name in dir_names(&nodes_dir) {
+        // "<prefix><node id digits>.node_monitor"
+        if let Some(stem) = name.strip_suffix(".node_monitor") {
+            if let Some((head, id)) = stem.rsplit_once('_') {
+                if !id.is_empty() && id.bytes().all(|b| b.is_ascii_digit()) {
+                    prefixes.insert(format!("{head}_"));
+                }
+            }
+        }
+    }
+    for name in dir_names(std::path::Path::new("/dev/shm")) {
+        // "<prefix><40 hex>_node.<version>.global_mgmt"
+        if name.ends_with(".global_mgmt") {
+            if let Some(p) = name.rfind("_node.") {
+                if p >= 40 && name.is_char_boundary(p - 40) {
+                    prefixes.insert(name[..p - 40].to_string());
+                }
+            }
+        }
+    }
+    let mut sweep = Sweep::default();
+    for prefix in prefixes {
+        if !prefix.starts_with("ca_") || !prefix.ends_with('_') {
+            continue;
+        }
+        let Ok(config) = run_config(&prefix) else {
+            continue;
+        };
+        sweep.runs += 1;
+        if !run_is_empty(&config) {
+            if let Ok(node) = NodeBuilder::new().config(&config).create::<ipc::Service>() {
+                sweep.dead_nodes += node.try_cleanup_dead_nodes().cleanups;
+            }
+        }
+        tidy_run(&config);
+    }
+    sweep
+}
+
+fn dir_names(dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_dir(dir)
+        .map(|entries| {
+            entries
+                .filter_map(|e| e.ok()?.file_name().into_string().ok())
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// One process's connection to the bus of a run: an iceoryx2 node with the run's prefix.
+///
+/// Ports ([`Publisher`], [`Subscriber`]) keep what they need alive and may outlive the `Bus`.
+pub struct Bus {
+    node: ManuallyDrop<Node<ipc::Service>>,
+    config: Config,
+    run_id: String,
+    cleaned: u64,
+}
+
+impl core::fmt::Debug for Bus {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Bus")
+            .field("run_id", &self.run_id)
+            .field("node", &self.node.name().as_str())
+            .finish()
+    }
+}
+
+impl Drop for Bus {
+    /// Drops the node; the last node of a run also removes the run's last leftover file.
+    fn drop(&mut self) {
+        // SAFETY: the node is not used after this.
+        unsafe { ManuallyDrop::drop(&mut self.node) };
+        tidy_run(&self.config);
+    }
+}
+
+impl Bus {
+    /// Opens the bus of run `run_id` as node `node_name` (e.g. the process name).
+    ///
+    /// The node's config has `global.prefix` = [`run_prefix`]`(run_id)` and its root path on
+    /// tmpfs ([`BUS_ROOT`]); no iceoryx2 config file is read. Resources left by dead nodes of the
+    /// same run (a `kill -9`ed process) are removed first ([`Bus::cleaned_dead_nodes`]); those of
+    /// other, finished runs only by [`sweep_dead_runs`].
+    /// It also installs iceoryx2's signal capture, so from here on SIGINT and SIGTERM no longer
+    /// kill the process but end waits: see [`crate::stop_requested`]. (iceoryx2 captures the
+    /// other non-fatal signals too: SIGQUIT, SIGTSTP, SIGUSR1, SIGABRT, SIGCONT, … are then only
+    /// recorded, not acted on.)
+    pub fn open(run_id: &str, node_name: &str) -> Result<Bus, BusError> {
+        if run_id.is_empty() {
+            return Err(BusError::InvalidName {
+                what: "run id",
+                value: run_id.into(),
+                reason: "it is empty".into(),
+            });
+        }
+        let name = NodeName::new(node_name).map_err(|e| BusError::InvalidName {
+            what: "node name",
+            value: node_name.into(),
+            reason: e.to_string(),
+        })?;
+        let config = run_config(&run_prefix(run_id)).map_err(|reason| BusError::InvalidName {
+            what: "run id",
+            value: run_id.into(),
+            reason,
+        })?;
+        let node = NodeBuilder::new()
+            .name(&name)
+            .config(&config)
+            .create::<ipc::Service>()
+            .map_err(|e| BusError::Node {
+                run_id: run_id.into(),
+                reason: e.to_string(),
+            })?;
+        let cleaned = node.try_cleanup_dead_nodes().cleanups;
+        // The first signal query installs iceoryx2's SIGINT/SIGTERM capture (and consumes
+        // nothing that matters: no signal can have been captured before it).
+        if let Err(NodeWaitFailure::TerminationRequest) = node.wait(Duration::ZERO) {
+            latch_stop();
+        }
+        Ok(Bus {
+            node: ManuallyDrop::new(node),
+            config,
+            run_id: run_id.into(),
+            cleaned,
+        })
+    }
+
+    /// The run id this bus was opened with.
+    pub fn run_id(&self) -> &str {
+        &self.run_id
+    }
+
+    /// The node name this bus was opened with.
+    pub fn node_name(&self) -> &str {
+        self.node.name().as_str()
+    }
+
+    /// How many dead nodes of this run were cleaned up by the sweep at open.
+    pub fn cleaned_dead_nodes(&self) -> u64 {
+        self.cleaned
+    }
+
+    /// The iceoryx2 node, for what this crate does not wrap.
+    pub fn node(&self) -> &Node<ipc::Service> {
+        &self.node
+    }
+
+    /// Sleeps for `d` unless SIGINT/SIGTERM arrives; returns false once a stop was requested
+    /// (then at once, on every later call too).
+    pub fn sleep(&self, d: Duration) -> bool {
+        if stop_latched() {
+            return false;
+        }
+        match self.node.wait(d) {
+            Ok(()) => true,
+            // Woken by some signal: was it a termination request?
+            Err(NodeWaitFailure::Interrupt) => match self.node.wait(Duration::ZERO) {
+                Err(NodeWaitFailure::TerminationRequest) => {
+                    latch_stop();
+                    false
+                }
+                _ => true,
+            },
+            Err(NodeWaitFailure::TerminationRequest) => {
+                latch_stop();
+                false
+            }
+        }
+    }
+
+    /// Whether SIGINT/SIGTERM has been received (checked now, and latched once seen).
+    pub fn stop_requested(&self) -> bool {
+        !self.sleep(Duration::ZERO)
+    }
+
+    /// A publisher of `T` on `stream` (which must be `T::STREAM`): opens or creates the stream's
+    /// pub/sub and event services.
+    pub fn publisher<T: Sample>(&self, stream: Stream) -> Result<Publisher<T>, BusError> {
+        let (pubsub, event) = self.services::<T>(stream)?;
+        let port = pubsub
+            .publisher_builder()
+            .create()
+            .map_err(|e| port_err("publisher", stream, e))?;
+        let notifier = event
+            .notifier_builder()
+            .create()
+            .map_err(|e| port_err("notifier", stream, e))?;
+        Ok(Publisher {
+            port,
+            notifier,
+            stream,
+            next_seq: 0,
+        })
+    }
+
+    /// A subscriber of `T` on `stream` with a buffer of [`DEFAULT_BUFFER`] samples.
+    pub fn subscriber<T: Sample>(&self, stream: Stream) -> Result<Subscriber<T>, BusError> {
+        self.subscriber_with_buffer(stream, DEFAULT_BUFFER)
+    }
+
+    /// A subscriber of `T` on `stream` with a buffer of `buffer` samples (1..=[`MAX_BUFFER`]).
+    /// When the buffer is full the oldest unread sample is overwritten (counted by
+    /// [`Subscriber::gaps`]); the publisher never blocks.
+    pub fn subscriber_with_buffer<T: Sample>(
+        &self,
+        stream: Stream,
+        buffer: usize,
+    ) -> Result<Subscriber<T>, BusError> {
+        let (pubsub, event) = self.services::<T>(stream)?;
+        let port = pubsub
+            .subscriber_builder()
+            .buffer_size(buffer.clamp(1, MAX_BUFFER))
+            .create()
+            .map_err(|e| port_err("subscriber", stream, e))?;
+        let listener = event
+            .listener_builder()
+            .create()
+            .map_err(|e| port_err("listener", stream, e))?;
+        Ok(Subscriber {
+            port,
+            listener,
+            stream,
+            last: Cell::new([None; TRACKED]),
+            next_slot: Cell::new(0),
+            received: Cell::new(0),
+            gaps: Cell::new(0),
+            errors: Cell::new(0),
+            _t: PhantomData,
+        })
+    }
+
+    #[allow(clippy::type_complexity)]
+    fn services<T: Sample>(
+        &self,
+        stream: Stream,
+    ) -> Result<
+        (
+            iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
+            iceoryx2::service::port_factory::event::PortFactory<ipc::Service>,
+        ),
+        BusError,
+    > {
+        if T::STREAM != stream {
+            return Err(BusError::WrongStream {
+                type_name: core::any::type_name::<T>(),
+                expected: T::STREAM,
+                asked: stream,
+            });
+        }
+        let name = ServiceName::new(stream.topic()).map_err(|e| BusError::Service {
+            stream,
+            reason: e.to_string(),
+        })?;
+        let pubsub = self
+            .node
+            .service_builder(&name)
+            .publish_subscribe::<T>()
+            .history_size(HISTORY)
+            .subscriber_max_buffer_size(MAX_BUFFER)
+            .max_subscribers(MAX_SUBSCRIBERS)
+            .max_publishers(MAX_PUBLISHERS)
+            .max_nodes(MAX_NODES)
+            .enable_safe_overflow(true)
+            .open_or_create()
+            .map_err(|e| BusError::Service {
+                stream,
+                reason: e.to_string(),
+            })?;
+        let event = self
+            .node
+            .service_builder(&name)
+            .event()
+            .max_listeners(MAX_SUBSCRIBERS)
+            .max_notifiers(MAX_PUBLISHERS)
+            .max_nodes(MAX_NODES)
+            .open_or_create()
+            .map_err(|e| BusError::Service {
+                stream,
+                reason: format!("event service: {e}"),
+            })?;
+        Ok((pubsub, event))
+    }
+}
+
+fn port_err(port: &'static str, stream: Stream, e: impl core::fmt::Display) -> BusError {
+    BusError::Port {
+        port,
+        stream,
+        reason: e.to_string(),
+    }
+}
+
+fn io_err(op: &'static str, stream: Stream, e: impl core::fmt::Display) -> BusError {
+    BusError::Io {
+        op,
+        stream,
+        reason: e.to_string(),
+    }
+}
+
+/// Publishes `T` on its stream: numbers the samples, stamps the wall clock, sends and wakes the
+/// subscribers' listeners.
+///
+/// Samples live in the publisher's shared memory: a subscriber that has not received (called
+/// `try_recv`) since this publisher appeared loses its samples when the publisher is dropped.
+/// A process that sends a last sample before exiting should give its readers time to take it.
+pub struct Publisher<T: Sample> {
+    port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
+    notifier: Notifier<ipc::Service>,
+    stream: Stream,
+    next_seq: u64,
+}
+
+impl<T: Sample> core::fmt::Debug for Publisher<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Publisher")
+            .field("stream", &self.stream)
+            .field("next_seq", &self.next_seq)
+            .finish()
+    }
+}
+
+impl<T: Sample> Publisher<T> {
+    /// Loans a zeroed sample in shared memory, lets `fill` write it (everything but `seq` and
+    /// `publish_time`, which are set afterwards), sends it and notifies the listeners.
+    /// Returns the sample's `seq` (0, 1, 2, … on this publisher).
+    pub fn publish(&mut self, fill: impl FnOnce(&mut T)) -> Result<u64, BusError> {
+        let seq = self.next_seq;
+        let stream = self.stream;
+        let mut sample = self
+            .port
+            .loan_uninit()
+            .map_err(|e| io_err("loan", stream, e))?
+            .write_payload(T::zeroed());
+        let payload = sample.payload_mut();
+        fill(payload);
+        payload.set_header(seq, Time::now());
+        sample.send().map_err(|e| io_err("send", stream, e))?;
+        self.next_seq += 1;
+        self.notifier
+            .notify()
+            .map_err(|e| io_err("notify", stream, e))?;
+        Ok(seq)
+    }
+
+    /// Sends a copy of `sample` with `seq` and `publish_time` set, then notifies; returns the seq.
+    pub fn send(&mut self, sample: &T) -> Result<u64, BusError> {
+        self.publish(|s| *s = *sample)
+    }
+
+    /// The `seq` the next sample will get (= samples sent so far).
+    pub fn next_seq(&self) -> u64 {
+        self.next_seq
+    }
+
+    /// The stream published on.
+    pub fn stream(&self) -> Stream {
+        self.stream
+    }
+
+    /// Connects subscribers that appeared since the last send and delivers them the history
+    /// (the latest sample). Sending does this too; a publisher that sends rarely should call it
+    /// periodically so late subscribers are served.
+    pub fn update_connections(&self) -> Result<(), BusError> {
+        self.port
+            .update_connections()
+            .map_err(|e| io_err("update connections", self.stream, e))
+    }
+}
+
+/// Publishers whose last seq a subscriber remembers, for gap counting.
+const TRACKED: usize = 8;
+
+/// Receives `T` from its stream by copy, counting samples and the gaps in their `seq`.
+///
+/// Gaps are counted per publisher: after the first sample seen from a publisher, every `seq`
+/// skipped is one lost sample (a full buffer overwrote it). A `seq` that goes back (a restarted
+/// publisher) starts over without counting.
+pub struct Subscriber<T: Sample> {
+    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    stream: Stream,
+    last: Cell<[Option<(UniquePublisherId, u64)>; TRACKED]>,
+    next_slot: Cell<usize>,
+    received: Cell<u64>,
+    gaps: Cell<u64>,
+    errors: Cell<u64>,
+    _t: PhantomData<T>,
+}
+
+impl<T: Sample> core::fmt::Debug for Subscriber<T> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Subscriber")
+            .field("stream", &self.stream)
+            .field("received", &self.received.get())
+            .field("gaps", &self.gaps.get())
+            .finish()
+    }
+}
+
+impl<T: Sample> Subscriber<T> {
+    /// The oldest unread sample, copied out, or `None` if there is none. A receive error is
+    /// counted in [`Subscriber::errors`] and reads as `None`; use [`Subscriber::recv`] to see it.
+    pub fn try_recv(&self) -> Option<T> {
+        match self.recv() {
+            Ok(s) => s,
+            Err(_) => {
+                self.errors.set(self.errors.get() + 1);
+                None
+            }
+        }
+    }
+
+    /// The oldest unread sample, copied out, `Ok(None)` if there is none.
+    pub fn recv(&self) -> Result<Option<T>, BusError> {
+        let Some(sample) = self
+            .port
+            .receive()
+            .map_err(|e| io_err("receive", self.stream, e))?
+        else {
+            return Ok(None);
+        };
+        let value = *sample.payload();
+        self.count(sample.origin(), value.seq());
+        Ok(Some(value))
+    }
+
+    /// Reads everything unread and returns the newest sample, if any.
+    pub fn latest(&self) -> Option<T> {
+        let mut last = None;
+        while let Some(s) = self.try_recv() {
+            last = Some(s);
+        }
+        last
+    }
+
+    fn count(&self, origin: UniquePublisherId, seq: u64) {
+        self.received.set(self.received.get() + 1);
+        let mut last = self.last.get();
+        if let Some(entry) = last.iter_mut().flatten().find(|(id, _)| *id == origin) {
+            if seq > entry.1 {
+                self.gaps.set(self.gaps.get() + (seq - entry.1 - 1));
+            }
+            entry.1 = seq;
+        } else {
+            let slot = self.next_slot.get();
+            last[slot] = Some((origin, seq));
+            self.next_slot.set((slot + 1) % TRACKED);
+        }
+        self.last.set(last);
+    }
+
+    /// Samples received so far.
+    pub fn received(&self) -> u64 {
+        self.received.get()
+    }
+
+    /// Samples lost so far (skipped `seq`s after the first sample of each publisher).
+    pub fn gaps(&self) -> u64 {
+        self.gaps.get()
+    }
+
+    /// Receive errors swallowed by [`Subscriber::try_recv`] so far.
+    pub fn errors(&self) -> u64 {
+        self.errors.get()
+    }
+
+    /// The stream subscribed to.
+    pub fn stream(&self) -> Stream {
+        self.stream
+    }
+
+    /// The buffer size (samples).
+    pub fn buffer_size(&self) -> usize {
+        self.port.buffer_size()
+    }
+
+    /// The listener of the stream's event service, woken by every publish: attach it to an
+    /// iceoryx2 `WaitSet` (or use [`crate::Waiter`]). After it fires, consume its notifications
+    /// ([`Subscriber::clear_wakeups`]) or the WaitSet fires again at once.
+    pub fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+
+    /// Consumes the pending notifications of the listener without blocking; returns how many.
+    pub fn clear_wakeups(&self) -> u64 {
+        self.listener.try_wait(|_| {}).unwrap_or(0)
+    }
+}

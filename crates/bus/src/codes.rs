@@ -1,0 +1,272 @@
+//! The codes carried as `u32` in [`crate::Status`] and [`crate::CableState`]: which process, in
+//! which state, with which fault. Codes are stable: they are recorded, never renumber them.
+
+/// A process of the arm's software, as carried in [`crate::Status::process`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u32)]
+pub enum Process {
+    /// The launcher: starts, watches and stops the others.
+    Launcher = 1,
+    /// The trajectory planner (publishes [`crate::JointTarget`]).
+    Planner = 2,
+    /// The decoupler (publishes [`crate::CableCommand`] and [`crate::JointEstimate`]).
+    Decoupler = 3,
+    /// The simulated cable drives (publishes [`crate::CableState`]).
+    DriverSim = 4,
+    /// The monitor and recorder.
+    Monitor = 5,
+}
+
+impl Process {
+    /// Every process, by code.
+    pub const ALL: [Process; 5] = [
+        Process::Launcher,
+        Process::Planner,
+        Process::Decoupler,
+        Process::DriverSim,
+        Process::Monitor,
+    ];
+
+    /// The `u32` code.
+    pub const fn code(self) -> u32 {
+        self as u32
+    }
+
+    /// The process with this code, if any.
+    pub const fn from_code(code: u32) -> Option<Process> {
+        match code {
+            1 => Some(Process::Launcher),
+            2 => Some(Process::Planner),
+            3 => Some(Process::Decoupler),
+            4 => Some(Process::DriverSim),
+            5 => Some(Process::Monitor),
+            _ => None,
+        }
+    }
+
+    /// Its name, also its subcommand and node name (e.g. `driver-sim`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            Process::Launcher => "launcher",
+            Process::Planner => "planner",
+            Process::Decoupler => "decoupler",
+            Process::DriverSim => "driver-sim",
+            Process::Monitor => "monitor",
+        }
+    }
+}
+
+impl From<Process> for u32 {
+    fn from(p: Process) -> u32 {
+        p.code()
+    }
+}
+
+impl TryFrom<u32> for Process {
+    type Error = u32;
+    /// The process with this code; the unknown code back as the error.
+    fn try_from(code: u32) -> Result<Process, u32> {
+        Process::from_code(code).ok_or(code)
+    }
+}
+
+impl core::fmt::Display for Process {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The state of a process, as carried in [`crate::Status::state`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u32)]
+pub enum ProcessState {
+    /// Opening the bus, waiting for its inputs.
+    Starting = 1,
+    /// Doing its work.
+    Running = 2,
+    /// Asked to stop (signal or end of mission), finishing.
+    Stopping = 3,
+    /// Stopped cleanly; the last status it sends.
+    Stopped = 4,
+    /// Stopped on a fault ([`crate::Status::fault`] says which).
+    Fault = 5,
+}
+
+impl ProcessState {
+    /// The `u32` code.
+    pub const fn code(self) -> u32 {
+        self as u32
+    }
+
+    /// The state with this code, if any.
+    pub const fn from_code(code: u32) -> Option<ProcessState> {
+        match code {
+            1 => Some(ProcessState::Starting),
+            2 => Some(ProcessState::Running),
+            3 => Some(ProcessState::Stopping),
+            4 => Some(ProcessState::Stopped),
+            5 => Some(ProcessState::Fault),
+            _ => None,
+        }
+    }
+
+    /// Its name in lower case (e.g. `running`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            ProcessState::Starting => "starting",
+            ProcessState::Running => "running",
+            ProcessState::Stopping => "stopping",
+            ProcessState::Stopped => "stopped",
+            ProcessState::Fault => "fault",
+        }
+    }
+}
+
+impl From<ProcessState> for u32 {
+    fn from(s: ProcessState) -> u32 {
+        s.code()
+    }
+}
+
+impl TryFrom<u32> for ProcessState {
+    type Error = u32;
+    /// The state with this code; the unknown code back as the error.
+    fn try_from(code: u32) -> Result<ProcessState, u32> {
+        ProcessState::from_code(code).ok_or(code)
+    }
+}
+
+impl core::fmt::Display for ProcessState {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Fault codes of [`crate::Status::fault`] (0 = none), with what `detail` and `value` carry.
+pub mod fault {
+    /// No fault.
+    pub const NONE: u32 = 0;
+    /// A joint target was rejected: a non-finite number. `detail` = 1-based angle number (0 for
+    /// the tip target).
+    pub const TARGET_NON_FINITE: u32 = 1;
+    /// A joint target was rejected: an angle beyond its joint limit. `detail` = 1-based angle
+    /// number, `value` = the angle (rad).
+    pub const TARGET_BEYOND_LIMIT: u32 = 2;
+    /// A joint target was rejected: its cables would move faster than the drives can follow.
+    /// `detail` = 1-based cable number, `value` = the cable speed asked for (m/s).
+    pub const TARGET_TOO_FAST: u32 = 3;
+    /// An input went stale: no fresh sample within the watchdog time. `detail` = index of the
+    /// silent stream in [`crate::Stream::ALL`], `value` = time since the last one (s).
+    pub const WATCHDOG: u32 = 4;
+    /// The decoupling solve failed (cables no pose can produce). `detail` = 1-based joint number,
+    /// `value` = the misfit (m).
+    pub const DECOUPLING_FAILED: u32 = 5;
+    /// A child process died. `detail` = its [`crate::Process`] code, `value` = its exit code, or
+    /// minus the signal number that killed it.
+    pub const CHILD_DIED: u32 = 6;
+    /// The drives report a fault. `detail` = the [`crate::CableState::faults`] bits
+    /// ([`crate::cable_fault`]).
+    pub const DRIVE_FAULT: u32 = 7;
+    /// The body came closer to an obstacle than allowed. `value` = the clearance (m).
+    pub const CLEARANCE: u32 = 8;
+    /// The tip strayed too far from its target. `value` = the tip error (m).
+    pub const TRACKING: u32 = 9;
+    /// Samples were lost on an input (sequence gaps). `detail` = index of the stream in
+    /// [`crate::Stream::ALL`], `value` = samples lost.
+    pub const SAMPLES_LOST: u32 = 10;
+    /// Startup failed (bus, configuration, plan). No detail.
+    pub const STARTUP_FAILED: u32 = 11;
+    /// An internal error (a bug). No detail.
+    pub const INTERNAL: u32 = 12;
+
+    /// Every code with its name, in code order.
+    pub const ALL: [(u32, &str); 13] = [
+        (NONE, "none"),
+        (TARGET_NON_FINITE, "target non-finite"),
+        (TARGET_BEYOND_LIMIT, "target beyond joint limit"),
+        (TARGET_TOO_FAST, "target too fast for the drives"),
+        (WATCHDOG, "watchdog"),
+        (DECOUPLING_FAILED, "decoupling failed"),
+        (CHILD_DIED, "child died"),
+        (DRIVE_FAULT, "drive fault"),
+        (CLEARANCE, "clearance"),
+        (TRACKING, "tracking"),
+        (SAMPLES_LOST, "samples lost"),
+        (STARTUP_FAILED, "startup failed"),
+        (INTERNAL, "internal error"),
+    ];
+
+    /// The name of a fault code (`"unknown"` for a code not listed).
+    pub fn name(code: u32) -> &'static str {
+        ALL.iter()
+            .find(|(c, _)| *c == code)
+            .map_or("unknown", |(_, n)| n)
+    }
+}
+
+/// Fault bits of [`crate::CableState::faults`] (0 = none; several may be set).
+pub mod cable_fault {
+    /// A cable reached its stroke limit (commanded ΔL beyond the drive's travel).
+    pub const STROKE_LIMIT: u32 = 1 << 0;
+    /// A cable's commanded speed exceeded the drive's speed limit (clipped).
+    pub const SPEED_LIMIT: u32 = 1 << 1;
+    /// A cable's acceleration exceeded the drive's acceleration limit (clipped).
+    pub const ACCEL_LIMIT: u32 = 1 << 2;
+    /// Slack: a cable's tension fell below the alarm level.
+    pub const SLACK: u32 = 1 << 3;
+    /// Watchdog: no fresh [`crate::CableCommand`] for 50 ms; the drives hold position.
+    pub const WATCHDOG: u32 = 1 << 4;
+
+    /// The drives' watchdog time: a command older than this trips [`WATCHDOG`] (s).
+    pub const WATCHDOG_TIMEOUT_S: f64 = 0.050;
+
+    /// Every bit with its name, lowest bit first.
+    pub const ALL: [(u32, &str); 5] = [
+        (STROKE_LIMIT, "stroke limit"),
+        (SPEED_LIMIT, "speed limit"),
+        (ACCEL_LIMIT, "acceleration limit"),
+        (SLACK, "slack"),
+        (WATCHDOG, "watchdog"),
+    ];
+
+    /// The names of the bits set in `bits`, lowest bit first (unknown bits are skipped).
+    pub fn names(bits: u32) -> impl Iterator<Item = &'static str> {
+        ALL.into_iter()
+            .filter(move |(b, _)| bits & b != 0)
+            .map(|(_, n)| n)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn codes_round_trip() {
+        for p in Process::ALL {
+            assert_eq!(Process::try_from(u32::from(p)), Ok(p));
+        }
+        assert_eq!(Process::try_from(0), Err(0));
+        for c in 1..=5 {
+            assert_eq!(ProcessState::from_code(c).map(u32::from), Some(c));
+        }
+        assert_eq!(ProcessState::try_from(6), Err(6));
+    }
+
+    #[test]
+    fn fault_names() {
+        for (i, (code, _)) in fault::ALL.iter().enumerate() {
+            assert_eq!(*code as usize, i);
+        }
+        assert_eq!(fault::name(fault::CHILD_DIED), "child died");
+        assert_eq!(fault::name(999), "unknown");
+        let names: Vec<_> =
+            cable_fault::names(cable_fault::SLACK | cable_fault::STROKE_LIMIT).collect();
+        assert_eq!(names, ["stroke limit", "slack"]);
+        let all = cable_fault::ALL.iter().fold(0, |a, (b, _)| {
+            assert_eq!(a & b, 0);
+            a | b
+        });
+        assert_eq!(all, 0b1_1111);
+    }
+}

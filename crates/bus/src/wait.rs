@@ -1,0 +1,252 @@
+//! Waiting on several subscribers at once with an iceoryx2 `WaitSet`, with per-subscriber
+//! deadlines and a periodic tick; SIGINT and SIGTERM end every wait.
+
+use core::ops::ControlFlow;
+use core::sync::atomic::{AtomicBool, Ordering};
+use core::time::Duration;
+use std::time::Instant;
+
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::{
+    ipc, CallbackProgression, WaitSet, WaitSetAttachmentId, WaitSetBuilder, WaitSetGuard,
+};
+use iceoryx2::waitset::WaitSetRunResult;
+
+use crate::bus::{BusError, Subscriber};
+use crate::samples::Sample;
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+pub(crate) fn latch_stop() {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+pub(crate) fn stop_latched() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+/// Whether SIGINT or SIGTERM has been seen by any wait of this process ([`Waiter`],
+/// [`wait_any`], [`crate::Bus::sleep`], [`crate::Bus::stop_requested`]). Latched: once true it
+/// stays true, and every later wait returns at once. (iceoryx2 consumes a signal when it reports
+/// it, so this flag is what lets several loops in one process all see it.)
+pub fn stop_requested() -> bool {
+    stop_latched()
+}
+
+/// Anything with a listener a [`Waiter`] can wait on (every [`Subscriber`]).
+pub trait Listens {
+    /// The listener woken by each publish on the stream.
+    fn listener(&self) -> &Listener<ipc::Service>;
+}
+
+impl<T: Sample> Listens for Subscriber<T> {
+    fn listener(&self) -> &Listener<ipc::Service> {
+        Subscriber::listener(self)
+    }
+}
+
+/// What woke a [`Waiter`]; indices are those returned by [`Waiter::watch`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Wake {
+    /// Subscriber `i` has new data (its notifications are already consumed: read it with
+    /// `try_recv` until `None`).
+    Data(usize),
+    /// Subscriber `i` got nothing within its deadline.
+    Missed(usize),
+    /// The interval elapsed.
+    Tick,
+}
+
+/// Why [`Waiter::run`] returned.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ended {
+    /// SIGINT or SIGTERM was received (see [`stop_requested`]).
+    Signal,
+    /// The callback returned `ControlFlow::Break`.
+    Stopped,
+}
+
+/// What one [`Waiter::wait`] saw.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum WaitOutcome {
+    /// These fired (at least one).
+    Woke(Vec<Wake>),
+    /// Nothing fired within the timeout.
+    Timeout,
+    /// SIGINT or SIGTERM was received (see [`stop_requested`]).
+    Signal,
+}
+
+/// Waits on several subscribers' listeners, optional per-subscriber deadlines and an optional
+/// interval, in one iceoryx2 `WaitSet`. Borrows the subscribers, which stay usable (`try_recv`
+/// takes `&self`), so the callback of [`Waiter::run`] can read them.
+pub struct Waiter<'a> {
+    waitset: WaitSet<ipc::Service>,
+    watched: Vec<(&'a dyn Listens, Option<Duration>)>,
+    interval: Option<Duration>,
+}
+
+impl core::fmt::Debug for Waiter<'_> {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_struct("Waiter")
+            .field("watched", &self.watched.len())
+            .field("interval", &self.interval)
+            .finish()
+    }
+}
+
+struct Attached<'w, 'a> {
+    subs: Vec<WaitSetGuard<'w, 'a, ipc::Service>>,
+    tick: Option<WaitSetGuard<'w, 'static, ipc::Service>>,
+}
+
+impl<'a> Waiter<'a> {
+    /// An empty waiter (with iceoryx2's SIGINT/SIGTERM handling).
+    pub fn new() -> Result<Waiter<'a>, BusError> {
+        let waitset = WaitSetBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| BusError::Wait(e.to_string()))?;
+        Ok(Waiter {
+            waitset,
+            watched: Vec::new(),
+            interval: None,
+        })
+    }
+
+    /// Wakes on every publish to `sub`; returns its index for [`Wake::Data`].
+    pub fn watch(&mut self, sub: &'a dyn Listens) -> usize {
+        self.watched.push((sub, None));
+        self.watched.len() - 1
+    }
+
+    /// Like [`Waiter::watch`], and also wakes with [`Wake::Missed`] when `sub` has had no
+    /// publish for `deadline` (restarted by every publish and every miss).
+    pub fn watch_with_deadline(&mut self, sub: &'a dyn Listens, deadline: Duration) -> usize {
+        self.watched.push((sub, Some(deadline)));
+        self.watched.len() - 1
+    }
+
+    /// Also wakes with [`Wake::Tick`] every `period`.
+    pub fn set_interval(&mut self, period: Duration) {
+        self.interval = Some(period);
+    }
+
+    fn attach(&self) -> Result<Attached<'_, 'a>, BusError> {
+        let err = |e: iceoryx2::waitset::WaitSetAttachmentError| BusError::Wait(e.to_string());
+        let mut subs = Vec::with_capacity(self.watched.len());
+        for (sub, deadline) in &self.watched {
+            let guard = match deadline {
+                Some(d) => self.waitset.attach_deadline(sub.listener(), *d),
+                None => self.waitset.attach_notification(sub.listener()),
+            }
+            .map_err(err)?;
+            subs.push(guard);
+        }
+        let tick = match self.interval {
+            Some(p) => Some(self.waitset.attach_interval(p).map_err(err)?),
+            None => None,
+        };
+        Ok(Attached { subs, tick })
+    }
+
+    /// Which attachment `id` is; consumes a subscriber's pending notifications.
+    fn classify(
+        &self,
+        at: &Attached<'_, 'a>,
+        id: &WaitSetAttachmentId<ipc::Service>,
+    ) -> Option<Wake> {
+        for (i, g) in at.subs.iter().enumerate() {
+            if id.has_event_from(g) {
+                // Consume the notifications, or the WaitSet fires again at once.
+                let _ = self.watched[i].0.listener().try_wait(|_| {});
+                return Some(Wake::Data(i));
+            }
+            if id.has_missed_deadline(g) {
+                return Some(Wake::Missed(i));
+            }
+        }
+        match &at.tick {
+            Some(t) if id.has_event_from(t) => Some(Wake::Tick),
+            _ => None,
+        }
+    }
+
+    /// Calls `on_wake` for everything that fires until it returns `ControlFlow::Break(())`
+    /// ([`Ended::Stopped`]) or SIGINT/SIGTERM arrives ([`Ended::Signal`]). A signal caught by a
+    /// thread other than the waiting one is seen at the next wake-up: with an interval set it
+    /// ends the loop within one period.
+    pub fn run(&self, mut on_wake: impl FnMut(Wake) -> ControlFlow<()>) -> Result<Ended, BusError> {
+        if stop_latched() {
+            return Ok(Ended::Signal);
+        }
+        if self.watched.is_empty() && self.interval.is_none() {
+            return Err(BusError::Wait("nothing to wait on".into()));
+        }
+        let at = self.attach()?;
+        let mut callback = |id: WaitSetAttachmentId<ipc::Service>| match self.classify(&at, &id) {
+            Some(w) if on_wake(w).is_break() => CallbackProgression::Stop,
+            _ => CallbackProgression::Continue,
+        };
+        loop {
+            match self.waitset.wait_and_process_once(&mut callback) {
+                // Interrupt: some signal cut the wait short; the next round's check tells
+                // whether it was a termination request.
+                Ok(WaitSetRunResult::AllEventsHandled | WaitSetRunResult::Interrupt) => {}
+                Ok(WaitSetRunResult::StopRequest) => return Ok(Ended::Stopped),
+                Ok(WaitSetRunResult::TerminationRequest) => {
+                    latch_stop();
+                    return Ok(Ended::Signal);
+                }
+                Err(e) => return Err(BusError::Wait(e.to_string())),
+            }
+        }
+    }
+
+    /// Waits until something fires, `timeout` passes, or SIGINT/SIGTERM arrives. Deadlines and
+    /// the interval count from the start of this call.
+    pub fn wait(&self, timeout: Duration) -> Result<WaitOutcome, BusError> {
+        if stop_latched() {
+            return Ok(WaitOutcome::Signal);
+        }
+        if self.watched.is_empty() && self.interval.is_none() {
+            return Err(BusError::Wait("nothing to wait on".into()));
+        }
+        let end = Instant::now().checked_add(timeout);
+        let at = self.attach()?;
+        let mut woke = Vec::new();
+        loop {
+            let left = end.map_or(Duration::MAX, |e| {
+                e.saturating_duration_since(Instant::now())
+            });
+            let result = self.waitset.wait_and_process_once_with_timeout(
+                |id| {
+                    if let Some(w) = self.classify(&at, &id) {
+                        woke.push(w);
+                    }
+                    CallbackProgression::Continue
+                },
+                left,
+            );
+            match result {
+                Ok(WaitSetRunResult::TerminationRequest) => {
+                    latch_stop();
+                    return Ok(WaitOutcome::Signal);
+                }
+                Ok(_) if !woke.is_empty() => return Ok(WaitOutcome::Woke(woke)),
+                Ok(_) if left.is_zero() => return Ok(WaitOutcome::Timeout),
+                Ok(_) => {}
+                Err(e) => return Err(BusError::Wait(e.to_string())),
+            }
+        }
+    }
+}
+
+/// Waits until one of `subs` gets data, `timeout` passes, or SIGINT/SIGTERM arrives; the
+/// indices in [`WaitOutcome::Woke`] are positions in `subs`.
+pub fn wait_any(subs: &[&dyn Listens], timeout: Duration) -> Result<WaitOutcome, BusError> {
+    let mut waiter = Waiter::new()?;
+    for s in subs {
+        waiter.watch(*s);
+    }
+    waiter.wait(timeout)
+}
