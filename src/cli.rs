@@ -37,16 +37,36 @@ enum Command {
     Kin(crate::kin::KinArgs),
     /// Plan the mission offline: one CSV row per control tick and a JSON summary.
     Plan(crate::plan_cmd::PlanArgs),
-    /// Run the mission on the built-in defaults (the default with no subcommand).
-    Launch,
+    /// Start the whole process set in a fresh run, record it, and run the mission.
+    Launch(crate::launch::LaunchArgs),
     /// Run the trajectory planner process.
-    Planner,
+    Planner(PlannerArgs),
     /// Run the joint-to-cable decoupler process.
-    Decoupler,
+    Decoupler(scenario::ProcessArgs),
     /// Run the simulated cable motor driver process.
-    DriverSim,
-    /// Run a monitor that attaches to a running process set.
-    Monitor,
+    DriverSim(scenario::ProcessArgs),
+    /// Run a monitor that attaches to a running process set (and records it).
+    Monitor(MonitorCmd),
+}
+
+/// The monitor's command line.
+#[derive(Debug, clap::Args)]
+struct MonitorCmd {
+    #[command(flatten)]
+    args: monitor::MonitorArgs,
+    /// When the monitor stops, write its summary (JSON) here.
+    #[arg(long, value_name = "FILE.json")]
+    summary: Option<PathBuf>,
+}
+
+/// The planner process's command line.
+#[derive(Debug, clap::Args)]
+struct PlannerArgs {
+    #[command(flatten)]
+    args: scenario::ProcessArgs,
+    /// In lockstep, also wait for the recorder's acknowledgement of every tick.
+    #[arg(long)]
+    recorder_ack: bool,
 }
 
 /// Where a robot parameter file is named on the command line.
@@ -118,11 +138,20 @@ pub fn run() -> Result<()> {
     match cli.command {
         Some(Command::Kin(args)) => crate::kin::run(&args),
         Some(Command::Plan(args)) => crate::plan_cmd::run(&args),
-        Some(Command::Launch) | None => launch(),
-        Some(Command::Planner) => Ok(planner::run()?),
-        Some(Command::Decoupler) => Ok(decoupler::run()?),
-        Some(Command::DriverSim) => Ok(driver_sim::run()?),
-        Some(Command::Monitor) => Ok(monitor::run()?),
+        Some(Command::Launch(args)) => crate::launch::run(&args),
+        None => launch(),
+        Some(Command::Planner(a)) => Ok(planner::run_args(&a.args, a.recorder_ack)?),
+        Some(Command::Decoupler(args)) => Ok(decoupler::run_args(&args)?),
+        Some(Command::DriverSim(args)) => Ok(driver_sim::run_args(&args)?),
+        Some(Command::Monitor(m)) => {
+            let summary = monitor::run(&m.args.options()?)?;
+            if let Some(path) = &m.summary {
+                std::fs::write(path, serde_json::to_string_pretty(&summary)?).map_err(|e| {
+                    anyhow::anyhow!("cannot write --summary {}: {e}", path.display())
+                })?;
+            }
+            Ok(())
+        }
     }
 }
 

@@ -3,6 +3,7 @@
 
 mod cli;
 mod kin;
+mod launch;
 mod plan_cmd;
 mod plot;
 

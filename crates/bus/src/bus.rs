@@ -367,6 +367,7 @@ impl Bus {
             .create()
             .map_err(|e| port_err("notifier", stream, e))?;
         Ok(Publisher {
+            service: pubsub,
             port,
             notifier,
             stream,
@@ -486,6 +487,7 @@ fn io_err(op: &'static str, stream: Stream, e: impl core::fmt::Display) -> BusEr
 /// `try_recv`) since this publisher appeared loses its samples when the publisher is dropped.
 /// A process that sends a last sample before exiting should give its readers time to take it.
 pub struct Publisher<T: Sample> {
+    service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
     port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
     stream: Stream,
@@ -522,6 +524,13 @@ impl<T: Sample> Publisher<T> {
             .notify()
             .map_err(|e| io_err("notify", stream, e))?;
         Ok(seq)
+    }
+
+    /// How many subscribers the stream has now (of every process of the run), so a process can
+    /// wait for its readers before it starts sending.
+    pub fn subscribers(&self) -> usize {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        self.service.dynamic_config().number_of_subscribers()
     }
 
     /// Sends a copy of `sample` with `seq` and `publish_time` set, then notifies; returns the seq.

@@ -27,6 +27,8 @@ compile_error!(
 mod bus;
 pub mod cdr;
 pub mod codes;
+pub mod report;
+pub mod runs;
 pub mod samples;
 pub mod schema;
 mod wait;

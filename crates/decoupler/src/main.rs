@@ -1,11 +1,22 @@
 //! The decoupler process on its own; `cablearm decoupler` runs the same code.
 
-fn main() -> std::process::ExitCode {
-    match decoupler::run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+use clap::Parser;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(about = "The decoupler of a cablearm run")]
+struct Cli {
+    #[command(flatten)]
+    args: scenario::ProcessArgs,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match decoupler::run_args(&cli.args) {
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            std::process::ExitCode::FAILURE
+            ExitCode::FAILURE
         }
     }
 }

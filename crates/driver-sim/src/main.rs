@@ -1,11 +1,22 @@
 //! The driver-sim process on its own; `cablearm driver-sim` runs the same code.
 
-fn main() -> std::process::ExitCode {
-    match driver_sim::run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+use clap::Parser;
+use std::process::ExitCode;
+
+#[derive(Parser)]
+#[command(about = "The simulated cable drives of a cablearm run")]
+struct Cli {
+    #[command(flatten)]
+    args: scenario::ProcessArgs,
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match driver_sim::run_args(&cli.args) {
+        Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
-            std::process::ExitCode::FAILURE
+            ExitCode::FAILURE
         }
     }
 }

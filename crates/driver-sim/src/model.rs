@@ -8,80 +8,12 @@
 //! the stiffness times that misfit, never below zero. A watchdog holds every axis where it is
 //! when no fresh command has arrived for a while.
 
+use bus::cable_fault as faults;
 use kinematics::cables::{cables_to_joints_from, joints_to_cables, DecoupleOptions};
 use kinematics::{Angles, CableChanges, RobotParams, CABLES};
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
-use serde::{Deserialize, Serialize};
-
-/// The drives as written in a TOML file (`[drives]`), in the units of their data sheets.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct DriveConfig {
-    /// First-order lag time constant, ms.
-    pub tau_ms: f64,
-    /// Speed limit, mm/s.
-    pub max_speed_mm_s: f64,
-    /// Acceleration limit, mm/s².
-    pub max_accel_mm_s2: f64,
-    /// Stroke: every axis within ±this, mm.
-    pub stroke_mm: f64,
-    /// Encoder resolution, µm.
-    pub encoder_um: f64,
-    /// Standard deviation of the encoder noise, µm (0: off).
-    pub noise_um: f64,
-    /// Seed of the noise.
-    pub seed: u64,
-    /// Cable stiffness, N/mm.
-    pub stiffness_n_per_mm: f64,
-    /// Tension with the cable at its nominal length, N.
-    pub pretension_n: f64,
-    /// Tension below which a cable is reported slack, N.
-    pub slack_alarm_n: f64,
-    /// No fresh command for this long: hold position and report, ms.
-    pub watchdog_ms: f64,
-}
-
-impl Default for DriveConfig {
-    fn default() -> Self {
-        Self {
-            tau_ms: 10.0,
-            max_speed_mm_s: 20.0,
-            max_accel_mm_s2: 100.0,
-            stroke_mm: 60.0,
-            encoder_um: 1.0,
-            noise_um: 0.0,
-            seed: 0,
-            stiffness_n_per_mm: 20.0,
-            pretension_n: 30.0,
-            slack_alarm_n: 5.0,
-            watchdog_ms: 50.0,
-        }
-    }
-}
-
-/// Why a drive configuration was refused. One line, naming the key.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("drives: `{key}` = {value} {why}")]
-pub struct DriveConfigError {
-    pub key: &'static str,
-    pub value: f64,
-    pub why: &'static str,
-}
-
-/// Fault bits of one step (the `faults` field of the cable state).
-pub mod faults {
-    /// A command lay beyond the stroke and was clamped.
-    pub const STROKE: u32 = 1 << 0;
-    /// An axis ran at its speed limit.
-    pub const SPEED: u32 = 1 << 1;
-    /// An axis ran at its acceleration limit.
-    pub const ACCEL: u32 = 1 << 2;
-    /// A cable's tension fell below the slack alarm.
-    pub const SLACK: u32 = 1 << 3;
-    /// No fresh command within the watchdog time: holding position.
-    pub const WATCHDOG: u32 = 1 << 4;
-}
+pub use scenario::{DriveConfig, DriveConfigError};
 
 /// What the drives measure after one step, SI units.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -92,7 +24,7 @@ pub struct Measurement {
     pub rate: CableChanges,
     /// Cable tensions, N.
     pub tension: CableChanges,
-    /// [`faults`] bits.
+    /// `bus::cable_fault` bits.
     pub faults: u32,
 }
 
@@ -122,41 +54,7 @@ pub struct Drives {
 impl Drives {
     /// Validates a configuration; all axes start at rest at zero (the straight arm).
     pub fn new(robot: RobotParams, c: &DriveConfig) -> Result<Self, DriveConfigError> {
-        let positive = [
-            ("tau_ms", c.tau_ms),
-            ("max_speed_mm_s", c.max_speed_mm_s),
-            ("max_accel_mm_s2", c.max_accel_mm_s2),
-            ("stroke_mm", c.stroke_mm),
-            ("encoder_um", c.encoder_um),
-            ("stiffness_n_per_mm", c.stiffness_n_per_mm),
-            ("pretension_n", c.pretension_n),
-            ("watchdog_ms", c.watchdog_ms),
-        ];
-        for (key, value) in positive {
-            if !(value.is_finite() && value > 0.0) {
-                return Err(DriveConfigError {
-                    key,
-                    value,
-                    why: "must be a positive number",
-                });
-            }
-        }
-        for (key, value) in [("noise_um", c.noise_um), ("slack_alarm_n", c.slack_alarm_n)] {
-            if !(value.is_finite() && value >= 0.0) {
-                return Err(DriveConfigError {
-                    key,
-                    value,
-                    why: "must be zero or a positive number",
-                });
-            }
-        }
-        if c.slack_alarm_n >= c.pretension_n {
-            return Err(DriveConfigError {
-                key: "slack_alarm_n",
-                value: c.slack_alarm_n,
-                why: "must be below `pretension_n`",
-            });
-        }
+        c.validate()?;
         let noise = (c.noise_um > 0.0)
             .then(|| Normal::new(0.0, c.noise_um * 1e-6).expect("a positive, finite deviation"));
         Ok(Self {
@@ -195,7 +93,7 @@ impl Drives {
                 self.since_command = 0.0;
                 for i in 0..CABLES {
                     if c[i].abs() > self.stroke {
-                        faults |= faults::STROKE;
+                        faults |= faults::STROKE_LIMIT;
                     }
                     self.target[i] = c[i].clamp(-self.stroke, self.stroke);
                 }
@@ -216,7 +114,7 @@ impl Drives {
             let err = self.target[i] - self.pos[i];
             let want = err / self.tau;
             if want.abs() > self.vmax {
-                faults |= faults::SPEED;
+                faults |= faults::SPEED_LIMIT;
             }
             // Never faster than the speed limit, nor than the axis can brake from in time.
             let cap = self.vmax.min((2.0 * self.amax * err.abs()).sqrt());
@@ -224,7 +122,7 @@ impl Drives {
             let dv = limited - self.vel[i];
             let dv_max = self.amax * dt;
             if dv.abs() > dv_max {
-                faults |= faults::ACCEL;
+                faults |= faults::ACCEL_LIMIT;
             }
             self.vel[i] += dv.clamp(-dv_max, dv_max);
             self.pos[i] = (self.pos[i] + self.vel[i] * dt).clamp(-self.stroke, self.stroke);
@@ -310,7 +208,7 @@ mod tests {
             let a = ((m.rate - prev) / DT).abs().max();
             assert!(a <= 0.1 + 1e-9, "acceleration {a} m/s² at step {k}");
             prev = m.rate;
-            saw_speed |= m.faults & faults::SPEED != 0;
+            saw_speed |= m.faults & faults::SPEED_LIMIT != 0;
         }
         assert!(saw_speed);
         assert!((d.positions() - c).abs().max() < 1e-6);
@@ -321,7 +219,7 @@ mod tests {
         let mut d = drives();
         let c = CableChanges::from_element(0.08);
         let m = d.step(Some(&c), DT);
-        assert_ne!(m.faults & faults::STROKE, 0);
+        assert_ne!(m.faults & faults::STROKE_LIMIT, 0);
         for _ in 0..10_000 {
             d.step(Some(&c), DT);
         }

@@ -213,9 +213,13 @@ fn solve_joint_global(
         .chain([[0.0, 0.0]])
         .chain(grid.iter().flat_map(|&a| grid.iter().map(move |&b| [a, b])));
     for x0 in candidates {
-        let (x, res) = solve_joint(target, dirs, r, d, x0, opts.max_iterations);
-        let ok = good(&x, res);
-        if ok {
+        let (mut x, mut res, converged) = solve_joint(target, dirs, r, d, x0, opts.max_iterations);
+        if good(&x, res) && !converged {
+            // Within the tolerance but still creeping (a far start spends its iterations on
+            // damped steps): finish from here, where Gauss–Newton is quadratic.
+            (x, res, _) = solve_joint(target, dirs, r, d, x, opts.max_iterations);
+        }
+        if good(&x, res) {
             return (x, res);
         }
         // Prefer an answer within the limits, then the smaller misfit.
@@ -245,8 +249,8 @@ fn linear_guess(target: &[f64; 3], dirs: &[(f64, f64); 3], r: f64, d: f64) -> [f
     x.map(|v| (v * 2.0 / (3.0 * r)).clamp(-lim, lim))
 }
 
-/// Gauss–Newton with backtracking on one joint's three cable equations. Returns the angles and the
-/// Euclidean misfit (m).
+/// Gauss–Newton with backtracking on one joint's three cable equations. Returns the angles, the
+/// Euclidean misfit (m) and whether it converged (its last step was below rounding).
 fn solve_joint(
     target: &[f64; 3],
     dirs: &[(f64, f64); 3],
@@ -254,7 +258,7 @@ fn solve_joint(
     d: f64,
     start: [f64; 2],
     max_iterations: usize,
-) -> ([f64; 2], f64) {
+) -> ([f64; 2], f64, bool) {
     let eval = |x: [f64; 2]| {
         let t = JointTrig::new(x[0], x[1]);
         let mut e = [0.0; 3];
@@ -270,6 +274,7 @@ fn solve_joint(
     let mut x = start;
     let (mut e, mut j) = eval(x);
     let mut c = cost(&e);
+    let mut converged = false;
     for _ in 0..max_iterations {
         // Normal equations (JᵀJ) Δ = −Jᵀe, 2×2, with a whisker of damping against a flat Jacobian.
         let mut a = [[0.0; 2]; 2];
@@ -303,6 +308,7 @@ fn solve_joint(
                 x = xn;
                 c = cn;
             }
+            converged = true;
             break;
         }
         let mut lambda = 1.0;
@@ -322,10 +328,12 @@ fn solve_joint(
             lambda *= 0.5;
         }
         if !accepted {
+            // No step lowers the misfit: at the floor of rounding, or stuck.
+            converged = c.sqrt() < 1e-12;
             break;
         }
     }
-    (x, c.sqrt())
+    (x, c.sqrt(), converged)
 }
 
 #[cfg(test)]

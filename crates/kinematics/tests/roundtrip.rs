@@ -170,3 +170,22 @@ fn starting_at_the_answer_stays_there() {
     assert!(max_abs_diff(&sol.q, &q) <= ANGLE_TOL);
     assert_eq!(sol.q.len(), ANGLES);
 }
+
+/// A far start that once stopped 8e-6 rad short: within the tolerance but not converged.
+#[test]
+fn a_far_start_that_creeps_is_finished_to_full_precision() {
+    let p = RobotParams::default();
+    let mut q = Angles::zeros();
+    q[4] = 0.546849478041846;
+    q[5] = 0.7371100404776929;
+    let mut start = Angles::zeros();
+    start[4] = -0.6833934976064102;
+    start[5] = -0.6224422777562909;
+    let dl = joints_to_cables(&p, &q);
+    let sol = cables_to_joints_from(&p, &dl, &start, &DecoupleOptions::default()).unwrap();
+    assert!(
+        (sol.q - q).abs().max() <= 1e-12,
+        "{:e}",
+        (sol.q - q).abs().max()
+    );
+}

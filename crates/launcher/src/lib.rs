@@ -25,6 +25,8 @@ pub struct ChildSpec {
     pub name: String,
     pub program: PathBuf,
     pub args: Vec<String>,
+    /// Discard the child's standard output (its standard error is always kept).
+    pub quiet: bool,
 }
 
 /// Why supervision failed.
@@ -108,28 +110,41 @@ pub struct Supervisor {
 }
 
 impl Supervisor {
-    /// Starts the children in order. Their stdin is closed; stdout and stderr are inherited.
+    /// Starts the children in order. Their stdin is closed; stdout (unless `quiet`) and stderr
+    /// are inherited.
     pub fn start(specs: &[ChildSpec]) -> Result<Self, LaunchError> {
         let mut sup = Self {
             children: Vec::new(),
             poll: Duration::from_millis(5),
         };
         for spec in specs {
-            let child = Command::new(&spec.program)
-                .args(&spec.args)
-                .stdin(Stdio::null())
-                .spawn()
-                .map_err(|source| LaunchError::Spawn {
-                    name: spec.name.clone(),
-                    source,
-                })?; // `sup` drops here on error: the started ones are stopped and reaped
-            sup.children.push(Running {
-                name: spec.name.clone(),
-                child,
-                status: None,
-            });
+            // On error `sup` drops here: the children already started are stopped and reaped.
+            sup.spawn(spec)?;
         }
         Ok(sup)
+    }
+
+    /// Starts one more child after the others.
+    pub fn spawn(&mut self, spec: &ChildSpec) -> Result<(), LaunchError> {
+        let child = Command::new(&spec.program)
+            .args(&spec.args)
+            .stdin(Stdio::null())
+            .stdout(if spec.quiet {
+                Stdio::null()
+            } else {
+                Stdio::inherit()
+            })
+            .spawn()
+            .map_err(|source| LaunchError::Spawn {
+                name: spec.name.clone(),
+                source,
+            })?;
+        self.children.push(Running {
+            name: spec.name.clone(),
+            child,
+            status: None,
+        });
+        Ok(())
     }
 
     /// Process ids of the children, in start order.

@@ -13,6 +13,7 @@ fn patient(name: &str) -> ChildSpec {
             "-c".into(),
             "trap 'exit 0' TERM; while :; do sleep 0.05; done".into(),
         ],
+        quiet: false,
     }
 }
 
@@ -80,6 +81,7 @@ fn a_child_that_ignores_sigterm_is_killed_after_the_grace_time() {
             "-c".into(),
             "trap '' TERM; while :; do sleep 0.05; done".into(),
         ],
+        quiet: false,
     };
     let mut sup = Supervisor::start(&[stubborn]).unwrap();
     let pid = sup.pids()[0].1;
@@ -99,6 +101,7 @@ fn a_child_exiting_by_itself_is_reported_with_its_code() {
         name: "quitter".into(),
         program: "sh".into(),
         args: vec!["-c".into(), "exit 3".into()],
+        quiet: true,
     };
     let mut sup = Supervisor::start(&[patient("other"), quitter]).unwrap();
     match sup.watch(&StopSignal::manual(), LONG) {
@@ -127,6 +130,7 @@ fn a_program_that_cannot_start_is_named() {
         name: "ghost".into(),
         program: "/nonexistent/cablearm-ghost".into(),
         args: vec![],
+        quiet: false,
     };
     let err = Supervisor::start(&[patient("first"), missing])
         .err()

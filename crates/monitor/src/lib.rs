@@ -1,16 +1,629 @@
-//! The monitor: attaches to a running process set, shows rates, latency, tracking and limits, and records every stream to MCAP.
+//! The monitor: attaches to a running process set, reports rates, latency, tracking and faults,
+//! and records every stream to MCAP.
 //!
-//! Not built yet: [`run`] refuses with a clear message until the process exists.
+//! [`run`] opens the bus of a run (the one given, or the only one registered in
+//! [`bus::runs`]), subscribes to all five streams with the largest buffer, and sleeps in a
+//! [`bus::Waiter`] that wakes on every publish and every 100 ms. Each wake-up drains every
+//! subscriber; once a second it reports. SIGINT or SIGTERM ends it: it drains once more,
+//! finishes the recording and prints a [`MonitorSummary`]. Attached without a run id, it also
+//! ends when the run's registration goes away.
+//!
+//! # Recording (`--record FILE.mcap`)
+//!
+//! Written to the file itself, zstd chunks, empty profile; one schema per stream (ros2msg, see
+//! [`bus::Stream::schema_text`]) and one channel (`cdr`) per topic. Each message is
+//! [`bus::cdr_payload`] of a sample: `sequence` its `seq` (wrapping at 2³²), `log_time` the
+//! wall time it was received (ns, strictly increasing within the file), `publish_time` its
+//! `stamp_ns`. A metadata record `run` comes first ([`MonitorOptions::metadata`], plus `run_id`
+//! unless given); one named `recording` comes last, with `<topic>.received`, `<topic>.gaps` and
+//! `ended`. The open chunk is closed and written out every 0.5 s, so a `kill -9` loses at most
+//! the last ~0.6 s; such a file lacks its summary and end magic, and a linear reader that skips
+//! the end magic (`mcap::io::MessageReader` with `with_skip_end_magic(true)`) reads every message
+//! up to the last flush.
+//!
+//! # Acknowledgements (`--ack`)
+//!
+//! After each `/arm/joint_estimate` is recorded the monitor publishes on `/arm/status` a
+//! [`bus::Status`] with `process` = monitor, `state` = running, `heartbeat` = estimates received
+//! so far, `value` = that estimate's `seq`, `stamp_ns` = its `stamp_ns`. A lockstep planner
+//! waits for it, so such a run never outruns the recorder. These statuses are on the bus, so they
+//! are recorded too.
+//!
+//! # Output
+//!
+//! With `--headless`, or when stdout is not a terminal, stdout gets JSON lines, each with a
+//! `kind`: one `"attached"` line (`run`, `node`, `recording`, `ack`) once subscribed, then one
+//! `"stats"` line per second ([`StatsLine`] documents every field), and at the end one
+//! `"summary"` line ([`MonitorSummary`] with `kind` added). Latencies are receive wall time minus
+//! the sample's `publish_time`, in µs. On a terminal without `--headless` the same statistics are
+//! printed as one plain-text line per second: the full-screen terminal view is not built yet.
 
-/// Why the process could not run.
-#[derive(Debug, thiserror::Error)]
-pub enum Error {
-    /// This version of cablearm does not have the process yet.
-    #[error("the monitor process is not available in this version of cablearm yet")]
-    NotAvailable,
+#![warn(missing_docs)]
+
+mod args;
+mod record;
+mod stats;
+
+use std::collections::BTreeMap;
+use std::io::{IsTerminal, Write};
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use bus::{
+    BusError, CableCommand, CableState, JointEstimate, JointTarget, Process, ProcessState,
+    Publisher, Sample, Status, Stream, Subscriber, Waiter, MAX_BUFFER,
+};
+use serde::Serialize;
+
+pub use args::MonitorArgs;
+pub use stats::{Faults, Latency, StreamLine, Tracking};
+
+use record::Recorder;
+use stats::{index, Counts, Stats};
+
+/// The longest the monitor sleeps: how late a flush or a report can be.
+const TICK: Duration = Duration::from_millis(100);
+/// How often statistics are reported.
+const REPORT_PERIOD: Duration = Duration::from_secs(1);
+
+/// What the monitor does.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct MonitorOptions {
+    /// The run to attach to; `None`: the only active run ([`bus::runs::active_runs`]).
+    pub run: Option<String>,
+    /// Record every stream to this MCAP file (created or overwritten).
+    pub record: Option<PathBuf>,
+    /// Print JSON lines even on a terminal.
+    pub headless: bool,
+    /// Acknowledge each joint estimate on `/arm/status` (for a lockstep planner).
+    pub ack: bool,
+    /// Entries of the recording's "run" metadata record (e.g. the run id, the parameters, the
+    /// scenario TOML); a later duplicate key wins.
+    pub metadata: Vec<(String, String)>,
+    /// The iceoryx2 node name of the monitor.
+    pub node_name: String,
 }
 
-/// Runs the process until it is told to stop.
-pub fn run() -> Result<(), Error> {
-    Err(Error::NotAvailable)
+impl Default for MonitorOptions {
+    /// Attach to the only active run, no recording, no acks, node name `monitor`.
+    fn default() -> Self {
+        MonitorOptions {
+            run: None,
+            record: None,
+            headless: false,
+            ack: false,
+            metadata: Vec::new(),
+            node_name: Process::Monitor.name().into(),
+        }
+    }
+}
+
+/// Why the monitor could not run; each message is one line.
+#[derive(Debug, thiserror::Error)]
+pub enum MonitorError {
+    /// No run id was given and no run is registered.
+    #[error("no cablearm run is active")]
+    NoActiveRun,
+    /// No run id was given and several runs are registered.
+    #[error("{} runs are active ({}): choose one with --run ID", .0.len(), .0.join(", "))]
+    SeveralRuns(Vec<String>),
+    /// The bus failed (opening, subscribing, publishing an ack, waiting).
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// The MCAP file could not be created or written.
+    #[error("cannot record to {}: {reason}", path.display())]
+    Record {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        reason: String,
+    },
+    /// A `--meta-file` could not be read.
+    #[error("cannot read --meta-file {key}={}: {reason}", path.display())]
+    MetaFile {
+        /// The metadata key.
+        key: String,
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        reason: String,
+    },
+}
+
+/// Why the monitor stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    /// SIGINT or SIGTERM.
+    Signal,
+    /// The run it attached to through the registry is no longer active.
+    RunEnded,
+}
+
+impl EndReason {
+    /// `signal` or `run_ended`.
+    pub fn name(self) -> &'static str {
+        match self {
+            EndReason::Signal => "signal",
+            EndReason::RunEnded => "run_ended",
+        }
+    }
+}
+
+/// One stream in a [`MonitorSummary`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct StreamSummary {
+    /// Samples received.
+    pub received: u64,
+    /// Samples lost (sequence gaps).
+    pub gaps: u64,
+    /// Latency over the whole run (`None` if nothing arrived).
+    pub latency_us: Option<Latency>,
+}
+
+/// What a monitor run saw, returned by [`run`] (and printed as its last line).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct MonitorSummary {
+    /// The run attached to.
+    pub run: String,
+    /// Why the monitor stopped.
+    pub ended: EndReason,
+    /// Seconds attached.
+    pub duration_s: f64,
+    /// Per stream, by topic.
+    pub streams: BTreeMap<String, StreamSummary>,
+    /// Largest tip error (m), `None` without joint estimates.
+    pub tip_error_max_m: Option<f64>,
+    /// Least clearance (m), `None` without joint estimates.
+    pub clearance_min_m: Option<f64>,
+    /// Faults seen.
+    pub faults: Faults,
+    /// Acknowledgements published (0 without `ack`).
+    pub acks: u64,
+    /// The MCAP file written, if recording.
+    pub mcap: Option<PathBuf>,
+}
+
+/// One `"stats"` line of the JSON output, printed once a second.
+///
+/// ```json
+/// {"kind":"stats","run":"r1","elapsed_s":3.0,
+///  "streams":{"/arm/joint_estimate":{"received":3000,"rate_hz":1000.0,"gaps":0,
+///             "latency_us":{"p50":41.0,"p99":97.5,"max":130.2},
+///             "latency_run_us":{"p50":40.8,"p99":99.0,"max":410.7}}, …},
+///  "tracking":{"tip_error_last_m":0.0012,"tip_error_max_m":0.0031,
+///              "clearance_last_m":0.052,"clearance_min_m":0.031},
+///  "faults":{"status":{"decoupler: watchdog":1},"cable":{"slack":4}},
+///  "acks":3000,"recording":"run.mcap"}
+/// ```
+#[derive(Debug, Clone, Serialize)]
+pub struct StatsLine {
+    /// Always `"stats"`.
+    pub kind: &'static str,
+    /// The run attached to.
+    pub run: String,
+    /// Seconds since the monitor attached.
+    pub elapsed_s: f64,
+    /// Every stream, by topic: counts since attaching, the rate and latency since the previous
+    /// line, and the latency over the whole run.
+    pub streams: BTreeMap<String, StreamLine>,
+    /// Tip error and clearance, latest and worst.
+    pub tracking: Tracking,
+    /// Samples that carried each fault, since attaching.
+    pub faults: Faults,
+    /// Acknowledgements published so far (0 without `--ack`).
+    pub acks: u64,
+    /// The MCAP file being written (`null` when not recording).
+    pub recording: Option<PathBuf>,
+}
+
+/// Runs the monitor until SIGINT/SIGTERM (or, attached through the registry, until the run is
+/// no longer active); see the crate docs.
+pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
+    let (run_id, from_registry) = match &opts.run {
+        Some(r) => (r.clone(), false),
+        None => (choose_run(bus::runs::active_runs())?, true),
+    };
+    let bus = bus::Bus::open(&run_id, &opts.node_name)?;
+    let subs = Subscribers {
+        joint_target: bus.subscriber_with_buffer(Stream::JointTarget, MAX_BUFFER)?,
+        cable_command: bus.subscriber_with_buffer(Stream::CableCommand, MAX_BUFFER)?,
+        cable_state: bus.subscriber_with_buffer(Stream::CableState, MAX_BUFFER)?,
+        joint_estimate: bus.subscriber_with_buffer(Stream::JointEstimate, MAX_BUFFER)?,
+        status: bus.subscriber_with_buffer(Stream::Status, MAX_BUFFER)?,
+    };
+    let ack = match opts.ack {
+        true => Some(bus.publisher::<Status>(Stream::Status)?),
+        false => None,
+    };
+    let recorder = match &opts.record {
+        Some(path) => Some(Recorder::create(path, run_metadata(opts, &run_id))?),
+        None => None,
+    };
+    let json = opts.headless || !std::io::stdout().is_terminal();
+    let now = Instant::now();
+    let mut m = Monitor {
+        run_id,
+        from_registry,
+        stats: Stats::new(),
+        recorder,
+        ack,
+        estimates: 0,
+        acks: 0,
+        out: Output::new(json),
+        started: now,
+        last_report: now,
+    };
+    m.out
+        .attached(&m.run_id, &opts.node_name, opts.record.as_ref(), opts.ack);
+
+    let mut waiter = Waiter::new()?;
+    waiter.watch(&subs.joint_target);
+    waiter.watch(&subs.cable_command);
+    waiter.watch(&subs.cable_state);
+    waiter.watch(&subs.joint_estimate);
+    waiter.watch(&subs.status);
+    waiter.set_interval(TICK);
+
+    let mut failure = None;
+    let mut ended = EndReason::Signal;
+    let waited = waiter.run(|_| match m.step(&subs) {
+        Ok(ControlFlow::Continue(())) => ControlFlow::Continue(()),
+        Ok(ControlFlow::Break(reason)) => {
+            ended = reason;
+            ControlFlow::Break(())
+        }
+        Err(e) => {
+            failure = Some(e);
+            ControlFlow::Break(())
+        }
+    });
+    let looped = match (failure, waited) {
+        (Some(e), _) => Err(e),
+        (None, Err(e)) => Err(e.into()),
+        // Take what arrived since the last wake-up.
+        (None, Ok(_)) => m.drain(&subs),
+    };
+    // Finish the file even after a failure: it is then readable to the end.
+    let finished = m.finish(&subs, ended);
+    looped?;
+    let summary = finished?;
+    m.out.summary(&summary);
+    Ok(summary)
+}
+
+/// The run to attach to when none is named: the only active one.
+fn choose_run(mut active: Vec<String>) -> Result<String, MonitorError> {
+    match active.len() {
+        0 => Err(MonitorError::NoActiveRun),
+        1 => Ok(active.remove(0)),
+        _ => Err(MonitorError::SeveralRuns(active)),
+    }
+}
+
+/// The "run" metadata record: `run_id` first (replaced if the caller gives one), then the
+/// caller's entries.
+fn run_metadata(opts: &MonitorOptions, run_id: &str) -> BTreeMap<String, String> {
+    let mut meta = BTreeMap::from([("run_id".to_string(), run_id.to_string())]);
+    meta.extend(opts.metadata.iter().cloned());
+    meta
+}
+
+/// Nanoseconds since the Unix epoch, now.
+fn wall_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+struct Subscribers {
+    joint_target: Subscriber<JointTarget>,
+    cable_command: Subscriber<CableCommand>,
+    cable_state: Subscriber<CableState>,
+    joint_estimate: Subscriber<JointEstimate>,
+    status: Subscriber<Status>,
+}
+
+impl Subscribers {
+    fn counts(&self) -> [Counts; 5] {
+        fn of<T: Sample>(s: &Subscriber<T>) -> Counts {
+            Counts {
+                received: s.received(),
+                gaps: s.gaps(),
+            }
+        }
+        let mut c = [Counts::default(); 5];
+        c[index(Stream::JointTarget)] = of(&self.joint_target);
+        c[index(Stream::CableCommand)] = of(&self.cable_command);
+        c[index(Stream::CableState)] = of(&self.cable_state);
+        c[index(Stream::JointEstimate)] = of(&self.joint_estimate);
+        c[index(Stream::Status)] = of(&self.status);
+        c
+    }
+}
+
+struct Monitor {
+    run_id: String,
+    from_registry: bool,
+    stats: Stats,
+    recorder: Option<Recorder>,
+    ack: Option<Publisher<Status>>,
+    estimates: u64,
+    acks: u64,
+    out: Output,
+    started: Instant,
+    last_report: Instant,
+}
+
+impl Monitor {
+    /// One wake-up: drain, flush when due, report once a second.
+    fn step(&mut self, subs: &Subscribers) -> Result<ControlFlow<EndReason>, MonitorError> {
+        self.drain(subs)?;
+        let now = Instant::now();
+        if let Some(r) = &mut self.recorder {
+            r.flush_if_due(now)?;
+        }
+        let period = now.duration_since(self.last_report);
+        if period >= REPORT_PERIOD {
+            self.last_report = now;
+            let line = StatsLine {
+                kind: "stats",
+                run: self.run_id.clone(),
+                elapsed_s: now.duration_since(self.started).as_secs_f64(),
+                streams: self.stats.take_window(&subs.counts(), period.as_secs_f64()),
+                tracking: self.stats.tracking(),
+                faults: self.stats.faults().clone(),
+                acks: self.acks,
+                recording: self.recorder.as_ref().map(|r| r.path().to_path_buf()),
+            };
+            self.out.stats(&line);
+            if self.from_registry && !bus::runs::active_runs().contains(&self.run_id) {
+                return Ok(ControlFlow::Break(EndReason::RunEnded));
+            }
+        }
+        Ok(ControlFlow::Continue(()))
+    }
+
+    /// Reads every subscriber until it has nothing left.
+    fn drain(&mut self, subs: &Subscribers) -> Result<(), MonitorError> {
+        self.take(&subs.joint_target, |_, _| Ok(()))?;
+        self.take(&subs.cable_command, |_, _| Ok(()))?;
+        self.take(&subs.cable_state, |m, s| {
+            m.stats.cable_state(s);
+            Ok(())
+        })?;
+        self.take(&subs.joint_estimate, |m, e| {
+            m.stats.estimate(e);
+            m.acknowledge(e)
+        })?;
+        self.take(&subs.status, |m, s| {
+            m.stats.status(s);
+            Ok(())
+        })
+    }
+
+    /// Receives, counts and records every unread sample of `sub`, then hands each to `then`.
+    fn take<T: Sample>(
+        &mut self,
+        sub: &Subscriber<T>,
+        mut then: impl FnMut(&mut Self, &T) -> Result<(), MonitorError>,
+    ) -> Result<(), MonitorError> {
+        let mut n = 0;
+        while let Some(sample) = sub.try_recv() {
+            n += 1;
+            let g0 = sub.gaps();
+            let _ = g0;
+            if n > 2 {
+                eprintln!(
+                    "DEBUGMON {} {} seq {} is #{n} in this drain, gaps {}",
+                    self.run_id,
+                    T::STREAM,
+                    sample.seq(),
+                    sub.gaps()
+                );
+            }
+            let received = wall_ns();
+            self.stats
+                .arrived(T::STREAM, sample.publish_time(), received);
+            if let Some(r) = &mut self.recorder {
+                r.write(&sample, received)?;
+            }
+            then(self, &sample)?;
+        }
+        Ok(())
+    }
+
+    fn acknowledge(&mut self, e: &JointEstimate) -> Result<(), MonitorError> {
+        self.estimates += 1;
+        if let Some(p) = &mut self.ack {
+            let heartbeat = self.estimates;
+            p.publish(|s| {
+                s.stamp_ns = e.stamp_ns;
+                s.process = Process::Monitor.code();
+                s.state = ProcessState::Running.code();
+                s.heartbeat = heartbeat;
+                s.value = e.seq as f64;
+            })?;
+            self.acks += 1;
+        }
+        Ok(())
+    }
+
+    /// Finishes the recording (with the "recording" metadata) and sums up.
+    fn finish(
+        &mut self,
+        subs: &Subscribers,
+        ended: EndReason,
+    ) -> Result<MonitorSummary, MonitorError> {
+        let counts = subs.counts();
+        let mcap = match self.recorder.take() {
+            Some(r) => {
+                let mut meta = BTreeMap::from([("ended".to_string(), ended.name().to_string())]);
+                for s in Stream::ALL {
+                    let c = counts[index(s)];
+                    meta.insert(format!("{}.received", s.topic()), c.received.to_string());
+                    meta.insert(format!("{}.gaps", s.topic()), c.gaps.to_string());
+                }
+                Some(r.finish(meta)?)
+            }
+            None => None,
+        };
+        let tracking = self.stats.tracking();
+        Ok(MonitorSummary {
+            run: self.run_id.clone(),
+            ended,
+            duration_s: self.started.elapsed().as_secs_f64(),
+            streams: Stream::ALL
+                .into_iter()
+                .map(|s| {
+                    let c = counts[index(s)];
+                    let summary = StreamSummary {
+                        received: c.received,
+                        gaps: c.gaps,
+                        latency_us: self.stats.run_latency(s),
+                    };
+                    (s.topic().to_string(), summary)
+                })
+                .collect(),
+            tip_error_max_m: tracking.tip_error_max_m,
+            clearance_min_m: tracking.clearance_min_m,
+            faults: self.stats.faults().clone(),
+            acks: self.acks,
+            mcap,
+        })
+    }
+}
+
+/// Where reports go: JSON lines or plain text on stdout. A stdout nobody reads any more is
+/// given up on (once, with a note on stderr); monitoring and recording go on.
+struct Output {
+    json: bool,
+    broken: bool,
+}
+
+impl Output {
+    fn new(json: bool) -> Output {
+        Output {
+            json,
+            broken: false,
+        }
+    }
+
+    fn line(&mut self, text: &str) {
+        if self.broken {
+            return;
+        }
+        let mut out = std::io::stdout().lock();
+        if let Err(e) = writeln!(out, "{text}").and_then(|()| out.flush()) {
+            self.broken = true;
+            eprintln!("monitor: stopped printing statistics: {e}");
+        }
+    }
+
+    fn json(&mut self, value: &impl Serialize) {
+        match serde_json::to_string(value) {
+            Ok(text) => self.line(&text),
+            Err(e) => eprintln!("monitor: cannot print statistics: {e}"),
+        }
+    }
+
+    fn attached(&mut self, run: &str, node: &str, recording: Option<&PathBuf>, ack: bool) {
+        if self.json {
+            self.json(&serde_json::json!({
+                "kind": "attached", "run": run, "node": node, "recording": recording, "ack": ack,
+            }));
+        } else {
+            let rec =
+                recording.map_or(String::new(), |p| format!(", recording to {}", p.display()));
+            self.line(&format!("monitor: attached to run {run}{rec}"));
+        }
+    }
+
+    fn stats(&mut self, s: &StatsLine) {
+        if self.json {
+            return self.json(s);
+        }
+        let mut text = format!("{:6.1} s", s.elapsed_s);
+        for (topic, st) in &s.streams {
+            let name = topic.rsplit('/').next().unwrap_or(topic);
+            text += &format!(" | {name} {:.0} Hz", st.rate_hz);
+            if st.gaps > 0 {
+                text += &format!(" {} lost", st.gaps);
+            }
+            if let Some(l) = st.latency_us {
+                text += &format!(" p99 {:.0} µs", l.p99);
+            }
+        }
+        let mm = |v: Option<f64>| v.map_or("-".into(), |v| format!("{:.1} mm", v * 1e3));
+        text += &format!(
+            " | tip error {} (max {}) | clearance min {} | faults {}",
+            mm(s.tracking.tip_error_last_m),
+            mm(s.tracking.tip_error_max_m),
+            mm(s.tracking.clearance_min_m),
+            s.faults.total()
+        );
+        self.line(&text);
+    }
+
+    fn summary(&mut self, s: &MonitorSummary) {
+        if self.json {
+            #[derive(Serialize)]
+            struct Line<'a> {
+                kind: &'static str,
+                #[serde(flatten)]
+                summary: &'a MonitorSummary,
+            }
+            return self.json(&Line {
+                kind: "summary",
+                summary: s,
+            });
+        }
+        let received: u64 = s.streams.values().map(|t| t.received).sum();
+        let gaps: u64 = s.streams.values().map(|t| t.gaps).sum();
+        let rec = s
+            .mcap
+            .as_ref()
+            .map_or(String::new(), |p| format!(", recorded to {}", p.display()));
+        self.line(&format!(
+            "monitor: run {} ({}): {received} samples, {gaps} lost, {} faults{rec}",
+            s.run,
+            s.ended.name(),
+            s.faults.total()
+        ));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_only_active_run_is_chosen() {
+        assert_eq!(choose_run(vec!["a".into()]).unwrap(), "a");
+        assert_eq!(
+            choose_run(vec![]).unwrap_err().to_string(),
+            "no cablearm run is active"
+        );
+        assert_eq!(
+            choose_run(vec!["a".into(), "b".into()])
+                .unwrap_err()
+                .to_string(),
+            "2 runs are active (a, b): choose one with --run ID"
+        );
+    }
+
+    #[test]
+    fn run_metadata_has_the_run_id_unless_given() {
+        let mut o = MonitorOptions {
+            metadata: vec![("scenario".into(), "x = 1".into())],
+            ..MonitorOptions::default()
+        };
+        let m = run_metadata(&o, "r7");
+        assert_eq!(m["run_id"], "r7");
+        assert_eq!(m["scenario"], "x = 1");
+        o.metadata.push(("run_id".into(), "given".into()));
+        assert_eq!(run_metadata(&o, "r7")["run_id"], "given");
+        assert_eq!(MonitorOptions::default().node_name, "monitor");
+    }
 }

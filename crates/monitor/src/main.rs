@@ -1,8 +1,20 @@
 //! The monitor process on its own; `cablearm monitor` runs the same code.
 
+use clap::Parser;
+
+/// Attaches to a running cablearm process set, reports rates, latency, tracking and faults, and
+/// records every stream to MCAP. Runs until SIGINT or SIGTERM.
+#[derive(Debug, Parser)]
+#[command(name = "monitor", version)]
+struct Cli {
+    #[command(flatten)]
+    args: monitor::MonitorArgs,
+}
+
 fn main() -> std::process::ExitCode {
-    match monitor::run() {
-        Ok(()) => std::process::ExitCode::SUCCESS,
+    let cli = Cli::parse();
+    match cli.args.options().and_then(|o| monitor::run(&o)) {
+        Ok(_) => std::process::ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e}");
             std::process::ExitCode::FAILURE

@@ -1,5 +1,6 @@
-//! The scenario: robot, tank, mission and limits, from TOML (millimetres, degrees, seconds) with
-//! built-in defaults: the paper's oil-tank task needs no file.
+//! The scenario of a run, shared by every process: robot, tank, mission, limits and drives, from
+//! TOML (millimetres, degrees, seconds) with built-in defaults: the paper's oil-tank task needs no
+//! file.
 
 use kinematics::params::toml_error_line;
 use kinematics::scene::{Tank, TankConfig};
@@ -18,6 +19,8 @@ pub struct ScenarioConfig {
     pub mission: MissionConfig,
     /// What the plan must hold at every instant.
     pub limits: LimitsConfig,
+    /// The cable drives.
+    pub drives: DriveConfig,
 }
 
 /// The mission: by default the paper's (approach, insert, go to the circle of P, once around,
@@ -119,6 +122,104 @@ impl Default for LimitsConfig {
     }
 }
 
+/// The drives as written in a TOML file (`[drives]`), in the units of their data sheets.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DriveConfig {
+    /// First-order lag time constant, ms.
+    pub tau_ms: f64,
+    /// Speed limit, mm/s.
+    pub max_speed_mm_s: f64,
+    /// Acceleration limit, mm/s².
+    pub max_accel_mm_s2: f64,
+    /// Stroke: every axis within ±this, mm.
+    pub stroke_mm: f64,
+    /// Encoder resolution, µm.
+    pub encoder_um: f64,
+    /// Standard deviation of the encoder noise, µm (0: off).
+    pub noise_um: f64,
+    /// Seed of the noise.
+    pub seed: u64,
+    /// Cable stiffness, N/mm.
+    pub stiffness_n_per_mm: f64,
+    /// Tension with the cable at its nominal length, N.
+    pub pretension_n: f64,
+    /// Tension below which a cable is reported slack, N.
+    pub slack_alarm_n: f64,
+    /// No fresh command for this long: hold position and report, ms.
+    pub watchdog_ms: f64,
+}
+
+impl DriveConfig {
+    /// Refuses impossible values, naming the key.
+    pub fn validate(&self) -> Result<(), DriveConfigError> {
+        let c = self;
+        let positive = [
+            ("tau_ms", c.tau_ms),
+            ("max_speed_mm_s", c.max_speed_mm_s),
+            ("max_accel_mm_s2", c.max_accel_mm_s2),
+            ("stroke_mm", c.stroke_mm),
+            ("encoder_um", c.encoder_um),
+            ("stiffness_n_per_mm", c.stiffness_n_per_mm),
+            ("pretension_n", c.pretension_n),
+            ("watchdog_ms", c.watchdog_ms),
+        ];
+        for (key, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(DriveConfigError {
+                    key,
+                    value,
+                    why: "must be a positive number",
+                });
+            }
+        }
+        for (key, value) in [("noise_um", c.noise_um), ("slack_alarm_n", c.slack_alarm_n)] {
+            if !(value.is_finite() && value >= 0.0) {
+                return Err(DriveConfigError {
+                    key,
+                    value,
+                    why: "must be zero or a positive number",
+                });
+            }
+        }
+        if c.slack_alarm_n >= c.pretension_n {
+            return Err(DriveConfigError {
+                key: "slack_alarm_n",
+                value: c.slack_alarm_n,
+                why: "must be below `pretension_n`",
+            });
+        }
+        Ok(())
+    }
+}
+
+impl Default for DriveConfig {
+    fn default() -> Self {
+        Self {
+            tau_ms: 10.0,
+            max_speed_mm_s: 20.0,
+            max_accel_mm_s2: 100.0,
+            stroke_mm: 60.0,
+            encoder_um: 1.0,
+            noise_um: 0.0,
+            seed: 0,
+            stiffness_n_per_mm: 20.0,
+            pretension_n: 30.0,
+            slack_alarm_n: 5.0,
+            watchdog_ms: 50.0,
+        }
+    }
+}
+
+/// Why a drive configuration was refused. One line, naming the key.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("drives: `{key}` = {value} {why}")]
+pub struct DriveConfigError {
+    pub key: &'static str,
+    pub value: f64,
+    pub why: &'static str,
+}
+
 /// Why a scenario was refused. One line, naming the key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 #[error("scenario: {0}")]
@@ -145,6 +246,10 @@ impl Scenario {
         let robot =
             RobotParams::new(config.robot.clone()).map_err(|e| ScenarioError(e.to_string()))?;
         let tank = Tank::new(config.tank.clone()).map_err(|e| ScenarioError(e.to_string()))?;
+        config
+            .drives
+            .validate()
+            .map_err(|e| ScenarioError(e.to_string()))?;
         let m = &config.mission;
         let positive = [
             ("mission.approach_standoff_mm", m.approach_standoff_mm),
@@ -228,5 +333,50 @@ impl Scenario {
 impl Default for Scenario {
     fn default() -> Self {
         Self::new(ScenarioConfig::default()).expect("the default scenario is valid")
+    }
+}
+
+/// The command line every process of a run takes (`cablearm planner …`, `cablearm decoupler …`,
+/// and the standalone binaries alike).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ProcessArgs {
+    /// The run to join: its id names the bus prefix, so runs never meet.
+    #[arg(long, value_name = "ID")]
+    pub run: String,
+    /// Scenario (TOML); the built-in oil-tank task when absent. Every process of a run reads the
+    /// same file.
+    #[arg(long, value_name = "FILE.toml")]
+    pub scenario: Option<std::path::PathBuf>,
+    /// Control rate, Hz.
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 1000.0,
+        allow_negative_numbers = true
+    )]
+    pub rate: f64,
+    /// Each stage waits for the one before it, as fast as possible: deterministic runs.
+    #[arg(long)]
+    pub lockstep: bool,
+}
+
+impl ProcessArgs {
+    /// The scenario these arguments name (validated), and the checked rate.
+    pub fn load(&self) -> Result<Scenario, ScenarioError> {
+        if !(self.rate.is_finite() && self.rate > 0.0) {
+            return Err(ScenarioError(format!(
+                "--rate must be a positive number of Hz, got {}",
+                self.rate
+            )));
+        }
+        match &self.scenario {
+            None => Ok(Scenario::default()),
+            Some(p) => {
+                let text = std::fs::read_to_string(p)
+                    .map_err(|e| ScenarioError(format!("cannot read {}: {e}", p.display())))?;
+                Scenario::from_toml_str(&text)
+                    .map_err(|e| ScenarioError(format!("{}: {}", p.display(), e.0)))
+            }
+        }
     }
 }

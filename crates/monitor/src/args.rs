@@ -1,0 +1,133 @@
+//! The command-line flags of the monitor, shared by the `monitor` binary and any command that
+//! embeds it (`#[command(flatten)]`).
+
+use std::path::PathBuf;
+
+use crate::{MonitorError, MonitorOptions};
+
+/// The monitor's flags.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MonitorArgs {
+    /// The run to attach to [default: the only active run]
+    #[arg(long, value_name = "ID")]
+    pub run: Option<String>,
+    /// Record every stream to this MCAP file (created or overwritten)
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
+    /// Print one JSON line of statistics per second on stdout (also the output when stdout is
+    /// not a terminal)
+    #[arg(long)]
+    pub headless: bool,
+    /// Acknowledge every joint estimate on /arm/status, so a lockstep planner never outruns
+    /// the recorder
+    #[arg(long)]
+    pub ack: bool,
+    /// Add KEY=VALUE to the recording's "run" metadata (repeatable)
+    #[arg(long = "meta", value_name = "KEY=VALUE", value_parser = key_value)]
+    pub meta: Vec<(String, String)>,
+    /// Add KEY with the contents of FILE to the recording's "run" metadata (repeatable), e.g.
+    /// scenario=mission.toml
+    #[arg(long = "meta-file", value_name = "KEY=FILE", value_parser = key_value)]
+    pub meta_file: Vec<(String, String)>,
+    /// The iceoryx2 node name of the monitor
+    #[arg(long, value_name = "NAME", default_value = "monitor")]
+    pub node_name: String,
+}
+
+fn key_value(s: &str) -> Result<(String, String), String> {
+    match s.split_once('=') {
+        Some((k, v)) if !k.is_empty() => Ok((k.into(), v.into())),
+        _ => Err(format!("{s:?} is not KEY=VALUE")),
+    }
+}
+
+impl MonitorArgs {
+    /// The options these flags ask for; reads the `--meta-file` files.
+    pub fn options(&self) -> Result<MonitorOptions, MonitorError> {
+        let mut metadata = self.meta.clone();
+        for (key, file) in &self.meta_file {
+            let text = std::fs::read_to_string(file).map_err(|e| MonitorError::MetaFile {
+                key: key.clone(),
+                path: file.into(),
+                reason: e.to_string(),
+            })?;
+            metadata.push((key.clone(), text));
+        }
+        Ok(MonitorOptions {
+            run: self.run.clone(),
+            record: self.record.clone(),
+            headless: self.headless,
+            ack: self.ack,
+            metadata,
+            node_name: self.node_name.clone(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: MonitorArgs,
+    }
+
+    #[test]
+    fn flags_become_options() {
+        let file = std::env::temp_dir().join(format!("monitor-args-{}.toml", std::process::id()));
+        std::fs::write(&file, "[mission]\nrate = 1000\n").unwrap();
+        let cli = Cli::try_parse_from([
+            "monitor".into(),
+            "--run".into(),
+            "r1".into(),
+            "--record".into(),
+            "out.mcap".into(),
+            "--headless".into(),
+            "--ack".into(),
+            "--meta".into(),
+            "params=a=b".into(),
+            "--meta-file".into(),
+            format!("scenario={}", file.display()),
+        ])
+        .unwrap();
+        let o = cli.args.options().unwrap();
+        std::fs::remove_file(&file).unwrap();
+        assert_eq!(o.run.as_deref(), Some("r1"));
+        assert_eq!(o.record, Some(PathBuf::from("out.mcap")));
+        assert!(o.headless && o.ack);
+        assert_eq!(o.node_name, "monitor");
+        assert_eq!(
+            o.metadata,
+            [
+                ("params".to_string(), "a=b".to_string()),
+                (
+                    "scenario".to_string(),
+                    "[mission]\nrate = 1000\n".to_string()
+                )
+            ]
+        );
+
+        let o = Cli::try_parse_from(["monitor"])
+            .unwrap()
+            .args
+            .options()
+            .unwrap();
+        assert_eq!(o.run, None);
+        assert!(!o.headless && !o.ack && o.metadata.is_empty());
+        assert!(Cli::try_parse_from(["monitor", "--meta", "novalue"]).is_err());
+        assert!(Cli::try_parse_from(["monitor", "--meta", "=v"]).is_err());
+        let missing = Cli::try_parse_from(["monitor", "--meta-file", "k=/nonexistent/file"])
+            .unwrap()
+            .args
+            .options()
+            .unwrap_err()
+            .to_string();
+        assert!(
+            missing.starts_with("cannot read --meta-file k=/nonexistent/file"),
+            "{missing}"
+        );
+    }
+}

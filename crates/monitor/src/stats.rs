@@ -1,0 +1,418 @@
+//! Per-stream statistics: counts, rates, latency percentiles, tracking and faults.
+
+use std::collections::BTreeMap;
+
+use bus::{cable_fault, fault, CableState, JointEstimate, Process, Status, Stream, Time};
+use serde::Serialize;
+
+/// Latency percentiles (µs).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Latency {
+    /// Median (µs).
+    pub p50: f64,
+    /// 99th percentile (µs).
+    pub p99: f64,
+    /// Largest (µs).
+    pub max: f64,
+}
+
+/// Fault counts: how many samples carried each fault.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Faults {
+    /// `/arm/status` samples with a fault, by `"<process>: <fault name>"` (e.g.
+    /// `"decoupler: watchdog"`).
+    pub status: BTreeMap<String, u64>,
+    /// `/arm/cable_state` samples with each drive fault bit set, by bit name (e.g. `"slack"`).
+    pub cable: BTreeMap<String, u64>,
+}
+
+impl Faults {
+    /// All the counts added up.
+    pub fn total(&self) -> u64 {
+        self.status.values().chain(self.cable.values()).sum()
+    }
+}
+
+/// Latencies of a whole run without keeping every value: a log-linear histogram in
+/// nanoseconds, exact below 128 ns, then 64 buckets per power of two (error below 1.6 %).
+/// The maximum is kept exactly.
+#[derive(Debug, Clone)]
+struct Histogram {
+    counts: Vec<u64>,
+    n: u64,
+    max: u64,
+}
+
+/// Sub-buckets per power of two (as a power of two).
+const SUB_BITS: u32 = 6;
+/// Values below this have a bucket each.
+const LINEAR: u64 = 2 << SUB_BITS;
+/// Buckets needed for any u64.
+const BUCKETS: usize = LINEAR as usize + (64 - SUB_BITS as usize - 1) * (1 << SUB_BITS);
+
+impl Histogram {
+    fn new() -> Histogram {
+        Histogram {
+            counts: vec![0; BUCKETS],
+            n: 0,
+            max: 0,
+        }
+    }
+
+    fn bucket(v: u64) -> usize {
+        if v < LINEAR {
+            return v as usize;
+        }
+        let e = 63 - v.leading_zeros(); // >= SUB_BITS + 1
+        let shift = e - SUB_BITS;
+        let top = (v >> shift) - (1 << SUB_BITS); // 0..64
+        LINEAR as usize + ((e - SUB_BITS - 1) as usize) * (1 << SUB_BITS) + top as usize
+    }
+
+    /// The middle of bucket `i`.
+    fn value(i: usize) -> f64 {
+        if (i as u64) < LINEAR {
+            return i as f64;
+        }
+        let k = i - LINEAR as usize;
+        let e = (k >> SUB_BITS) as u32 + SUB_BITS + 1;
+        let shift = e - SUB_BITS;
+        let low = ((1u64 << SUB_BITS) + (k as u64 & ((1 << SUB_BITS) - 1))) << shift;
+        low as f64 + ((1u64 << shift) as f64 - 1.0) / 2.0
+    }
+
+    fn add(&mut self, v: u64) {
+        self.counts[Self::bucket(v)] += 1;
+        self.n += 1;
+        self.max = self.max.max(v);
+    }
+
+    /// The value of nearest rank `q` (0..=1), in ns; at most the exact maximum.
+    fn quantile(&self, q: f64) -> f64 {
+        let rank = rank(q, self.n as usize) as u64 + 1;
+        let mut seen = 0;
+        for (i, c) in self.counts.iter().enumerate() {
+            seen += c;
+            if seen >= rank {
+                return Self::value(i).min(self.max as f64);
+            }
+        }
+        self.max as f64
+    }
+
+    fn latency(&self) -> Option<Latency> {
+        (self.n > 0).then(|| Latency {
+            p50: self.quantile(0.50) / 1e3,
+            p99: self.quantile(0.99) / 1e3,
+            max: self.max as f64 / 1e3,
+        })
+    }
+}
+
+/// Index (0-based) of the nearest-rank `q` quantile among `n` sorted values (`n` > 0).
+fn rank(q: f64, n: usize) -> usize {
+    ((q * n as f64).ceil() as usize).clamp(1, n) - 1
+}
+
+/// Percentiles of the (unsorted) latencies `ns`, or `None` if empty.
+fn window_latency(ns: &mut [u64]) -> Option<Latency> {
+    if ns.is_empty() {
+        return None;
+    }
+    ns.sort_unstable();
+    let at = |q| ns[rank(q, ns.len())] as f64 / 1e3;
+    Some(Latency {
+        p50: at(0.50),
+        p99: at(0.99),
+        max: ns[ns.len() - 1] as f64 / 1e3,
+    })
+}
+
+/// What one stream has seen.
+#[derive(Debug, Clone)]
+struct StreamStats {
+    /// Latencies since the last report (ns).
+    window: Vec<u64>,
+    run: Histogram,
+}
+
+/// Everything the monitor counts, fed one sample at a time.
+#[derive(Debug, Clone)]
+pub(crate) struct Stats {
+    streams: [StreamStats; 5],
+    tip_error_last: Option<f64>,
+    tip_error_max: Option<f64>,
+    clearance_last: Option<f64>,
+    clearance_min: Option<f64>,
+    faults: Faults,
+}
+
+/// The position of `s` in [`Stream::ALL`].
+pub(crate) const fn index(s: Stream) -> usize {
+    match s {
+        Stream::JointTarget => 0,
+        Stream::CableCommand => 1,
+        Stream::CableState => 2,
+        Stream::JointEstimate => 3,
+        Stream::Status => 4,
+    }
+}
+
+/// Per-stream counts the subscribers keep.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub(crate) struct Counts {
+    pub received: u64,
+    pub gaps: u64,
+}
+
+/// One stream in a statistics line.
+#[derive(Debug, Clone, Serialize)]
+pub struct StreamLine {
+    /// Samples received since the monitor attached.
+    pub received: u64,
+    /// Samples received per second since the previous line (Hz).
+    pub rate_hz: f64,
+    /// Samples lost (sequence gaps) since the monitor attached.
+    pub gaps: u64,
+    /// Latency since the previous line (`null` if nothing arrived).
+    pub latency_us: Option<Latency>,
+    /// Latency over the whole run (`null` if nothing arrived yet).
+    pub latency_run_us: Option<Latency>,
+}
+
+/// Tracking of the tip and the clearance, from `/arm/joint_estimate` (`null` before the first).
+#[derive(Debug, Clone, Copy, Default, Serialize)]
+pub struct Tracking {
+    /// Latest distance from the estimated tip to its target (m).
+    pub tip_error_last_m: Option<f64>,
+    /// Largest tip error so far (m).
+    pub tip_error_max_m: Option<f64>,
+    /// Latest clearance to the obstacles (m).
+    pub clearance_last_m: Option<f64>,
+    /// Least clearance so far (m).
+    pub clearance_min_m: Option<f64>,
+}
+
+impl Stats {
+    pub(crate) fn new() -> Stats {
+        let stream = StreamStats {
+            window: Vec::new(),
+            run: Histogram::new(),
+        };
+        Stats {
+            streams: core::array::from_fn(|_| stream.clone()),
+            tip_error_last: None,
+            tip_error_max: None,
+            clearance_last: None,
+            clearance_min: None,
+            faults: Faults::default(),
+        }
+    }
+
+    /// A sample of `stream` sent at `sent` arrived at wall time `received_ns` (ns since the
+    /// epoch). A sample stamped later than it arrived (a clock step) counts as 0 latency.
+    pub(crate) fn arrived(&mut self, stream: Stream, sent: Time, received_ns: u64) {
+        let latency = (received_ns as i64).saturating_sub(sent.as_nanos()).max(0) as u64;
+        let s = &mut self.streams[index(stream)];
+        s.window.push(latency);
+        s.run.add(latency);
+    }
+
+    pub(crate) fn estimate(&mut self, e: &JointEstimate) {
+        self.tip_error_last = Some(e.tip_error);
+        self.tip_error_max = Some(
+            self.tip_error_max
+                .map_or(e.tip_error, |m| m.max(e.tip_error)),
+        );
+        self.clearance_last = Some(e.clearance);
+        self.clearance_min = Some(
+            self.clearance_min
+                .map_or(e.clearance, |m| m.min(e.clearance)),
+        );
+    }
+
+    pub(crate) fn status(&mut self, s: &Status) {
+        if s.fault != fault::NONE {
+            let process = Process::from_code(s.process)
+                .map_or_else(|| format!("process {}", s.process), |p| p.name().into());
+            let name = match fault::name(s.fault) {
+                "unknown" => format!("fault {}", s.fault),
+                n => n.into(),
+            };
+            *self
+                .faults
+                .status
+                .entry(format!("{process}: {name}"))
+                .or_insert(0) += 1;
+        }
+    }
+
+    pub(crate) fn cable_state(&mut self, s: &CableState) {
+        for bit in 0..32 {
+            let b = 1u32 << bit;
+            if s.faults & b != 0 {
+                let name = cable_fault::ALL
+                    .iter()
+                    .find(|(known, _)| *known == b)
+                    .map_or_else(|| format!("bit {bit}"), |(_, n)| (*n).to_string());
+                *self.faults.cable.entry(name).or_insert(0) += 1;
+            }
+        }
+    }
+
+    pub(crate) fn tracking(&self) -> Tracking {
+        Tracking {
+            tip_error_last_m: self.tip_error_last,
+            tip_error_max_m: self.tip_error_max,
+            clearance_last_m: self.clearance_last,
+            clearance_min_m: self.clearance_min,
+        }
+    }
+
+    pub(crate) fn faults(&self) -> &Faults {
+        &self.faults
+    }
+
+    /// Latency over the whole run of `stream`.
+    pub(crate) fn run_latency(&self, stream: Stream) -> Option<Latency> {
+        self.streams[index(stream)].run.latency()
+    }
+
+    /// The line of each stream for a report covering `period_s` seconds, and starts a new window.
+    pub(crate) fn take_window(
+        &mut self,
+        counts: &[Counts; 5],
+        period_s: f64,
+    ) -> BTreeMap<String, StreamLine> {
+        Stream::ALL
+            .into_iter()
+            .map(|stream| {
+                let s = &mut self.streams[index(stream)];
+                let n = s.window.len();
+                let line = StreamLine {
+                    received: counts[index(stream)].received,
+                    rate_hz: if period_s > 0.0 {
+                        n as f64 / period_s
+                    } else {
+                        0.0
+                    },
+                    gaps: counts[index(stream)].gaps,
+                    latency_us: window_latency(&mut s.window),
+                    latency_run_us: s.run.latency(),
+                };
+                s.window.clear();
+                (stream.topic().to_string(), line)
+            })
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use bytemuck::Zeroable;
+
+    #[test]
+    fn histogram_buckets_are_ordered_and_close() {
+        let mut last = 0;
+        for v in (0..5000u64).chain([1 << 20, 123_456_789, u64::MAX / 3, u64::MAX]) {
+            let b = Histogram::bucket(v);
+            assert!(b >= last && b < BUCKETS, "{v}");
+            last = b;
+            let mid = Histogram::value(b);
+            let err = (mid - v as f64).abs() / (v as f64).max(1.0);
+            assert!(err < 1.0 / 64.0, "{v}: bucket middle {mid}");
+        }
+        assert_eq!(Histogram::bucket(u64::MAX), BUCKETS - 1);
+    }
+
+    #[test]
+    fn percentiles_of_a_known_set() {
+        let mut h = Histogram::new();
+        let mut w: Vec<u64> = (1..=100).rev().map(|v| v * 1000).collect();
+        for &v in &w {
+            h.add(v);
+        }
+        let run = h.latency().unwrap();
+        let window = window_latency(&mut w).unwrap();
+        assert_eq!(
+            window,
+            Latency {
+                p50: 50.0,
+                p99: 99.0,
+                max: 100.0
+            }
+        );
+        assert!((run.p50 - 50.0).abs() < 50.0 / 64.0, "{run:?}");
+        assert!((run.p99 - 99.0).abs() < 99.0 / 64.0, "{run:?}");
+        assert_eq!(run.max, 100.0);
+        assert!(window_latency(&mut []).is_none());
+        assert!(Histogram::new().latency().is_none());
+        let mut one = Histogram::new();
+        one.add(7_000);
+        assert_eq!(one.latency().unwrap().p99, 7.0);
+    }
+
+    #[test]
+    fn faults_and_tracking_are_counted() {
+        let mut st = Stats::new();
+        let mut status = Status::zeroed();
+        status.process = Process::Decoupler.code();
+        st.status(&status);
+        status.fault = fault::WATCHDOG;
+        st.status(&status);
+        st.status(&status);
+        status.process = 99;
+        status.fault = 77;
+        st.status(&status);
+        let mut cs = CableState::zeroed();
+        cs.faults = cable_fault::SLACK | cable_fault::STROKE_LIMIT | 1 << 30;
+        st.cable_state(&cs);
+        cs.faults = cable_fault::SLACK;
+        st.cable_state(&cs);
+        let f = st.faults();
+        assert_eq!(f.status["decoupler: watchdog"], 2);
+        assert_eq!(f.status["process 99: fault 77"], 1);
+        assert_eq!(f.cable["slack"], 2);
+        assert_eq!(f.cable["stroke limit"], 1);
+        assert_eq!(f.cable["bit 30"], 1);
+        assert_eq!(f.total(), 7);
+
+        let mut e = JointEstimate::zeroed();
+        for (err, clr) in [(0.002, 0.05), (0.004, 0.01), (0.001, 0.03)] {
+            e.tip_error = err;
+            e.clearance = clr;
+            st.estimate(&e);
+        }
+        let t = st.tracking();
+        assert_eq!(t.tip_error_max_m, Some(0.004));
+        assert_eq!(t.tip_error_last_m, Some(0.001));
+        assert_eq!(t.clearance_min_m, Some(0.01));
+        assert_eq!(t.clearance_last_m, Some(0.03));
+    }
+
+    #[test]
+    fn windows_restart_and_runs_accumulate() {
+        let mut st = Stats::new();
+        let sent = Time::from_nanos(1_000_000_000);
+        st.arrived(Stream::Status, sent, 1_000_050_000);
+        st.arrived(Stream::Status, sent, 1_000_010_000);
+        // Stamped after arrival: 0.
+        st.arrived(Stream::Status, sent, 999_000_000);
+        let counts = [Counts {
+            received: 3,
+            gaps: 1,
+        }; 5];
+        let lines = st.take_window(&counts, 2.0);
+        let s = &lines["/arm/status"];
+        assert_eq!((s.received, s.gaps, s.rate_hz), (3, 1, 1.5));
+        assert_eq!(s.latency_us.unwrap().max, 50.0);
+        assert_eq!(s.latency_us.unwrap().p50, 10.0);
+        assert!(lines["/arm/joint_target"].latency_us.is_none());
+        let again = st.take_window(&counts, 1.0);
+        assert!(again["/arm/status"].latency_us.is_none());
+        assert_eq!(again["/arm/status"].rate_hz, 0.0);
+        assert_eq!(again["/arm/status"].latency_run_us.unwrap().max, 50.0);
+        assert_eq!(st.run_latency(Stream::Status).unwrap().max, 50.0);
+    }
+}

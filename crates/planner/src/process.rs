@@ -1,0 +1,114 @@
+//! The planner process: the mission checked whole before anything moves, then resolved online,
+//! one joint target per control tick.
+//!
+//! Real time: a target every 1/rate s, on deadlines measured from the start (no drift). Lockstep:
+//! the next target only once the last one has come back through the pipeline as a joint
+//! estimate (and, with `recorder_ack`, once the recorder has written it), so the run is
+//! deterministic and as fast as the slowest stage.
+
+use crate::mission::Mission;
+use crate::plan::plan;
+use crate::resolver::{Resolver, ResolverGains};
+use bus::report::Reporter;
+use bus::{
+    stop_requested, wait_any, Bus, JointEstimate, JointTarget, Listens, Process, ProcessState,
+    Status, Stream, WaitOutcome,
+};
+use std::time::{Duration, Instant};
+
+/// Why the process stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum ProcessError {
+    #[error(transparent)]
+    Bus(#[from] bus::BusError),
+    #[error(transparent)]
+    Scenario(#[from] scenario::ScenarioError),
+    #[error(transparent)]
+    Plan(#[from] crate::plan::PlanError),
+}
+
+/// Runs the mission once, then returns (or earlier on SIGINT/SIGTERM).
+pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), ProcessError> {
+    let sc = args.load()?;
+    let rate = args.rate;
+    // Said before anything moves: a mission that cannot be done is refused here.
+    let checked = plan(&sc, rate)?;
+    tracing::info!(
+        "mission checked: {} ticks, least clearance {:.3} mm",
+        checked.summary.ticks,
+        checked.summary.min_clearance.value_mm
+    );
+    let mission = Mission::new(&sc).map_err(crate::plan::PlanError::from)?;
+    let bus = Bus::open(&args.run, "planner")?;
+    let mut targets = bus.publisher::<JointTarget>(Stream::JointTarget)?;
+    let estimates =
+        bus.subscriber_with_buffer::<JointEstimate>(Stream::JointEstimate, bus::MAX_BUFFER)?;
+    let statuses = bus.subscriber_with_buffer::<Status>(Stream::Status, bus::MAX_BUFFER)?;
+    let mut report = Reporter::new(&bus, Process::Planner)?;
+    report.state(ProcessState::Running, 0)?;
+    let gains = ResolverGains {
+        cable_stroke: sc.config.limits.cable_stroke_mm * 1e-3,
+        ..ResolverGains::default()
+    };
+    let mut resolver = Resolver::new(sc.robot.clone(), sc.tank.clone(), gains, mission.start_q);
+    let dt = 1.0 / rate;
+    let n = checked.ticks.len();
+    let start = Instant::now();
+    let (mut estimated, mut recorded) = (None::<u64>, None::<u64>);
+    for k in 0..n {
+        if stop_requested() {
+            break;
+        }
+        let t = k as f64 / rate;
+        let (q, qd) = if k == 0 {
+            (mission.start_q, kinematics::Angles::zeros())
+        } else {
+            let now = mission.reference((k - 1) as f64 / rate).pos;
+            let next = mission.reference(t).pos;
+            let tick = resolver.step(&now, &next, dt);
+            (tick.q, tick.qd)
+        };
+        let tip = mission.reference(t).pos;
+        if !args.lockstep {
+            let due = start + Duration::from_secs_f64(t);
+            if let Some(wait) = due.checked_duration_since(Instant::now()) {
+                std::thread::sleep(wait);
+            }
+        }
+        targets.publish(|s| {
+            s.stamp_ns = (k as u64 * 1_000_000_000) / rate as u64;
+            s.q.copy_from_slice(q.as_slice());
+            s.qd.copy_from_slice(qd.as_slice());
+            s.tip_target.copy_from_slice(tip.as_slice());
+        })?;
+        if args.lockstep {
+            // The k-th target has come back as the k-th estimate (one state per command per
+            // target in lockstep), and the recorder has it.
+            let k = k as u64;
+            loop {
+                while let Some(e) = estimates.try_recv() {
+                    estimated = Some(e.seq);
+                }
+                while let Some(s) = statuses.try_recv() {
+                    if s.process == Process::Monitor.code() && s.value.is_finite() {
+                        recorded = Some(s.value as u64);
+                    }
+                }
+                let done = estimated.is_some_and(|e| e >= k)
+                    && (!recorder_ack || recorded.is_some_and(|r| r >= k));
+                if done || stop_requested() {
+                    break;
+                }
+                let subs: [&dyn Listens; 2] = [&estimates, &statuses];
+                if let WaitOutcome::Signal = wait_any(&subs, Duration::from_millis(100))? {
+                    break;
+                }
+            }
+        }
+    }
+    report.state(
+        ProcessState::Stopped,
+        (n as u64 * 1_000_000_000) / rate as u64,
+    )?;
+    Ok(())
+}

@@ -1,0 +1,282 @@
+//! `cablearm launch`: the whole process set in a fresh run, with recording, watched to its end.
+//!
+//! Start order: the recording monitor, the drives, the decoupler; once every stream has its
+//! readers, the planner. When the planner has run the mission the others stop in order
+//! (decoupler, drives, then the monitor, which finishes the MCAP file). If any child ends on its
+//! own, the others are stopped and the launcher fails naming it and how it ended. Ctrl-C stops
+//! everything in order. Every child is reaped, whatever happens.
+
+use crate::cli::input_error;
+use anyhow::{bail, Context, Result};
+use bus::{Bus, JointEstimate, Stream};
+use launcher::{describe, ChildSpec, Ending, StopSignal, Supervisor};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+#[derive(Debug, clap::Args)]
+pub struct LaunchArgs {
+    /// Scenario (TOML) for every process; the built-in oil-tank task when absent.
+    #[arg(long, value_name = "FILE.toml")]
+    scenario: Option<PathBuf>,
+    /// Control rate, Hz.
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 1000.0,
+        allow_negative_numbers = true
+    )]
+    rate: f64,
+    /// As fast as possible, each stage waiting for the one before it: deterministic runs.
+    #[arg(long)]
+    lockstep: bool,
+    /// Where to record every stream [default: runs/<run id>.mcap].
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
+    /// The run id (letters, digits, '-', '_') [default: one made from the time and process id].
+    #[arg(long, value_name = "ID")]
+    run: Option<String>,
+}
+
+impl Default for LaunchArgs {
+    fn default() -> Self {
+        Self {
+            scenario: None,
+            rate: 1000.0,
+            lockstep: false,
+            record: None,
+            run: None,
+        }
+    }
+}
+
+/// How long the processes may take to open their streams before the launch is called failed.
+const READY_TIMEOUT: Duration = Duration::from_secs(30);
+
+pub fn run(args: &LaunchArgs) -> Result<()> {
+    // The scenario is read here first, so a bad file is refused before anything starts.
+    let sc = crate::plan_cmd::load_scenario(&args.scenario)?;
+    if !(args.rate.is_finite() && args.rate > 0.0) {
+        return Err(input_error(format!(
+            "--rate must be a positive number of Hz, got {}",
+            args.rate
+        )));
+    }
+    let swept = bus::sweep_dead_runs();
+    tracing::debug!("swept dead runs: {swept:?}");
+    let id = match &args.run {
+        Some(id) => id.clone(),
+        None => {
+            let secs = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_secs())
+                .unwrap_or(0);
+            format!("r{secs}-{}", std::process::id())
+        }
+    };
+    let _registration = bus::runs::register_run(&id)
+        .map_err(|e| input_error(format!("cannot register run {id}: {e}")))?;
+    let record = match &args.record {
+        Some(p) => p.clone(),
+        None => PathBuf::from("runs").join(format!("{id}.mcap")),
+    };
+    if let Some(dir) = record.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("cannot create the directory of {}", record.display()))?;
+    }
+    let summary_file = std::env::temp_dir().join(format!("cablearm-{id}-summary.json"));
+    let exe = std::env::current_exe().context("cannot find the cablearm binary")?;
+    let mut common = vec![
+        "--run".to_string(),
+        id.clone(),
+        "--rate".into(),
+        args.rate.to_string(),
+    ];
+    if let Some(s) = &args.scenario {
+        common.push("--scenario".into());
+        common.push(s.display().to_string());
+    }
+    if args.lockstep {
+        common.push("--lockstep".into());
+    }
+    let spec = |name: &str, extra: &[String]| ChildSpec {
+        name: name.into(),
+        program: exe.clone(),
+        args: std::iter::once(name.to_string())
+            .chain(extra.iter().cloned())
+            .collect(),
+        // The recorder's once-a-second JSON lines would bury the launcher's own report.
+        quiet: name == "monitor",
+    };
+    let mut monitor_args = vec![
+        "--run".to_string(),
+        id.clone(),
+        "--record".into(),
+        record.display().to_string(),
+        "--headless".into(),
+        "--summary".into(),
+        summary_file.display().to_string(),
+        "--meta".into(),
+        format!("run_id={id}"),
+        "--meta".into(),
+        format!("rate_hz={}", args.rate),
+        "--meta".into(),
+        format!("lockstep={}", args.lockstep),
+        "--meta".into(),
+        format!(
+            "scenario={}",
+            toml::to_string(&sc.config).unwrap_or_default()
+        ),
+    ];
+    if args.lockstep {
+        monitor_args.push("--ack".into());
+    }
+    let stop = StopSignal::register()?;
+    let mut sup = Supervisor::start(&[
+        spec("monitor", &monitor_args),
+        spec("driver-sim", &common),
+        spec("decoupler", &common),
+    ])?;
+    let bus = Bus::open(&id, "launcher")?;
+    wait_until_ready(&bus, &mut sup, &stop)?;
+    let mut planner_args = common.clone();
+    if args.lockstep {
+        planner_args.push("--recorder-ack".into());
+    }
+    sup.spawn(&spec("planner", &planner_args))?;
+    let duration = planner::mission::Mission::new(&sc)?.duration();
+    eprintln!(
+        "cablearm: run {id}, {} mission of {duration:.0} s at {:.0} Hz, recording to {}",
+        if args.lockstep {
+            "lockstep"
+        } else {
+            "real-time"
+        },
+        args.rate,
+        record.display()
+    );
+    eprintln!("  attach another monitor: cablearm monitor --run {id}");
+    let progress = indicatif::ProgressBar::new((duration * 1e3) as u64);
+    progress.set_style(
+        indicatif::ProgressStyle::with_template(
+            "  {bar:40} {pos:>6}/{len} ms mission time  {elapsed_precise}",
+        )
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let estimates = bus.subscriber_with_buffer::<JointEstimate>(Stream::JointEstimate, 1)?;
+    let started = Instant::now();
+    let ending = loop {
+        match sup.watch(&stop, Some(Duration::from_millis(100))) {
+            Ending::TimedOut => {
+                while let Some(e) = estimates.try_recv() {
+                    progress.set_position(e.stamp_ns / 1_000_000);
+                }
+            }
+            other => break other,
+        }
+    };
+    progress.finish_and_clear();
+    let grace = Duration::from_secs(5);
+    match ending {
+        Ending::Exited { name, status } if name == "planner" && status.success() => {
+            sup.shutdown(&["decoupler", "driver-sim", "monitor"], grace);
+        }
+        Ending::Exited { name, status } => {
+            sup.shutdown(&["planner", "decoupler", "driver-sim", "monitor"], grace);
+            bail!("the {name} {}; the others were stopped", describe(&status));
+        }
+        Ending::Stopped | Ending::TimedOut => {
+            sup.shutdown(&["planner", "decoupler", "driver-sim", "monitor"], grace);
+            eprintln!("cablearm: stopped by signal; the recording is closed");
+        }
+    }
+    print_summary(&summary_file, started.elapsed())?;
+    let _ = std::fs::remove_file(&summary_file);
+    Ok(())
+}
+
+/// Waits until every stream has the readers the run needs (decoupler, drives and the recorder),
+/// failing if a child ends first or it takes too long.
+fn wait_until_ready(bus: &Bus, sup: &mut Supervisor, stop: &StopSignal) -> Result<()> {
+    let probes = (
+        bus.publisher::<bus::JointTarget>(Stream::JointTarget)?,
+        bus.publisher::<bus::CableCommand>(Stream::CableCommand)?,
+        bus.publisher::<bus::CableState>(Stream::CableState)?,
+        bus.publisher::<bus::JointEstimate>(Stream::JointEstimate)?,
+        bus.publisher::<bus::Status>(Stream::Status)?,
+    );
+    let started = Instant::now();
+    loop {
+        let counts = [
+            (Stream::JointTarget, probes.0.subscribers(), 2),
+            (Stream::CableCommand, probes.1.subscribers(), 2),
+            (Stream::CableState, probes.2.subscribers(), 2),
+            (Stream::JointEstimate, probes.3.subscribers(), 1),
+            (Stream::Status, probes.4.subscribers(), 1),
+        ];
+        let missing: Vec<String> = counts
+            .iter()
+            .filter(|(_, have, need)| have < need)
+            .map(|(s, have, need)| format!("{} has {have} of {need} readers", s.topic()))
+            .collect();
+        if missing.is_empty() {
+            return Ok(());
+        }
+        match sup.watch(stop, Some(Duration::from_millis(20))) {
+            Ending::Exited { name, status } => {
+                bail!("the {name} {} while starting", describe(&status))
+            }
+            Ending::Stopped => bail!("stopped by signal while starting"),
+            Ending::TimedOut => {}
+        }
+        if started.elapsed() > READY_TIMEOUT {
+            bail!(
+                "the processes did not start in time: {}",
+                missing.join(", ")
+            );
+        }
+    }
+}
+
+/// Prints the recorder's summary in millimetres and microseconds.
+fn print_summary(path: &std::path::Path, wall: Duration) -> Result<()> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("the monitor left no summary at {}", path.display()))?;
+    let s: serde_json::Value = serde_json::from_str(&text)?;
+    println!(
+        "cablearm: run {} done in {:.1} s",
+        s["run"].as_str().unwrap_or("?"),
+        wall.as_secs_f64()
+    );
+    println!(
+        "  {:<22} {:>8} {:>6} {:>10} {:>10} {:>10}",
+        "stream", "samples", "gaps", "p50 µs", "p99 µs", "max µs"
+    );
+    if let Some(streams) = s["streams"].as_object() {
+        for (topic, v) in streams {
+            let l = &v["latency_us"];
+            println!(
+                "  {:<22} {:>8} {:>6} {:>10.1} {:>10.1} {:>10.1}",
+                topic,
+                v["received"].as_u64().unwrap_or(0),
+                v["gaps"].as_u64().unwrap_or(0),
+                l["p50"].as_f64().unwrap_or(f64::NAN),
+                l["p99"].as_f64().unwrap_or(f64::NAN),
+                l["max"].as_f64().unwrap_or(f64::NAN)
+            );
+        }
+    }
+    if let Some(e) = s["tip_error_max_m"].as_f64() {
+        println!(
+            "  largest tracking error of the reconstructed tip {:.4} mm",
+            e * 1e3
+        );
+    }
+    if let Some(c) = s["clearance_min_m"].as_f64() {
+        println!("  least body clearance (reconstructed) {:.3} mm", c * 1e3);
+    }
+    println!("  faults: {}", s["faults"]);
+    if let Some(m) = s["mcap"].as_str() {
+        println!("  recording: {m}");
+    }
+    Ok(())
+}

@@ -1,0 +1,144 @@
+//! The live pipeline, run as the real processes by `cablearm launch --lockstep`: every stream
+//! recorded with no gaps, the recorded cable commands are Eq. 13 of the recorded targets, the
+//! estimates close the loop, and two lockstep runs record the same payloads.
+
+mod common;
+
+use bus::{CableCommand, CableState, JointEstimate, JointTarget, Sample, Stream};
+use common::cablearm;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A short mission (2 s, 2001 ticks) that keeps the test quick: the tip moves 30 mm sideways.
+const SHORT: &str =
+    "[[mission.segments]]\nkind = \"line\"\nto_mm = [1995, 20, 20]\nduration_s = 2\n";
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("cablearm-pipeline-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Runs a lockstep launch recording to `dir/run.mcap`; returns the file's bytes.
+fn launch(dir: &Path, scenario: Option<&str>) -> Vec<u8> {
+    let record = dir.join("run.mcap");
+    let mut args = vec![
+        "launch".to_string(),
+        "--lockstep".into(),
+        "--record".into(),
+        record.display().to_string(),
+    ];
+    if let Some(text) = scenario {
+        let file = dir.join("scenario.toml");
+        std::fs::write(&file, text).unwrap();
+        args.push("--scenario".into());
+        args.push(file.display().to_string());
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let out = cablearm(&args);
+    assert!(
+        out.status.success(),
+        "launch failed: {}\n{}",
+        String::from_utf8_lossy(&out.stderr),
+        String::from_utf8_lossy(&out.stdout)
+    );
+    std::fs::read(&record).expect("the recording exists")
+}
+
+/// Payloads by topic, in file order, with the wall-clock publish time zeroed.
+fn payloads(bytes: &[u8]) -> BTreeMap<String, Vec<Vec<u8>>> {
+    let mut out: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        let m = m.unwrap();
+        let mut data = m.data.to_vec();
+        // Bytes 4.. are the sample; its publish_time (sec, nanosec) follows seq and stamp_ns.
+        data[4 + 16..4 + 24].fill(0);
+        out.entry(m.channel.topic.clone()).or_default().push(data);
+    }
+    out
+}
+
+fn decode<T: Sample>(data: &[u8]) -> T {
+    bus::decode::<T>(data).expect("a payload of the stream's type")
+}
+
+#[test]
+fn a_lockstep_run_records_every_stream_without_gaps_and_the_maps_hold() {
+    let dir = temp_dir("short");
+    let bytes = launch(&dir, Some(SHORT));
+    let by_topic = payloads(&bytes);
+    let ticks = 2001;
+    for s in [
+        Stream::JointTarget,
+        Stream::CableCommand,
+        Stream::CableState,
+        Stream::JointEstimate,
+    ] {
+        let msgs = &by_topic[s.topic()];
+        assert_eq!(msgs.len(), ticks, "{} messages", s.topic());
+    }
+    let targets: Vec<JointTarget> = by_topic["/arm/joint_target"]
+        .iter()
+        .map(|d| decode(d))
+        .collect();
+    let commands: Vec<CableCommand> = by_topic["/arm/cable_command"]
+        .iter()
+        .map(|d| decode(d))
+        .collect();
+    let states: Vec<CableState> = by_topic["/arm/cable_state"]
+        .iter()
+        .map(|d| decode(d))
+        .collect();
+    let estimates: Vec<JointEstimate> = by_topic["/arm/joint_estimate"]
+        .iter()
+        .map(|d| decode(d))
+        .collect();
+    // No gaps: every stream's seq runs 0, 1, 2, … and each answers the one before it.
+    let robot = kinematics::RobotParams::default();
+    for k in 0..ticks {
+        assert_eq!(targets[k].seq, k as u64);
+        assert_eq!(commands[k].seq, k as u64);
+        assert_eq!(commands[k].target_seq, k as u64);
+        assert_eq!(states[k].command_seq, k as u64);
+        assert_eq!(estimates[k].state_seq, states[k].seq);
+        // The command is Eq. 13 of the target.
+        let q = kinematics::Angles::from_column_slice(&targets[k].q);
+        let dl = kinematics::cables::joints_to_cables(&robot, &q);
+        for c in 0..30 {
+            assert_eq!(commands[k].dl[c], dl[c], "tick {k}, ΔL{}", c + 1);
+        }
+    }
+    // The drives follow: at the end, at rest, the measured cables are the last command to the
+    // encoder's grid, and the estimate's tip is on the target's.
+    let last = ticks - 1;
+    let tip = estimates[last].tip;
+    let want = targets[last].tip_target;
+    let err =
+        ((tip[0] - want[0]).powi(2) + (tip[1] - want[1]).powi(2) + (tip[2] - want[2]).powi(2))
+            .sqrt();
+    assert!(err < 0.5e-3, "final tip error {} mm", err * 1e3);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn two_lockstep_runs_record_the_same_payloads() {
+    let (a, b) = (temp_dir("det-a"), temp_dir("det-b"));
+    let (ra, rb) = (
+        payloads(&launch(&a, Some(SHORT))),
+        payloads(&launch(&b, Some(SHORT))),
+    );
+    for s in [
+        Stream::JointTarget,
+        Stream::CableCommand,
+        Stream::CableState,
+        Stream::JointEstimate,
+    ] {
+        assert!(
+            ra[s.topic()] == rb[s.topic()],
+            "{} differs between two lockstep runs",
+            s.topic()
+        );
+    }
+    std::fs::remove_dir_all(&a).unwrap();
+    std::fs::remove_dir_all(&b).unwrap();
+}
