@@ -37,7 +37,8 @@ enum Command {
     Kin(crate::kin::KinArgs),
     /// Plan the mission offline: one CSV row per control tick and a JSON summary.
     Plan(crate::plan_cmd::PlanArgs),
-    /// Start the whole process set in a fresh run, record it, and run the mission.
+    /// Start the whole process set in a fresh run, record it, and run the mission (the default
+    /// with no subcommand).
     Launch(crate::launch::LaunchArgs),
     /// Run the trajectory planner process.
     Planner(PlannerArgs),
@@ -139,7 +140,7 @@ pub fn run() -> Result<()> {
         Some(Command::Kin(args)) => crate::kin::run(&args),
         Some(Command::Plan(args)) => crate::plan_cmd::run(&args),
         Some(Command::Launch(args)) => crate::launch::run(&args),
-        None => launch(),
+        None => crate::launch::run(&crate::launch::LaunchArgs::default()),
         Some(Command::Planner(a)) => Ok(planner::run_args(&a.args, a.recorder_ack)?),
         Some(Command::Decoupler(args)) => Ok(decoupler::run_args(&args)?),
         Some(Command::DriverSim(args)) => Ok(driver_sim::run_args(&args)?),
@@ -153,43 +154,4 @@ pub fn run() -> Result<()> {
             Ok(())
         }
     }
-}
-
-/// The launcher. Until the live process set exists it plans the mission on the built-in defaults
-/// and reports it.
-fn launch() -> Result<()> {
-    let sc = planner::scenario::Scenario::default();
-    let rate = 1000.0;
-    println!(
-        "cablearm: {}-joint cable-driven arm, {:.0} mm long, 30 cables; the oil-tank mission at {rate:.0} Hz",
-        kinematics::JOINTS,
-        sc.robot.length() * 1e3
-    );
-    let plan = planner::plan::plan(&sc, rate)?;
-    let s = &plan.summary;
-    let c = &s.min_clearance;
-    let (j, l) = (&s.joint_range_deg, &s.cable_range_mm);
-    println!(
-        "  planned {:.0} s, {} ticks, every tick and half tick checked",
-        s.duration_s, s.ticks
-    );
-    println!("  tip error at most {:.4} mm", s.max_tip_error_mm);
-    println!(
-        "  least body clearance {:.3} mm ({}, link {}, during \"{}\" at {:.2} s)",
-        c.value_mm, c.surface, c.link, c.segment, c.t_s
-    );
-    println!(
-        "  joint angles [{:.3}° at {}, {:.1} s; {:.3}° at {}, {:.1} s]",
-        j.min.value, j.min.name, j.min.t_s, j.max.value, j.max.name, j.max.t_s
-    );
-    println!(
-        "  cable changes [{:.4} mm at {}, {:.1} s; {:.4} mm at {}, {:.1} s]",
-        l.min.value, l.min.name, l.min.t_s, l.max.value, l.max.name, l.max.t_s
-    );
-    println!(
-        "  planning cost {:.1} µs per tick (median), {:.1} µs (p99)",
-        s.planning_cost.median_us, s.planning_cost.p99_us
-    );
-    println!("  the live process set is not available in this version yet; `cablearm plan --csv FILE` writes the joint targets");
-    Ok(())
 }

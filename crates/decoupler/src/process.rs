@@ -159,8 +159,11 @@ impl Node {
 pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
     let sc = args.load()?;
     let bus = Bus::open(&args.run, "decoupler")?;
-    let targets = bus.subscriber::<JointTarget>(Stream::JointTarget)?;
-    let states = bus.subscriber::<CableState>(Stream::CableState)?;
+    // The largest buffers: a decoupler descheduled for a few ticks catches up, it does not lose
+    // targets.
+    let targets =
+        bus.subscriber_with_buffer::<JointTarget>(Stream::JointTarget, bus::MAX_BUFFER)?;
+    let states = bus.subscriber_with_buffer::<CableState>(Stream::CableState, bus::MAX_BUFFER)?;
     let drives = &sc.config.drives;
     let mut node = Node {
         guard: Guard::new(

@@ -39,7 +39,8 @@ pub enum ProcessError {
 pub fn run(opts: &Options) -> Result<(), ProcessError> {
     let mut drives = Drives::new(opts.robot.clone(), &opts.drives)?;
     let bus = Bus::open(&opts.run, "driver-sim")?;
-    let commands = bus.subscriber::<CableCommand>(Stream::CableCommand)?;
+    let commands =
+        bus.subscriber_with_buffer::<CableCommand>(Stream::CableCommand, bus::MAX_BUFFER)?;
     let mut states = bus.publisher::<CableState>(Stream::CableState)?;
     let mut report = Reporter::new(&bus, Process::DriverSim)?;
     let dt = 1.0 / opts.rate_hz;
@@ -50,6 +51,8 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
     }
     report.state(ProcessState::Running, 0)?;
     let mut latest: Option<CableCommand> = None;
+    let started = std::time::Instant::now();
+    let mut steps: u64 = 0;
     let mut fresh = false;
     let mut tripped = false;
     let mut step =
@@ -92,10 +95,18 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
                 r
             }
             Wake::Tick => {
-                let cmd = latest.filter(|_| fresh);
+                // Drive time follows the wall clock: a late wake-up steps as many ticks as were
+                // due (at most 50, a watchdog's worth), the freshest command on the first.
+                let due = ((started.elapsed().as_secs_f64() / dt) as u64).saturating_sub(steps);
+                let mut r = Ok(());
+                for i in 0..due.clamp(1, 50) {
+                    let cmd = latest.filter(|_| fresh && i == 0);
+                    let (stamp, seq) = latest.map(|c| (c.stamp_ns, c.seq)).unwrap_or((0, 0));
+                    r = r.and_then(|_| step(cmd.as_ref(), stamp, seq));
+                    steps += 1;
+                }
                 fresh = false;
-                let (stamp, seq) = latest.map(|c| (c.stamp_ns, c.seq)).unwrap_or((0, 0));
-                step(cmd.as_ref(), stamp, seq)
+                r
             }
             Wake::Missed(_) => Ok(()),
         };

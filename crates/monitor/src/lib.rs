@@ -23,11 +23,12 @@
 //!
 //! # Acknowledgements (`--ack`)
 //!
-//! After each `/arm/joint_estimate` is recorded the monitor publishes on `/arm/status` a
-//! [`bus::Status`] with `process` = monitor, `state` = running, `heartbeat` = estimates received
-//! so far, `value` = that estimate's `seq`, `stamp_ns` = its `stamp_ns`. A lockstep planner
-//! waits for it, so such a run never outruns the recorder. These statuses are on the bus, so they
-//! are recorded too.
+//! For each `/arm/joint_estimate` received (and recorded) the monitor publishes on `/arm/status`
+//! a [`bus::Status`] with `process` = monitor, `state` = running, `heartbeat` = estimates
+//! received so far, `value` = that estimate's `seq`, `stamp_ns` = its `stamp_ns`. A lockstep
+//! planner waits for it, so such a run never outruns the recorder. The acks of one wake-up go out
+//! once all its samples are drained (draining takes one sample per stream per pass, so no stream
+//! starves the others). These statuses are on the bus, so they are recorded too.
 //!
 //! # Output
 //!
@@ -250,6 +251,7 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
         recorder,
         ack,
         estimates: 0,
+        unacked: Vec::new(),
         acks: 0,
         out: Output::new(json),
         started: now,
@@ -282,8 +284,11 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
     let looped = match (failure, waited) {
         (Some(e), _) => Err(e),
         (None, Err(e)) => Err(e.into()),
-        // Take what arrived since the last wake-up.
-        (None, Ok(_)) => m.drain(&subs),
+        // Take what arrived since the last wake-up, then the last acks (to record them).
+        (None, Ok(_)) => m.drain(&subs).and_then(|()| {
+            while m.take(&subs.status, |m, s| m.stats.status(s))? {}
+            Ok(())
+        }),
     };
     // Finish the file even after a failure: it is then readable to the end.
     let finished = m.finish(&subs, ended);
@@ -350,6 +355,8 @@ struct Monitor {
     recorder: Option<Recorder>,
     ack: Option<Publisher<Status>>,
     estimates: u64,
+    /// Estimates drained but not yet acknowledged: seq, stamp, estimates so far.
+    unacked: Vec<(u64, u64, u64)>,
     acks: u64,
     out: Output,
     started: Instant,
@@ -387,63 +394,61 @@ impl Monitor {
 
     /// Reads every subscriber until it has nothing left.
     fn drain(&mut self, subs: &Subscribers) -> Result<(), MonitorError> {
-        self.take(&subs.joint_target, |_, _| Ok(()))?;
-        self.take(&subs.cable_command, |_, _| Ok(()))?;
-        self.take(&subs.cable_state, |m, s| {
-            m.stats.cable_state(s);
-            Ok(())
-        })?;
-        self.take(&subs.joint_estimate, |m, e| {
-            m.stats.estimate(e);
-            m.acknowledge(e)
-        })?;
-        self.take(&subs.status, |m, s| {
-            m.stats.status(s);
-            Ok(())
-        })
+        // One sample per stream per pass, so a busy stream cannot starve the others (whose
+        // buffers would overflow meanwhile).
+        loop {
+            let mut got = self.take(&subs.joint_target, |_, _| {})?;
+            got |= self.take(&subs.cable_command, |_, _| {})?;
+            got |= self.take(&subs.cable_state, |m, s| m.stats.cable_state(s))?;
+            got |= self.take(&subs.joint_estimate, |m, e| {
+                m.stats.estimate(e);
+                m.estimates += 1;
+                if m.ack.is_some() {
+                    m.unacked.push((e.seq, e.stamp_ns, m.estimates));
+                }
+            })?;
+            got |= self.take(&subs.status, |m, s| m.stats.status(s))?;
+            if !got {
+                break;
+            }
+        }
+        // Acknowledge only now: in lockstep each ack lets the pipeline publish again, and
+        // acknowledging inside the loop would keep it from ever running dry.
+        self.acknowledge()
     }
 
-    /// Receives, counts and records every unread sample of `sub`, then hands each to `then`.
+    /// Receives the oldest unread sample of `sub`, if any: counts and records it, then hands it
+    /// to `then`. Returns whether there was one.
     fn take<T: Sample>(
         &mut self,
         sub: &Subscriber<T>,
-        mut then: impl FnMut(&mut Self, &T) -> Result<(), MonitorError>,
-    ) -> Result<(), MonitorError> {
-        let mut n = 0;
-        while let Some(sample) = sub.try_recv() {
-            n += 1;
-            let g0 = sub.gaps();
-            let _ = g0;
-            if n > 2 {
-                eprintln!(
-                    "DEBUGMON {} {} seq {} is #{n} in this drain, gaps {}",
-                    self.run_id,
-                    T::STREAM,
-                    sample.seq(),
-                    sub.gaps()
-                );
-            }
-            let received = wall_ns();
-            self.stats
-                .arrived(T::STREAM, sample.publish_time(), received);
-            if let Some(r) = &mut self.recorder {
-                r.write(&sample, received)?;
-            }
-            then(self, &sample)?;
+        then: impl FnOnce(&mut Self, &T),
+    ) -> Result<bool, MonitorError> {
+        let Some(sample) = sub.try_recv() else {
+            return Ok(false);
+        };
+        let received = wall_ns();
+        self.stats
+            .arrived(T::STREAM, sample.publish_time(), received);
+        if let Some(r) = &mut self.recorder {
+            r.write(&sample, received)?;
         }
-        Ok(())
+        then(self, &sample);
+        Ok(true)
     }
 
-    fn acknowledge(&mut self, e: &JointEstimate) -> Result<(), MonitorError> {
-        self.estimates += 1;
-        if let Some(p) = &mut self.ack {
-            let heartbeat = self.estimates;
+    /// Publishes the acks of the estimates drained, in order.
+    fn acknowledge(&mut self) -> Result<(), MonitorError> {
+        let Some(p) = &mut self.ack else {
+            return Ok(());
+        };
+        for (seq, stamp_ns, heartbeat) in self.unacked.drain(..) {
             p.publish(|s| {
-                s.stamp_ns = e.stamp_ns;
+                s.stamp_ns = stamp_ns;
                 s.process = Process::Monitor.code();
                 s.state = ProcessState::Running.code();
                 s.heartbeat = heartbeat;
-                s.value = e.seq as f64;
+                s.value = seq as f64;
             })?;
             self.acks += 1;
         }

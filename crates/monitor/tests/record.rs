@@ -120,21 +120,10 @@ impl Pipeline {
         assert_eq!(self.state.publish(|s| fill_state(s, k)).unwrap(), k);
         assert_eq!(self.status.publish(|s| fill_status(s, k)).unwrap(), k);
         assert_eq!(self.estimate.publish(|s| fill_estimate(s, k)).unwrap(), k);
-        eprintln!(
-            "DEBUGTEST {:?} {} sent JE {k}",
-            std::time::SystemTime::now(),
-            self._bus.run_id()
-        );
         let deadline = Instant::now() + PATIENCE;
         loop {
             while let Some(s) = self.statuses.try_recv() {
                 if s.process == Process::Monitor.code() {
-                    eprintln!(
-                        "DEBUGTEST {:?} {} ack {}",
-                        std::time::SystemTime::now(),
-                        self._bus.run_id(),
-                        s.value
-                    );
                     assert_eq!(s.value, k as f64, "ack of estimate {k}");
                     assert_eq!(s.heartbeat, k + 1, "estimates recorded");
                     assert_eq!(s.state, ProcessState::Running.code());
@@ -483,31 +472,7 @@ fn a_killed_recorder_leaves_its_flushed_messages_readable() {
     let everything = 6 * FLUSHED as usize;
     let deadline = Instant::now() + PATIENCE;
     while recover(&std::fs::read(&file).unwrap()).len() < everything {
-        if Instant::now() > deadline {
-            let b = std::fs::read(&file).unwrap();
-            let (m, d) = recover_with_damage(&b);
-            let mut err = None;
-            for x in mcap::io::MessageReader::new_with_options(
-                &b[..],
-                LinearReaderOptions::default().with_skip_end_magic(true),
-            ) {
-                if let Err(e) = x {
-                    err = Some(e);
-                    break;
-                }
-            }
-            eprintln!(
-                "DEBUG {} messages, damaged {d}, {} bytes, err {err:?}",
-                m.len(),
-                b.len()
-            );
-            monitor.signal(Signal::SIGTERM);
-            let (_, rest) = monitor.end();
-            for l in rest {
-                eprintln!("DEBUG {l}");
-            }
-            panic!("nothing flushed");
-        }
+        assert!(Instant::now() < deadline, "nothing flushed");
         std::thread::sleep(Duration::from_millis(20));
     }
     // More rounds, some of them still in the open chunk when the recorder dies.
