@@ -48,6 +48,7 @@ pub struct Drives {
     target: CableChanges,
     since_command: f64,
     holding: bool,
+    commanded: bool,
     pose: Angles,
 }
 
@@ -75,6 +76,7 @@ impl Drives {
             target: CableChanges::zeros(),
             since_command: 0.0,
             holding: false,
+            commanded: false,
             pose: Angles::zeros(),
         })
     }
@@ -91,6 +93,7 @@ impl Drives {
         match command {
             Some(c) if c.iter().all(|v| v.is_finite()) => {
                 self.since_command = 0.0;
+                self.commanded = true;
                 for i in 0..CABLES {
                     if c[i].abs() > self.stroke {
                         faults |= faults::STROKE_LIMIT;
@@ -100,7 +103,8 @@ impl Drives {
             }
             _ => self.since_command += dt,
         }
-        if self.since_command > self.watchdog {
+        // Armed by the first command: drives waiting for a run to start are not timing out.
+        if self.commanded && self.since_command > self.watchdog {
             faults |= faults::WATCHDOG;
             if !self.holding {
                 // Hold: stop where the axes can, braking at the acceleration limit.
@@ -319,6 +323,14 @@ mod tests {
         // A fresh command clears it.
         let m = d.step(Some(&c), DT);
         assert_eq!(m.faults & faults::WATCHDOG, 0);
+    }
+
+    #[test]
+    fn the_watchdog_waits_for_the_first_command() {
+        let mut d = drives();
+        for _ in 0..200 {
+            assert_eq!(d.step(None, DT).faults & faults::WATCHDOG, 0);
+        }
     }
 
     #[test]
