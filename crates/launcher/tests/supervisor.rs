@@ -4,17 +4,41 @@
 use launcher::{describe, ChildSpec, Ending, StopSignal, Supervisor};
 use std::time::Duration;
 
-/// A child that runs until SIGTERM, then exits 0.
+/// A child that runs until SIGTERM, then exits 0. It touches `<tmp>/<name>.ready` once its trap
+/// is set, so a test never stops it before it can answer (see [`ready`]).
 fn patient(name: &str) -> ChildSpec {
+    let marker = marker(name);
+    let _ = std::fs::remove_file(&marker);
     ChildSpec {
         name: name.into(),
         program: "sh".into(),
         args: vec![
             "-c".into(),
-            "trap 'exit 0' TERM; while :; do sleep 0.05; done".into(),
+            format!(
+                "trap 'exit 0' TERM; touch '{}'; while :; do sleep 0.05; done",
+                marker.display()
+            ),
         ],
         quiet: false,
     }
+}
+
+fn marker(name: &str) -> std::path::PathBuf {
+    std::env::temp_dir().join(format!("supervisor-{}-{name}.ready", std::process::id()))
+}
+
+/// Waits (up to a generous bound, only against hanging) until these patients have set their trap.
+fn ready(names: &[&str]) {
+    for _ in 0..2000 {
+        if names.iter().all(|n| marker(n).exists()) {
+            for n in names {
+                let _ = std::fs::remove_file(marker(n));
+            }
+            return;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    panic!("the children did not start");
 }
 
 /// Whether a process with this id exists (a zombie counts: it still has an entry).
@@ -32,6 +56,7 @@ fn a_child_killed_with_sigkill_is_named_and_the_rest_stop_in_order() {
         patient("driver-sim"),
     ])
     .unwrap();
+    ready(&["planner", "decoupler", "driver-sim"]);
     let pids = sup.pids();
     let victim = pids[1].1 as i32;
     nix::sys::signal::kill(
@@ -61,6 +86,7 @@ fn a_child_killed_with_sigkill_is_named_and_the_rest_stop_in_order() {
 #[test]
 fn a_stop_request_ends_the_watch_and_shutdown_reaps_everyone() {
     let mut sup = Supervisor::start(&[patient("a"), patient("b")]).unwrap();
+    ready(&["a", "b"]);
     let pids = sup.pids();
     let stop = StopSignal::manual();
     stop.raise();
@@ -74,22 +100,23 @@ fn a_stop_request_ends_the_watch_and_shutdown_reaps_everyone() {
 
 #[test]
 fn a_child_that_ignores_sigterm_is_killed_after_the_grace_time() {
+    let m = marker("stubborn");
+    let _ = std::fs::remove_file(&m);
     let stubborn = ChildSpec {
         name: "stubborn".into(),
         program: "sh".into(),
         args: vec![
             "-c".into(),
-            "trap '' TERM; while :; do sleep 0.05; done".into(),
+            format!(
+                "trap '' TERM; touch '{}'; while :; do sleep 0.05; done",
+                m.display()
+            ),
         ],
         quiet: false,
     };
     let mut sup = Supervisor::start(&[stubborn]).unwrap();
     let pid = sup.pids()[0].1;
-    // Give the shell time to install its trap before it is asked to stop.
-    assert_eq!(
-        sup.watch(&StopSignal::manual(), Some(Duration::from_millis(300))),
-        Ending::TimedOut
-    );
+    ready(&["stubborn"]);
     let ended = sup.shutdown(&[], Duration::from_millis(200));
     assert_eq!(describe(&ended[0].1), "was killed by SIGKILL");
     assert!(!exists(pid));
