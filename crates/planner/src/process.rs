@@ -2,9 +2,9 @@
 //! one joint target per control tick.
 //!
 //! Real time: a target every 1/rate s, on deadlines measured from the start (no drift). Lockstep:
-//! the next target only once the last one has come back through the pipeline as a joint
-//! estimate (and, with `recorder_ack`, once the recorder has written it), so the run is
-//! deterministic and as fast as the slowest stage.
+//! as fast as the slowest stage, never more than a window of targets ahead of the estimates
+//! coming back (and, with `recorder_ack`, of the recorder's acknowledgements), so no reader ever
+//! overflows; every stage takes its samples in order, so the run is deterministic.
 
 use crate::mission::Mission;
 use crate::plan::plan;
@@ -15,6 +15,28 @@ use bus::{
     Status, Stream, WaitOutcome,
 };
 use std::time::{Duration, Instant};
+
+/// In lockstep, how many targets may be in flight ahead of the slowest reader (below the
+/// readers' buffer of `bus::MAX_BUFFER`).
+const WINDOW: u64 = 16;
+
+/// Takes in the estimates and the recorder's acknowledgements that have arrived: the seq of the
+/// last estimate, and the last estimate seq the recorder has written.
+fn drain(
+    estimates: &bus::Subscriber<JointEstimate>,
+    statuses: &bus::Subscriber<Status>,
+    estimated: &mut Option<u64>,
+    recorded: &mut Option<u64>,
+) {
+    while let Some(e) = estimates.try_recv() {
+        *estimated = Some(e.seq);
+    }
+    while let Some(s) = statuses.try_recv() {
+        if s.process == Process::Monitor.code() && s.value.is_finite() {
+            *recorded = Some(s.value as u64);
+        }
+    }
+}
 
 /// Why the process stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -75,34 +97,46 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
                 std::thread::sleep(wait);
             }
         }
-        targets.publish(|s| {
-            s.stamp_ns = (k as u64 * 1_000_000_000) / rate as u64;
-            s.q.copy_from_slice(q.as_slice());
-            s.qd.copy_from_slice(qd.as_slice());
-            s.tip_target.copy_from_slice(tip.as_slice());
-        })?;
         if args.lockstep {
-            // The k-th target has come back as the k-th estimate (one state per command per
-            // target in lockstep), and the recorder has it.
+            // Flow control: at most WINDOW targets ahead of the pipeline's estimates and of the
+            // recorder's acknowledgements, well inside every reader's buffer, so nothing is
+            // ever dropped. Every stage handles its samples in order, so the run stays
+            // deterministic however the stages interleave.
             let k = k as u64;
+            let behind = |seen: Option<u64>| seen.map_or(k, |s| k.saturating_sub(s + 1));
             loop {
-                while let Some(e) = estimates.try_recv() {
-                    estimated = Some(e.seq);
-                }
-                while let Some(s) = statuses.try_recv() {
-                    if s.process == Process::Monitor.code() && s.value.is_finite() {
-                        recorded = Some(s.value as u64);
-                    }
-                }
-                let done = estimated.is_some_and(|e| e >= k)
-                    && (!recorder_ack || recorded.is_some_and(|r| r >= k));
-                if done || stop_requested() {
+                drain(&estimates, &statuses, &mut estimated, &mut recorded);
+                let free =
+                    behind(estimated) < WINDOW && (!recorder_ack || behind(recorded) < WINDOW);
+                if free || stop_requested() {
                     break;
                 }
                 let subs: [&dyn Listens; 2] = [&estimates, &statuses];
                 if let WaitOutcome::Signal = wait_any(&subs, Duration::from_millis(100))? {
                     break;
                 }
+            }
+        }
+        targets.publish(|s| {
+            s.stamp_ns = (k as u64 * 1_000_000_000) / rate as u64;
+            s.q.copy_from_slice(q.as_slice());
+            s.qd.copy_from_slice(qd.as_slice());
+            s.tip_target.copy_from_slice(tip.as_slice());
+        })?;
+    }
+    if args.lockstep && n > 0 {
+        // The last targets are still in flight: wait for them to come back and be recorded.
+        let last = n as u64 - 1;
+        loop {
+            drain(&estimates, &statuses, &mut estimated, &mut recorded);
+            let done = estimated.is_some_and(|e| e >= last)
+                && (!recorder_ack || recorded.is_some_and(|r| r >= last));
+            if done || stop_requested() {
+                break;
+            }
+            let subs: [&dyn Listens; 2] = [&estimates, &statuses];
+            if let WaitOutcome::Signal = wait_any(&subs, Duration::from_millis(100))? {
+                break;
             }
         }
     }
