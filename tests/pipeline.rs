@@ -142,3 +142,104 @@ fn two_lockstep_runs_record_the_same_payloads() {
     std::fs::remove_dir_all(&a).unwrap();
     std::fs::remove_dir_all(&b).unwrap();
 }
+
+/// The process ids of `parent`'s children whose command line names `what`.
+fn children_named(parent: u32, what: &str) -> Vec<u32> {
+    let list = std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children"))
+        .unwrap_or_default();
+    list.split_whitespace()
+        .filter_map(|p| p.parse::<u32>().ok())
+        .filter(|p| {
+            let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+            cmd.split(|b| *b == 0)
+                .nth(1)
+                .is_some_and(|arg| arg == what.as_bytes())
+        })
+        .collect()
+}
+
+/// How many messages of a recording read back, reading linearly up to any damage (a recorder
+/// killed mid-chunk leaves its last chunk open).
+fn readable(bytes: &[u8]) -> usize {
+    if bytes.is_empty() {
+        return 0;
+    }
+    mcap::io::MessageReader::new_with_options(
+        bytes,
+        mcap::sans_io::LinearReaderOptions::default().with_skip_end_magic(true),
+    )
+    .map_while(Result::ok)
+    .count()
+}
+
+/// kill -9 of each process in turn: the launcher stops the others, fails naming the one that
+/// died and how, leaves no process behind, the recording reads back, and the next launch needs
+/// no cleanup.
+#[test]
+fn a_killed_process_is_named_and_nothing_is_left_behind() {
+    for victim in ["planner", "decoupler", "driver-sim", "monitor"] {
+        let dir = temp_dir(&format!("kill-{victim}"));
+        let record = dir.join("run.mcap");
+        let launch = std::process::Command::new(env!("CARGO_BIN_EXE_cablearm"))
+            .args(["launch", "--record", record.to_str().unwrap()])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        let pid = launch.id();
+        // Wait (bounded only against hanging) until the whole set runs.
+        let mut all = Vec::new();
+        for _ in 0..3000 {
+            all = ["planner", "decoupler", "driver-sim", "monitor"]
+                .iter()
+                .flat_map(|n| children_named(pid, n))
+                .collect();
+            if all.len() == 4 {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        assert_eq!(all.len(), 4, "the set did not start");
+        // And until the recorder has flushed messages to the file (it does once a second).
+        let mut before = 0;
+        for _ in 0..3000 {
+            before = readable(&std::fs::read(&record).unwrap_or_default());
+            if before > 0 {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        assert!(before > 0, "{victim}: nothing was recorded");
+        let target = children_named(pid, victim)[0];
+        nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(target as i32),
+            nix::sys::signal::Signal::SIGKILL,
+        )
+        .unwrap();
+        let out = launch.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{victim}: the launcher exited 0");
+        assert!(
+            stderr.contains(&format!("the {victim} was killed by SIGKILL")),
+            "{victim}: {stderr}"
+        );
+        for p in &all {
+            assert!(
+                !std::path::Path::new(&format!("/proc/{p}")).exists(),
+                "{victim}: process {p} is still there"
+            );
+        }
+        // The recording reads back up to its last flush (all of it when the monitor survived).
+        let bytes = std::fs::read(&record).unwrap();
+        let after = readable(&bytes);
+        assert!(
+            after >= before,
+            "{victim}: {after} messages read back, {before} before the kill"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+    // And the next launch starts without any manual cleanup.
+    let dir = temp_dir("after-kills");
+    launch(&dir, Some(SHORT));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
