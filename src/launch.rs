@@ -127,17 +127,19 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
             toml::to_string(&sc.config).unwrap_or_default()
         ),
     ];
-    if args.lockstep {
-        monitor_args.push("--ack".into());
-    }
+    // The recorder acknowledges estimates (the lockstep planner waits for that) and, first of
+    // all, announces that it has subscribed to every stream.
+    monitor_args.push("--ack".into());
     let stop = StopSignal::register()?;
+    // Open the bus and listen for the recorder's announcement before anything starts.
+    let bus = Bus::open(&id, "launcher")?;
+    let statuses = bus.subscriber_with_buffer::<bus::Status>(Stream::Status, bus::MAX_BUFFER)?;
     let mut sup = Supervisor::start(&[
         spec("monitor", &monitor_args),
         spec("driver-sim", &common),
         spec("decoupler", &common),
     ])?;
-    let bus = Bus::open(&id, "launcher")?;
-    wait_until_ready(&bus, &mut sup, &stop)?;
+    wait_until_ready(&bus, &mut sup, &stop, &statuses)?;
     let mut planner_args = common.clone();
     if args.lockstep {
         planner_args.push("--recorder-ack".into());
@@ -194,9 +196,23 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     Ok(())
 }
 
-/// Waits until every stream has the readers the run needs (decoupler, drives and the recorder),
-/// failing if a child ends first or it takes too long.
-fn wait_until_ready(bus: &Bus, sup: &mut Supervisor, stop: &StopSignal) -> Result<()> {
+/// Waits until the recorder has announced itself and every stream has the readers the run needs
+/// (decoupler, drives and the recorder), failing if a child ends first or it takes too long.
+/// Monitors attached from outside may count among the readers; the announcement is what makes
+/// sure the recorder is one of them.
+fn wait_until_ready(
+    bus: &Bus,
+    sup: &mut Supervisor,
+    stop: &StopSignal,
+    statuses: &bus::Subscriber<bus::Status>,
+) -> Result<()> {
+    let recorder = sup
+        .pids()
+        .into_iter()
+        .find(|(n, _)| n == "monitor")
+        .map(|(_, p)| p)
+        .unwrap_or(0);
+    let mut announced = false;
     let probes = (
         bus.publisher::<bus::JointTarget>(Stream::JointTarget)?,
         bus.publisher::<bus::CableCommand>(Stream::CableCommand)?,
@@ -213,11 +229,17 @@ fn wait_until_ready(bus: &Bus, sup: &mut Supervisor, stop: &StopSignal) -> Resul
             (Stream::JointEstimate, probes.3.subscribers(), 1),
             (Stream::Status, probes.4.subscribers(), 1),
         ];
-        let missing: Vec<String> = counts
+        while let Some(s) = statuses.try_recv() {
+            announced |= s.process == bus::Process::Monitor.code() && s.detail == recorder;
+        }
+        let mut missing: Vec<String> = counts
             .iter()
             .filter(|(_, have, need)| have < need)
             .map(|(s, have, need)| format!("{} has {have} of {need} readers", s.topic()))
             .collect();
+        if !announced {
+            missing.push("the recorder has not announced itself".into());
+        }
         if missing.is_empty() {
             return Ok(());
         }

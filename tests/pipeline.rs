@@ -243,3 +243,91 @@ fn a_killed_process_is_named_and_nothing_is_left_behind() {
     launch(&dir, Some(SHORT));
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// Extra monitors attach to a running set: one sees live data and detaches, one is frozen with
+/// SIGSTOP; neither disturbs the run, which records every sample of the whole mission with no gap.
+#[test]
+fn extra_monitors_attach_and_a_frozen_one_does_not_slow_the_pipeline() {
+    use std::io::{BufRead, BufReader};
+    use std::process::{Command, Stdio};
+    let dir = temp_dir("monitors");
+    let record = dir.join("run.mcap");
+    let run = format!("attach-{}", std::process::id());
+    let launch = Command::new(env!("CARGO_BIN_EXE_cablearm"))
+        .args(["launch", "--lockstep", "--run", &run, "--record"])
+        .arg(&record)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let monitor = || {
+        let mut m = Command::new(env!("CARGO_BIN_EXE_cablearm"))
+            .args(["monitor", "--run", &run, "--headless"])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let lines = BufReader::new(m.stdout.take().unwrap()).lines();
+        (m, lines)
+    };
+    // The run exists once the launcher has registered it; retry until a monitor attaches.
+    let (mut frozen, mut frozen_lines) = loop {
+        let (mut m, mut lines) = monitor();
+        match lines.next() {
+            Some(Ok(l)) if l.contains("\"attached\"") => break (m, lines),
+            _ => {
+                let _ = m.wait();
+                std::thread::sleep(std::time::Duration::from_millis(20));
+            }
+        }
+    };
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(frozen.id() as i32),
+        nix::sys::signal::Signal::SIGSTOP,
+    )
+    .unwrap();
+    let (mut live, mut live_lines) = monitor();
+    assert!(live_lines.next().unwrap().unwrap().contains("\"attached\""));
+    // It sees live data: a stats line with joint estimates received.
+    let saw = live_lines.any(|l| {
+        let l = l.unwrap();
+        let v: serde_json::Value = serde_json::from_str(&l).unwrap();
+        v["streams"]["/arm/joint_estimate"]["received"]
+            .as_u64()
+            .unwrap_or(0)
+            > 0
+    });
+    assert!(saw, "the extra monitor saw no estimates");
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(live.id() as i32),
+        nix::sys::signal::Signal::SIGTERM,
+    )
+    .unwrap();
+    assert!(
+        live.wait().unwrap().success(),
+        "the detaching monitor failed"
+    );
+    let out = launch.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "launch failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Every sample of the whole mission, in order, with the frozen monitor attached throughout.
+    let by_topic = payloads(&std::fs::read(&record).unwrap());
+    for s in [
+        Stream::JointTarget,
+        Stream::CableCommand,
+        Stream::CableState,
+        Stream::JointEstimate,
+    ] {
+        assert_eq!(by_topic[s.topic()].len(), 80_001, "{}", s.topic());
+    }
+    // Thaw and stop the frozen one: it only lost its own samples.
+    let pid = nix::unistd::Pid::from_raw(frozen.id() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGCONT).unwrap();
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
+    let _ = frozen.wait();
+    drop(frozen_lines.next());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

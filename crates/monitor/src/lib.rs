@@ -234,10 +234,20 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
         joint_estimate: bus.subscriber_with_buffer(Stream::JointEstimate, MAX_BUFFER)?,
         status: bus.subscriber_with_buffer(Stream::Status, MAX_BUFFER)?,
     };
-    let ack = match opts.ack {
+    let mut ack = match opts.ack {
         true => Some(bus.publisher::<Status>(Stream::Status)?),
         false => None,
     };
+    if let Some(p) = &mut ack {
+        // Announce that every stream is subscribed, so a launcher starts the run only once its
+        // recorder misses nothing. `value` is NaN: this acknowledges no estimate.
+        p.publish(|s| {
+            s.process = Process::Monitor.code();
+            s.state = ProcessState::Running.code();
+            s.detail = std::process::id();
+            s.value = f64::NAN;
+        })?;
+    }
     let recorder = match &opts.record {
         Some(path) => Some(Recorder::create(path, run_metadata(opts, &run_id))?),
         None => None,
