@@ -123,7 +123,8 @@ impl Pipeline {
         let deadline = Instant::now() + PATIENCE;
         loop {
             while let Some(s) = self.statuses.try_recv() {
-                if s.process == Process::Monitor.code() {
+                // The monitor's announcement (value NaN) acknowledges no estimate.
+                if s.process == Process::Monitor.code() && !s.value.is_nan() {
                     assert_eq!(s.value, k as f64, "ack of estimate {k}");
                     assert_eq!(s.heartbeat, k + 1, "estimates recorded");
                     assert_eq!(s.state, ProcessState::Running.code());
@@ -264,11 +265,17 @@ fn check_messages(messages: &[Message]) -> BTreeMap<String, usize> {
         .into_iter()
         .partition(|m| bus::decode::<Status>(&m.data).unwrap().process == Process::Monitor.code());
     check_samples(&statuses, fill_status);
+    // The monitor's first status announces it has subscribed (seq 0, value NaN); then one ack
+    // per estimate.
+    let (announce, acks) = acks.split_first().expect("the monitor's announcement");
+    let first: Status = bus::decode(&announce.data).unwrap();
+    assert_eq!(first.seq, 0);
+    assert!(first.value.is_nan());
     for (k, m) in acks.iter().enumerate() {
         let a: Status = bus::decode(&m.data).unwrap();
         assert_eq!(
             (a.seq, a.value, a.heartbeat),
-            (k as u64, k as f64, k as u64 + 1)
+            (k as u64 + 1, k as f64, k as u64 + 1)
         );
     }
     let mut counts: BTreeMap<String, usize> = by_topic
@@ -351,13 +358,14 @@ fn records_every_stream_and_acknowledges_each_estimate() {
     for k in 0..ROUNDS {
         pipeline.round(k);
     }
-    // Wait for the report that counts everything (the acks are statuses too).
+    // Wait for the report that counts everything (the acks are statuses too, and so is the
+    // monitor's announcement that it has subscribed).
     let n = ROUNDS;
     let stats = monitor.until("stats", |l| {
         l["streams"]["/arm/joint_target"]["received"] == n
             && l["streams"]["/arm/cable_command"]["received"] == n
             && l["streams"]["/arm/cable_state"]["received"] == n
-            && l["streams"]["/arm/status"]["received"] == 2 * n
+            && l["streams"]["/arm/status"]["received"] == 2 * n + 1
     });
     assert_eq!(stats["run"], run.as_str());
     assert_eq!(stats["acks"], n);
@@ -393,7 +401,7 @@ fn records_every_stream_and_acknowledges_each_estimate() {
     let clearance_min = summary["clearance_min_m"].as_f64().unwrap();
     assert!((clearance_min - (0.05 - 0.0005 * (n - 1) as f64)).abs() < 1e-12);
     for s in Stream::ALL {
-        let want = if s == Stream::Status { 2 * n } else { n };
+        let want = if s == Stream::Status { 2 * n + 1 } else { n };
         assert_eq!(summary["streams"][s.topic()]["received"], want, "{s}");
         assert_eq!(summary["streams"][s.topic()]["gaps"], 0, "{s}");
         assert!(summary["streams"][s.topic()]["latency_us"]["p99"].is_f64());
@@ -416,7 +424,7 @@ fn records_every_stream_and_acknowledges_each_estimate() {
     for s in Stream::ALL {
         assert!(topics.contains(&s.topic()), "{s} channel");
     }
-    assert_eq!(index.stats.unwrap().message_count, 6 * n);
+    assert_eq!(index.stats.unwrap().message_count, 6 * n + 1);
     let messages: Vec<Message> = mcap::MessageStream::new(&bytes)
         .unwrap()
         .collect::<Result<_, _>>()
@@ -435,7 +443,7 @@ fn records_every_stream_and_acknowledges_each_estimate() {
     let rec = &meta["recording"];
     assert_eq!(rec["ended"], "signal");
     for s in Stream::ALL {
-        let want = if s == Stream::Status { 2 * n } else { n };
+        let want = if s == Stream::Status { 2 * n + 1 } else { n };
         assert_eq!(rec[&format!("{}.received", s.topic())], want.to_string());
         assert_eq!(rec[&format!("{}.gaps", s.topic())], "0");
     }
