@@ -13,19 +13,11 @@ use launcher::{describe, ChildSpec, Ending, StopSignal, Supervisor};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-#[derive(Debug, clap::Args)]
+#[derive(Debug, Default, clap::Args)]
 pub struct LaunchArgs {
-    /// Scenario (TOML) for every process; the built-in oil-tank task when absent.
-    #[arg(long, value_name = "FILE.toml")]
-    scenario: Option<PathBuf>,
-    /// Control rate, Hz.
-    #[arg(
-        long,
-        value_name = "HZ",
-        default_value_t = 1000.0,
-        allow_negative_numbers = true
-    )]
-    rate: f64,
+    /// Scenario and rate, for every process.
+    #[command(flatten)]
+    mission: crate::plan_cmd::MissionArgs,
     /// As fast as possible, each stage waiting for the one before it: deterministic runs.
     #[arg(long)]
     lockstep: bool,
@@ -37,30 +29,13 @@ pub struct LaunchArgs {
     run: Option<String>,
 }
 
-impl Default for LaunchArgs {
-    fn default() -> Self {
-        Self {
-            scenario: None,
-            rate: 1000.0,
-            lockstep: false,
-            record: None,
-            run: None,
-        }
-    }
-}
-
 /// How long the processes may take to open their streams before the launch is called failed.
 const READY_TIMEOUT: Duration = Duration::from_secs(30);
 
 pub fn run(args: &LaunchArgs) -> Result<()> {
     // The scenario is read here first, so a bad file is refused before anything starts.
-    let sc = crate::plan_cmd::load_scenario(&args.scenario)?;
-    if !(args.rate.is_finite() && args.rate > 0.0) {
-        return Err(input_error(format!(
-            "--rate must be a positive number of Hz, got {}",
-            args.rate
-        )));
-    }
+    let sc = args.mission.load()?;
+    let rate = args.mission.rate;
     let swept = bus::sweep_dead_runs();
     tracing::debug!("swept dead runs: {swept:?}");
     let id = match &args.run {
@@ -89,9 +64,9 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
         "--run".to_string(),
         id.clone(),
         "--rate".into(),
-        args.rate.to_string(),
+        rate.to_string(),
     ];
-    if let Some(s) = &args.scenario {
+    if let Some(s) = &args.mission.scenario {
         common.push("--scenario".into());
         common.push(s.display().to_string());
     }
@@ -118,7 +93,7 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
         "--meta".into(),
         format!("run_id={id}"),
         "--meta".into(),
-        format!("rate_hz={}", args.rate),
+        format!("rate_hz={}", rate),
         "--meta".into(),
         format!("lockstep={}", args.lockstep),
         "--meta".into(),
@@ -153,7 +128,7 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
         } else {
             "real-time"
         },
-        args.rate,
+        rate,
         record.display()
     );
     eprintln!("  attach another monitor: cablearm monitor --run {id}");

@@ -9,17 +9,8 @@ use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
 pub struct PlanArgs {
-    /// Scenario (TOML: robot, tank, mission, limits); the paper's oil-tank task when absent.
-    #[arg(long, value_name = "FILE.toml")]
-    scenario: Option<PathBuf>,
-    /// Control rate, Hz.
-    #[arg(
-        long,
-        value_name = "HZ",
-        default_value_t = 1000.0,
-        allow_negative_numbers = true
-    )]
-    rate: f64,
+    #[command(flatten)]
+    mission: MissionArgs,
     /// Where to write one row per tick: t_s, q1_rad … q20_rad, tip_x_mm, tip_y_mm, tip_z_mm.
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
@@ -28,20 +19,50 @@ pub struct PlanArgs {
     svg: Option<PathBuf>,
 }
 
-/// Loads a scenario file, or the default scenario.
-pub fn load_scenario(path: &Option<PathBuf>) -> Result<Scenario> {
-    crate::cli::load_file("--scenario", path, Scenario::from_toml_str)
+/// The scenario file and the control rate, as `plan` and `launch` take them.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MissionArgs {
+    /// Scenario (TOML: robot, tank, mission, limits, drives); the paper's oil-tank task when
+    /// absent.
+    #[arg(long, value_name = "FILE.toml")]
+    pub scenario: Option<PathBuf>,
+    /// Control rate, Hz.
+    #[arg(
+        long,
+        value_name = "HZ",
+        default_value_t = 1000.0,
+        allow_negative_numbers = true
+    )]
+    pub rate: f64,
+}
+
+impl Default for MissionArgs {
+    fn default() -> Self {
+        Self {
+            scenario: None,
+            rate: 1000.0,
+        }
+    }
+}
+
+impl MissionArgs {
+    /// The scenario (the file, or the default one) after checking the rate; both refusals are
+    /// input errors.
+    pub fn load(&self) -> Result<Scenario> {
+        if !(self.rate.is_finite() && self.rate > 0.0) {
+            return Err(input_error(format!(
+                "--rate must be a positive number of Hz, got {}",
+                self.rate
+            )));
+        }
+        crate::cli::load_file("--scenario", &self.scenario, Scenario::from_toml_str)
+    }
 }
 
 pub fn run(args: &PlanArgs) -> Result<()> {
-    let sc = load_scenario(&args.scenario)?;
-    if !(args.rate.is_finite() && args.rate > 0.0) {
-        return Err(input_error(format!(
-            "--rate must be a positive number of Hz, got {}",
-            args.rate
-        )));
-    }
-    let plan = planner::plan::plan(&sc, args.rate).map_err(|e| input_error(e.to_string()))?;
+    let sc = args.mission.load()?;
+    let rate = args.mission.rate;
+    let plan = planner::plan::plan(&sc, rate).map_err(|e| input_error(e.to_string()))?;
     if let Some(path) = &args.csv {
         let file = std::fs::File::create(path)
             .with_context(|| format!("cannot create --csv {}", path.display()))?;
