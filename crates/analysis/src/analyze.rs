@@ -1,0 +1,613 @@
+//! The analysis of one run in one pass: [`Analyzer`] takes every [`Event`] of a file and sums it
+//! up as a [`Report`] in fixed memory (histograms for the percentiles, a bounded window for
+//! matching commands to their targets).
+
+use std::collections::BTreeMap;
+use std::io::Read;
+
+use bus::{cable_fault, fault, Process, Stream, ANGLES, CABLES};
+
+use crate::histogram::Histogram;
+use crate::read::{Completeness, Event, McapReader, MessageRef};
+use crate::report::{
+    CableExtreme, ChannelSummary, Clearance, FaultCount, FileSummary, Gaps, HopLatency,
+    JointExtreme, Latency, Range, Report, StreamReport, TimedValue, TrackingError,
+};
+use crate::sample::{cable_name, joint_name, Decoded};
+use crate::AnalysisError;
+
+/// Something that takes the events of a file as they are read: the [`Analyzer`], the
+/// recovery writer, and any exporter, so that all of them share one pass over the file.
+pub trait Sink {
+    /// Takes one event, in file order. An error stops the pass.
+    fn event(&mut self, event: &Event<'_>) -> Result<(), AnalysisError>;
+}
+
+/// Reads the whole file, handing every event to each sink in turn; how the file ended.
+pub fn run<R: Read>(
+    reader: &mut McapReader<R>,
+    sinks: &mut [&mut dyn Sink],
+) -> Result<Completeness, AnalysisError> {
+    while let Some(event) = reader.next_event()? {
+        for sink in sinks.iter_mut() {
+            sink.event(&event)?;
+        }
+    }
+    Ok(reader
+        .completeness()
+        .cloned()
+        .unwrap_or(Completeness::Complete))
+}
+
+/// Analyses a whole recording from any source (wrap a file in a `BufReader`).
+pub fn analyze<R: Read>(src: R) -> Result<Report, AnalysisError> {
+    let mut reader = McapReader::new(src);
+    let mut analyzer = Analyzer::new();
+    run(&mut reader, &mut [&mut analyzer])?;
+    Ok(analyzer.finish(&reader))
+}
+
+/// Analyses a recording held in memory (e.g. a fuzzing input): [`analyze`] over the bytes.
+pub fn analyze_bytes(bytes: &[u8]) -> Result<Report, AnalysisError> {
+    analyze(bytes)
+}
+
+/// Distinct faults kept per stream; more are counted under one "other faults" entry.
+const MAX_FAULT_KINDS: usize = 64;
+/// Targets remembered for matching cable commands to them (and commands waiting for theirs).
+const HOP_WINDOW: usize = 4096;
+/// Metadata record names kept for the summary.
+const MAX_METADATA_NAMES: usize = 32;
+
+/// Per channel: what `mcap info` shows, and the last `seq` of each publisher.
+#[derive(Debug)]
+struct ChannelAcc {
+    summary: ChannelSummary,
+    stream: Option<Stream>,
+    /// Slot 0 for the channel's one publisher; on `/arm/status` slot k for process code k.
+    last_seq: [Option<u64>; 6],
+}
+
+/// The least and greatest of a set of named values.
+#[derive(Debug, Default)]
+struct Extremes {
+    /// (value, index, publish time ns)
+    min: Option<(f64, usize, u64)>,
+    max: Option<(f64, usize, u64)>,
+}
+
+impl Extremes {
+    /// Takes the values of one sample, converted by `scale`; `false` if any was not finite
+    /// (those are skipped).
+    fn take(&mut self, values: &[f64], scale: impl Fn(f64) -> f64, t: u64) -> bool {
+        let mut finite = true;
+        for (i, &raw) in values.iter().enumerate() {
+            let v = scale(raw);
+            if !v.is_finite() {
+                finite = false;
+                continue;
+            }
+            if self.min.is_none_or(|(m, _, _)| v < m) {
+                self.min = Some((v, i, t));
+            }
+            if self.max.is_none_or(|(m, _, _)| v > m) {
+                self.max = Some((v, i, t));
+            }
+        }
+        finite
+    }
+}
+
+/// Per stream: counts, latency, gaps, faults.
+#[derive(Debug)]
+struct StreamAcc {
+    topic: Option<String>,
+    messages: u64,
+    decode_errors: u64,
+    non_finite: u64,
+    latency: Histogram,
+    negative: u64,
+    gaps: u64,
+    out_of_order: u64,
+    /// (process, fault) → (count, first publish time ns)
+    faults: BTreeMap<(Option<String>, String), (u64, u64)>,
+}
+
+impl StreamAcc {
+    fn new() -> Self {
+        StreamAcc {
+            topic: None,
+            messages: 0,
+            decode_errors: 0,
+            non_finite: 0,
+            latency: Histogram::new(),
+            negative: 0,
+            gaps: 0,
+            out_of_order: 0,
+            faults: BTreeMap::new(),
+        }
+    }
+
+    fn fault(&mut self, process: Option<String>, name: String, t: u64) {
+        let mut key = (process, name);
+        if !self.faults.contains_key(&key) && self.faults.len() >= MAX_FAULT_KINDS {
+            key = (None, "other faults".into());
+        }
+        let entry = self.faults.entry(key).or_insert((0, t));
+        entry.0 += 1;
+    }
+}
+
+/// Matches cable commands to the joint targets they answer, in a bounded window.
+#[derive(Debug)]
+struct Hop {
+    /// Slot `seq % HOP_WINDOW`: (target seq, its publish wall time ns).
+    targets: Vec<Option<(u64, i64)>>,
+    /// Slot `target_seq % HOP_WINDOW`: a command whose target has not come yet.
+    waiting: Vec<Option<(u64, i64)>>,
+    latency: Histogram,
+    negative: u64,
+    matched: u64,
+    unmatched: u64,
+}
+
+impl Hop {
+    fn new() -> Self {
+        Hop {
+            targets: vec![None; HOP_WINDOW],
+            waiting: vec![None; HOP_WINDOW],
+            latency: Histogram::new(),
+            negative: 0,
+            matched: 0,
+            unmatched: 0,
+        }
+    }
+
+    fn pair(&mut self, command_ns: i64, target_ns: i64) {
+        self.matched += 1;
+        record_latency(&mut self.latency, &mut self.negative, command_ns, target_ns);
+    }
+
+    fn target(&mut self, seq: u64, ns: i64) {
+        let slot = (seq % HOP_WINDOW as u64) as usize;
+        self.targets[slot] = Some((seq, ns));
+        if let Some((s, command_ns)) = self.waiting[slot] {
+            if s == seq {
+                self.waiting[slot] = None;
+                self.pair(command_ns, ns);
+            }
+        }
+    }
+
+    fn command(&mut self, target_seq: u64, ns: i64) {
+        let slot = (target_seq % HOP_WINDOW as u64) as usize;
+        match self.targets[slot] {
+            Some((s, target_ns)) if s == target_seq => self.pair(ns, target_ns),
+            _ => {
+                if self.waiting[slot].replace((target_seq, ns)).is_some() {
+                    self.unmatched += 1;
+                }
+            }
+        }
+    }
+
+    fn report(&self) -> HopLatency {
+        let waiting = self.waiting.iter().flatten().count() as u64;
+        HopLatency {
+            latency_us: latency(&self.latency, self.negative),
+            matched: self.matched,
+            unmatched: self.unmatched + waiting,
+        }
+    }
+}
+
+/// Counts `later − earlier` (ns) in `h`, a negative difference as 0.
+fn record_latency(h: &mut Histogram, negative: &mut u64, later: i64, earlier: i64) {
+    let d = i128::from(later) - i128::from(earlier);
+    if d < 0 {
+        *negative += 1;
+        h.record(0);
+    } else {
+        h.record(u64::try_from(d).unwrap_or(u64::MAX));
+    }
+}
+
+fn latency(h: &Histogram, negative: u64) -> Option<Latency> {
+    let us = |ns: u64| ns as f64 / 1e3;
+    Some(Latency {
+        samples: h.len(),
+        p50: us(h.quantile(0.5)?),
+        p99: us(h.quantile(0.99)?),
+        max: us(h.max()?),
+        negative,
+    })
+}
+
+/// Seconds from nanoseconds.
+fn seconds(ns: u64) -> f64 {
+    ns as f64 / 1e9
+}
+
+/// Takes every event of a file and sums the run up ([`Analyzer::finish`]).
+#[derive(Debug)]
+pub struct Analyzer {
+    library: String,
+    profile: String,
+    channels: BTreeMap<u16, ChannelAcc>,
+    messages: u64,
+    log: Option<(u64, u64)>,
+    mission: Option<(u64, u64)>,
+    joints: Extremes,
+    cables: Extremes,
+    tracking_max: Option<(f64, u64)>,
+    tracking_sum_sq: f64,
+    tracking_n: u64,
+    clearance: Option<(f64, u64, [f64; 3])>,
+    streams: [StreamAcc; 5],
+    hop: Hop,
+    attachments: u64,
+    metadata_records: u64,
+    metadata_names: Vec<String>,
+    run: Option<BTreeMap<String, String>>,
+    recording: Option<BTreeMap<String, String>>,
+}
+
+impl Default for Analyzer {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+fn slot(stream: Stream) -> usize {
+    match stream {
+        Stream::JointTarget => 0,
+        Stream::CableCommand => 1,
+        Stream::CableState => 2,
+        Stream::JointEstimate => 3,
+        Stream::Status => 4,
+    }
+}
+
+impl Analyzer {
+    /// An analyzer that has seen nothing yet.
+    pub fn new() -> Self {
+        Analyzer {
+            library: String::new(),
+            profile: String::new(),
+            channels: BTreeMap::new(),
+            messages: 0,
+            log: None,
+            mission: None,
+            joints: Extremes::default(),
+            cables: Extremes::default(),
+            tracking_max: None,
+            tracking_sum_sq: 0.0,
+            tracking_n: 0,
+            clearance: None,
+            streams: std::array::from_fn(|_| StreamAcc::new()),
+            hop: Hop::new(),
+            attachments: 0,
+            metadata_records: 0,
+            metadata_names: Vec::new(),
+            run: None,
+            recording: None,
+        }
+    }
+
+    fn message(&mut self, m: &MessageRef<'_>) {
+        self.messages += 1;
+        self.log = Some(self.log.map_or((m.log_time, m.log_time), |(a, b)| {
+            (a.min(m.log_time), b.max(m.log_time))
+        }));
+        let Some(ch) = self.channels.get_mut(&m.channel.id) else {
+            return;
+        };
+        ch.summary.messages += 1;
+        let Some(stream) = ch.stream else {
+            return;
+        };
+        let acc = &mut self.streams[slot(stream)];
+        acc.messages += 1;
+        let sample = match Decoded::decode(stream, m.data) {
+            Ok(s) => s,
+            Err(_) => {
+                acc.decode_errors += 1;
+                return;
+            }
+        };
+        self.mission = Some(
+            self.mission
+                .map_or((m.publish_time, m.publish_time), |(a, b)| {
+                    (a.min(m.publish_time), b.max(m.publish_time))
+                }),
+        );
+        let log_ns = i64::try_from(m.log_time).unwrap_or(i64::MAX);
+        let sent_ns = sample.publish_time().as_nanos();
+        record_latency(&mut acc.latency, &mut acc.negative, log_ns, sent_ns);
+        // Gaps, per publisher.
+        let seq = sample.seq();
+        let publisher = match &sample {
+            // Unknown process codes are not tracked: they may be several publishers.
+            Decoded::Status(s) => Process::from_code(s.process).map(|p| p.code() as usize),
+            _ => Some(0),
+        };
+        if let Some(last) = publisher.and_then(|p| ch.last_seq.get_mut(p)) {
+            if let Some(prev) = *last {
+                if seq > prev {
+                    acc.gaps += seq - prev - 1;
+                } else {
+                    acc.out_of_order += 1;
+                }
+            }
+            *last = Some(seq);
+        }
+        let t = m.publish_time;
+        match sample {
+            Decoded::JointTarget(s) => {
+                if !self.joints.take(&s.q, f64::to_degrees, t) {
+                    acc.non_finite += 1;
+                }
+                self.hop.target(s.seq, sent_ns);
+            }
+            Decoded::CableCommand(s) => {
+                if !self.cables.take(&s.dl, |m| m * 1e3, t) {
+                    acc.non_finite += 1;
+                }
+                self.hop.command(s.target_seq, sent_ns);
+            }
+            Decoded::CableState(s) => {
+                for bit in 0..32 {
+                    let b = 1u32 << bit;
+                    if s.faults & b != 0 {
+                        let name = cable_fault::ALL
+                            .iter()
+                            .find(|(known, _)| *known == b)
+                            .map_or_else(|| format!("bit {bit}"), |(_, n)| (*n).to_string());
+                        acc.fault(None, name, t);
+                    }
+                }
+            }
+            Decoded::JointEstimate(s) => {
+                let e = s.tip_error * 1e3;
+                let c = s.clearance * 1e3;
+                let tip = s.tip.map(|x| x * 1e3);
+                if e.is_finite() {
+                    if self.tracking_max.is_none_or(|(m, _)| e > m) {
+                        self.tracking_max = Some((e, t));
+                    }
+                    self.tracking_sum_sq += e * e;
+                    self.tracking_n += 1;
+                }
+                if c.is_finite() && self.clearance.is_none_or(|(m, _, _)| c < m) {
+                    self.clearance = Some((c, t, tip));
+                }
+                if !e.is_finite() || !c.is_finite() || tip.iter().any(|x| !x.is_finite()) {
+                    acc.non_finite += 1;
+                }
+            }
+            Decoded::Status(s) => {
+                if s.fault != fault::NONE {
+                    let process = Process::from_code(s.process)
+                        .map_or_else(|| format!("process {}", s.process), |p| p.name().into());
+                    let name = match fault::name(s.fault) {
+                        "unknown" => format!("fault {}", s.fault),
+                        n => n.to_string(),
+                    };
+                    acc.fault(Some(process), name, t);
+                }
+            }
+        }
+    }
+
+    /// Sums up everything seen, with what the reader knows about the file (its size, chunks,
+    /// how it ended).
+    pub fn finish<R>(self, reader: &McapReader<R>) -> Report {
+        let mut warnings = Vec::new();
+        let incomplete = match reader.completeness() {
+            Some(Completeness::Incomplete(i)) => {
+                warnings.push(format!("incomplete: {i}"));
+                Some(i.clone())
+            }
+            _ => None,
+        };
+        let (start_ns, end_ns) = match self.log {
+            Some((a, b)) => (Some(a), Some(b)),
+            None => (None, None),
+        };
+        let duration_s = self.log.map_or(0.0, |(a, b)| seconds(b - a));
+        let channels: Vec<ChannelSummary> = self
+            .channels
+            .values()
+            .map(|c| {
+                let mut s = c.summary.clone();
+                s.rate_hz = (duration_s > 0.0).then(|| s.messages as f64 / duration_s);
+                s
+            })
+            .collect();
+        let unknown_channels = channels.iter().filter(|c| !c.known).cloned().collect();
+        if let Some(counted) = reader.statistics_message_count() {
+            if counted != self.messages {
+                warnings.push(format!(
+                    "the summary's statistics count {counted} messages, {} were read",
+                    self.messages
+                ));
+            }
+        }
+        let recorder = |key: String| -> Option<u64> {
+            self.recording
+                .as_ref()
+                .and_then(|r| r.get(&key))
+                .and_then(|v| v.parse().ok())
+        };
+        let mut streams = Vec::new();
+        for stream in Stream::ALL {
+            let acc = &self.streams[slot(stream)];
+            let Some(topic) = acc.topic.clone() else {
+                continue;
+            };
+            if acc.decode_errors > 0 {
+                warnings.push(format!(
+                    "{} messages on {topic} are not {} samples (skipped)",
+                    acc.decode_errors,
+                    stream.schema_name()
+                ));
+            }
+            let gaps = Gaps {
+                from_seq: acc.gaps,
+                out_of_order: acc.out_of_order,
+                recorder: recorder(format!("{topic}.gaps")),
+                recorder_received: recorder(format!("{topic}.received")),
+            };
+            if let Some(received) = gaps.recorder_received {
+                if received > acc.messages {
+                    warnings.push(format!(
+                        "the recorder received {received} samples on {topic}, the file holds {}",
+                        acc.messages
+                    ));
+                }
+            }
+            let faults = acc
+                .faults
+                .iter()
+                .map(|((process, name), &(count, first))| FaultCount {
+                    process: process.clone(),
+                    fault: name.clone(),
+                    count,
+                    first_t_s: seconds(first),
+                })
+                .collect();
+            streams.push(StreamReport {
+                topic,
+                schema: stream.schema_name().to_string(),
+                messages: acc.messages,
+                decode_errors: acc.decode_errors,
+                non_finite: acc.non_finite,
+                latency_us: latency(&acc.latency, acc.negative),
+                gaps,
+                faults,
+            });
+        }
+        let joint = |e: (f64, usize, u64)| JointExtreme {
+            value: e.0,
+            joint: joint_name(e.1),
+            t_s: seconds(e.2),
+        };
+        let cable = |e: (f64, usize, u64)| CableExtreme {
+            value: e.0,
+            cable: cable_name(e.1),
+            t_s: seconds(e.2),
+        };
+        let has = |s: Stream| self.streams[slot(s)].topic.is_some();
+        Report {
+            complete: incomplete.is_none(),
+            incomplete,
+            warnings,
+            summary: FileSummary {
+                bytes: reader.bytes_read(),
+                library: self.library.clone(),
+                profile: self.profile.clone(),
+                messages: self.messages,
+                start_ns,
+                end_ns,
+                duration_s,
+                mission_start_s: self.mission.map(|(a, _)| seconds(a)),
+                mission_end_s: self.mission.map(|(_, b)| seconds(b)),
+                chunks: reader.chunk_stats().to_vec(),
+                channels,
+                attachments: self.attachments,
+                metadata_records: self.metadata_records,
+                metadata: self.metadata_names.clone(),
+            },
+            unknown_channels,
+            run: self.run.clone(),
+            joint_range_deg: match (self.joints.min, self.joints.max) {
+                (Some(lo), Some(hi)) => Some(Range {
+                    min: joint(lo),
+                    max: joint(hi),
+                }),
+                _ => None,
+            },
+            cable_range_mm: match (self.cables.min, self.cables.max) {
+                (Some(lo), Some(hi)) => Some(Range {
+                    min: cable(lo),
+                    max: cable(hi),
+                }),
+                _ => None,
+            },
+            tracking_error_mm: self.tracking_max.map(|(value, t)| TrackingError {
+                max: TimedValue {
+                    value,
+                    t_s: seconds(t),
+                },
+                rms: (self.tracking_sum_sq / self.tracking_n as f64).sqrt(),
+                samples: self.tracking_n,
+            }),
+            min_clearance_mm: self.clearance.map(|(value, t, tip_mm)| Clearance {
+                value,
+                t_s: seconds(t),
+                tip_mm,
+            }),
+            streams,
+            decoupler_latency_us: (has(Stream::JointTarget) && has(Stream::CableCommand))
+                .then(|| self.hop.report()),
+            recording_ended: self
+                .recording
+                .as_ref()
+                .and_then(|r| r.get("ended"))
+                .cloned(),
+        }
+    }
+}
+
+impl Sink for Analyzer {
+    fn event(&mut self, event: &Event<'_>) -> Result<(), AnalysisError> {
+        match event {
+            Event::Header { profile, library } => {
+                self.profile = profile.to_string();
+                self.library = library.to_string();
+            }
+            Event::Schema(_) => {}
+            Event::Channel(c) => {
+                if let Some(stream) = c.stream {
+                    let acc = &mut self.streams[slot(stream)];
+                    if acc.topic.is_none() {
+                        acc.topic = Some(c.topic.clone());
+                    }
+                }
+                self.channels.insert(
+                    c.id,
+                    ChannelAcc {
+                        summary: ChannelSummary {
+                            id: c.id,
+                            topic: c.topic.clone(),
+                            schema: c.schema_name.clone(),
+                            schema_encoding: c.schema_encoding.clone(),
+                            message_encoding: c.message_encoding.clone(),
+                            messages: 0,
+                            rate_hz: None,
+                            known: c.stream.is_some(),
+                        },
+                        stream: c.stream,
+                        last_seq: [None; 6],
+                    },
+                );
+            }
+            Event::Message(m) => self.message(m),
+            Event::Metadata { name, entries } => {
+                self.metadata_records += 1;
+                if self.metadata_names.len() < MAX_METADATA_NAMES {
+                    self.metadata_names.push(name.to_string());
+                }
+                match *name {
+                    "run" if self.run.is_none() => self.run = Some((*entries).clone()),
+                    "recording" => self.recording = Some((*entries).clone()),
+                    _ => {}
+                }
+            }
+            Event::Attachment(_) => self.attachments += 1,
+        }
+        Ok(())
+    }
+}
+
+const _: () = assert!(ANGLES == 20 && CABLES == 30);

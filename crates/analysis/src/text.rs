@@ -1,0 +1,262 @@
+//! The human form of a [`Report`]: a summary like `mcap info`, then the run in the paper's
+//! terms (ranges with the joint or cable and the time of each extreme, tracking, clearance,
+//! per-stream latency, gaps and faults).
+
+use std::fmt::Write;
+
+use crate::report::Report;
+
+/// A size in bytes, in the largest binary unit below it.
+fn size(bytes: u64) -> String {
+    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = bytes as f64;
+    let mut unit = 0;
+    while v >= 1024.0 && unit + 1 < UNITS.len() {
+        v /= 1024.0;
+        unit += 1;
+    }
+    if unit == 0 {
+        format!("{bytes} B")
+    } else {
+        format!("{v:.2} {}", UNITS[unit])
+    }
+}
+
+/// Seconds since the epoch from nanoseconds, exactly.
+fn epoch(ns: u64) -> String {
+    format!("{}.{:09} s", ns / 1_000_000_000, ns % 1_000_000_000)
+}
+
+fn opt(v: Option<u64>) -> String {
+    v.map_or_else(|| "-".into(), |v| v.to_string())
+}
+
+/// Renders `report` of the file called `name` as text, one item a line.
+pub fn render(report: &Report, name: &str) -> String {
+    let mut o = String::new();
+    // `write!` to a String cannot fail.
+    let s = &report.summary;
+    let _ = writeln!(o, "file:        {name} ({})", size(s.bytes));
+    let _ = writeln!(o, "library:     {}", s.library);
+    let _ = writeln!(o, "profile:     {}", s.profile);
+    let _ = writeln!(o, "messages:    {}", s.messages);
+    let _ = write!(o, "duration:    {:.3} s (log time)", s.duration_s);
+    if let (Some(a), Some(b)) = (s.mission_start_s, s.mission_end_s) {
+        let _ = write!(o, "; mission time {a:.3} s … {b:.3} s");
+    }
+    o.push('\n');
+    if let (Some(a), Some(b)) = (s.start_ns, s.end_ns) {
+        let _ = writeln!(o, "start:       {}", epoch(a));
+        let _ = writeln!(o, "end:         {}", epoch(b));
+    }
+    if !s.chunks.is_empty() {
+        let _ = writeln!(o, "compression:");
+        for c in &s.chunks {
+            let ratio = if c.uncompressed_bytes > 0 {
+                100.0 * c.compressed_bytes as f64 / c.uncompressed_bytes as f64
+            } else {
+                100.0
+            };
+            let kind = if c.compression.is_empty() {
+                "none"
+            } else {
+                &c.compression
+            };
+            let _ = writeln!(
+                o,
+                "    {kind}: {} chunks, {} → {} ({ratio:.1} %)",
+                c.chunks,
+                size(c.uncompressed_bytes),
+                size(c.compressed_bytes)
+            );
+        }
+    }
+    let _ = writeln!(o, "channels:");
+    let width = s.channels.iter().map(|c| c.topic.len()).max().unwrap_or(0);
+    for c in &s.channels {
+        let rate = c
+            .rate_hz
+            .map_or_else(String::new, |r| format!(" ({r:.1} Hz)"));
+        let schema = if c.schema.is_empty() {
+            "no schema".to_string()
+        } else {
+            format!(
+                "{} [{}/{}]",
+                c.schema, c.schema_encoding, c.message_encoding
+            )
+        };
+        let skipped = if c.known {
+            ""
+        } else {
+            "  (not a cablearm stream: skipped)"
+        };
+        let _ = writeln!(
+            o,
+            "    ({}) {:<width$} {:>8} msgs{rate} : {schema}{skipped}",
+            c.id, c.topic, c.messages
+        );
+    }
+    let _ = writeln!(o, "attachments: {}", s.attachments);
+    let _ = write!(o, "metadata:    {}", s.metadata_records);
+    if !s.metadata.is_empty() {
+        let _ = write!(o, " ({})", s.metadata.join(", "));
+    }
+    o.push_str("\n\n");
+
+    let run = report
+        .run
+        .as_ref()
+        .and_then(|r| r.get("run_id"))
+        .map_or_else(|| "the run".to_string(), |id| format!("run {id}"));
+    let _ = writeln!(o, "{run} in the paper's terms");
+    match &report.joint_range_deg {
+        Some(r) => {
+            let _ = writeln!(
+                o,
+                "  joint angles     [{:.3}°, {:.3}°]: min {:.3}° at {}, {:.3} s; max {:.3}° at \
+                 {}, {:.3} s",
+                r.min.value,
+                r.max.value,
+                r.min.value,
+                r.min.joint,
+                r.min.t_s,
+                r.max.value,
+                r.max.joint,
+                r.max.t_s
+            );
+        }
+        None => o.push_str("  joint angles     no joint targets\n"),
+    }
+    match &report.cable_range_mm {
+        Some(r) => {
+            let _ = writeln!(
+                o,
+                "  cable changes    [{:.4} mm, {:.4} mm]: min {:.4} mm at {}, {:.3} s; max \
+                 {:.4} mm at {}, {:.3} s",
+                r.min.value,
+                r.max.value,
+                r.min.value,
+                r.min.cable,
+                r.min.t_s,
+                r.max.value,
+                r.max.cable,
+                r.max.t_s
+            );
+        }
+        None => o.push_str("  cable changes    no cable commands\n"),
+    }
+    match &report.tracking_error_mm {
+        Some(t) => {
+            let _ = writeln!(
+                o,
+                "  tip tracking     max {:.4} mm at {:.3} s, RMS {:.4} mm ({} estimates)",
+                t.max.value, t.max.t_s, t.rms, t.samples
+            );
+        }
+        None => o.push_str("  tip tracking     no joint estimates\n"),
+    }
+    if let Some(c) = &report.min_clearance_mm {
+        let _ = writeln!(
+            o,
+            "  least clearance  {:.3} mm at {:.3} s, tip at ({:.1}, {:.1}, {:.1}) mm",
+            c.value, c.t_s, c.tip_mm[0], c.tip_mm[1], c.tip_mm[2]
+        );
+    }
+    if !report.streams.is_empty() || report.decoupler_latency_us.is_some() {
+        let width = report
+            .streams
+            .iter()
+            .map(|s| s.topic.len())
+            .chain([13])
+            .max()
+            .unwrap_or(0);
+        let _ = writeln!(
+            o,
+            "  {:<width$} {:>9} {:>6} {:>9} {:>10} {:>10} {:>10}",
+            "stream", "samples", "gaps", "rec.gaps", "p50 µs", "p99 µs", "max µs"
+        );
+        for st in &report.streams {
+            let (p50, p99, max) = st.latency_us.as_ref().map_or_else(
+                || ("-".to_string(), "-".to_string(), "-".to_string()),
+                |l| {
+                    (
+                        format!("{:.1}", l.p50),
+                        format!("{:.1}", l.p99),
+                        format!("{:.1}", l.max),
+                    )
+                },
+            );
+            let _ = writeln!(
+                o,
+                "  {:<width$} {:>9} {:>6} {:>9} {p50:>10} {p99:>10} {max:>10}",
+                st.topic,
+                st.messages,
+                st.gaps.from_seq,
+                opt(st.gaps.recorder)
+            );
+        }
+        if let Some(h) = &report.decoupler_latency_us {
+            let (p50, p99, max) = h.latency_us.as_ref().map_or_else(
+                || ("-".to_string(), "-".to_string(), "-".to_string()),
+                |l| {
+                    (
+                        format!("{:.1}", l.p50),
+                        format!("{:.1}", l.p99),
+                        format!("{:.1}", l.max),
+                    )
+                },
+            );
+            let _ = writeln!(
+                o,
+                "  {:<width$} {:>9} {:>6} {:>9} {p50:>10} {p99:>10} {max:>10}",
+                "decoupler hop", h.matched, "-", "-"
+            );
+            if h.unmatched > 0 {
+                let _ = writeln!(o, "    ({} commands without their target)", h.unmatched);
+            }
+        }
+    }
+    let faults: Vec<String> = report
+        .streams
+        .iter()
+        .flat_map(|st| {
+            st.faults.iter().map(move |f| {
+                let who = f
+                    .process
+                    .as_ref()
+                    .map_or_else(|| "drives".to_string(), Clone::clone);
+                format!(
+                    "{}: {who}: {} ×{} (first at {:.3} s)",
+                    st.topic, f.fault, f.count, f.first_t_s
+                )
+            })
+        })
+        .collect();
+    if faults.is_empty() {
+        o.push_str("  faults           none\n");
+    } else {
+        for (i, f) in faults.iter().enumerate() {
+            let label = if i == 0 { "faults" } else { "" };
+            let _ = writeln!(o, "  {label:<16} {f}");
+        }
+    }
+    if let Some(ended) = &report.recording_ended {
+        let _ = writeln!(o, "  recorder ended   {ended}");
+    }
+    if !report.complete {
+        o.push_str("  (incomplete file: figures cover what was readable)\n");
+    }
+    o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_times_read_well() {
+        assert_eq!(size(512), "512 B");
+        assert_eq!(size(3 * 1024 * 1024 / 2), "1.50 MiB");
+        assert_eq!(epoch(1_700_000_000_000_000_001), "1700000000.000000001 s");
+    }
+}
