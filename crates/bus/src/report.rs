@@ -1,8 +1,16 @@
 //! A process's reports on `/arm/status`: its state, its faults and a heartbeat.
+//!
+//! Heartbeats follow mission time ([`Reporter::beat_due`], every [`HEARTBEAT_NS`] of stamps),
+//! so a lockstep run beats at the same samples every time. Publishing regularly also hands the
+//! stream's history sample to a monitor that attached since, which a publisher only does when
+//! it sends.
 
 use crate::bus::{Bus, BusError, Publisher};
 use crate::codes::{Process, ProcessState};
 use crate::samples::{Status, Stream};
+
+/// Mission time between two heartbeats (ns): 10 Hz.
+pub const HEARTBEAT_NS: u64 = 100_000_000;
 
 /// Publishes one process's status samples, counting heartbeats.
 pub struct Reporter {
@@ -10,6 +18,8 @@ pub struct Reporter {
     process: Process,
     state: ProcessState,
     heartbeat: u64,
+    /// Stamp of the last report (ns of mission time).
+    last_ns: Option<u64>,
 }
 
 impl Reporter {
@@ -20,6 +30,7 @@ impl Reporter {
             process,
             state: ProcessState::Starting,
             heartbeat: 0,
+            last_ns: None,
         };
         r.report(0, 0, 0, 0.0)?;
         Ok(r)
@@ -47,6 +58,15 @@ impl Reporter {
         self.report(stamp_ns, 0, 0, 0.0)
     }
 
+    /// A heartbeat if mission time `stamp_ns` is at least [`HEARTBEAT_NS`] past the last report
+    /// (or past the first time it is called); returns whether it beat.
+    pub fn beat_due(&mut self, stamp_ns: u64) -> Result<bool, BusError> {
+        match self.last_ns {
+            Some(last) if stamp_ns < last.saturating_add(HEARTBEAT_NS) => Ok(false),
+            _ => self.beat(stamp_ns).map(|()| true),
+        }
+    }
+
     fn report(
         &mut self,
         stamp_ns: u64,
@@ -65,6 +85,8 @@ impl Reporter {
             s.heartbeat = heartbeat;
         })?;
         self.heartbeat += 1;
+        // A report stamped earlier (a final state at 0, say) does not move the beat back.
+        self.last_ns = Some(self.last_ns.map_or(stamp_ns, |l| l.max(stamp_ns)));
         Ok(())
     }
 }

@@ -105,6 +105,7 @@ impl Node {
         }
         self.sent
             .push_back((seq, Vector3::from_column_slice(&t.tip_target)));
+        self.report.beat_due(t.stamp_ns)?;
         Ok(())
     }
 

@@ -77,6 +77,7 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
                 )?;
             }
             tripped = watchdog;
+            report.beat_due(stamp_ns)?;
             Ok(())
         };
     let mut result = Ok(());

@@ -117,12 +117,14 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
                 }
             }
         }
+        let stamp_ns = (k as u64 * 1_000_000_000) / rate as u64;
         targets.publish(|s| {
-            s.stamp_ns = (k as u64 * 1_000_000_000) / rate as u64;
+            s.stamp_ns = stamp_ns;
             s.q.copy_from_slice(q.as_slice());
             s.qd.copy_from_slice(qd.as_slice());
             s.tip_target.copy_from_slice(tip.as_slice());
         })?;
+        report.beat_due(stamp_ns)?;
     }
     if args.lockstep && n > 0 {
         // The last targets are still in flight: wait for them to come back and be recorded.
