@@ -1,0 +1,686 @@
+//! The live pipeline in real time, against the floor of bare iceoryx2, and the launcher's
+//! reaction to a killed child.
+//!
+//! `cargo bench --bench pipeline [-- floor realtime reaction]` (all three by default) prints
+//! Markdown tables for BENCHMARKS.md:
+//!
+//! - `floor`: a bare iceoryx2 ping at the control rate through a chain of four processes, one
+//!   hop each, the same services (publish-subscribe plus a paired event, history 1, safe
+//!   overflow, the readers' 32-sample buffer) and the same wait (a WaitSet on the event listener) as the bus; per-hop latency
+//!   is the receiver's wall clock minus the sender's, taken just before it sends. Measured before
+//!   and after the real-time run, in the same process.
+//! - `realtime`: `cablearm launch` with recording, the whole mission at 1 kHz, and three extra
+//!   monitors attached for the whole run. Gaps per stream and per monitor; per-hop latency
+//!   (publish to a monitor's receive) per stream and monitor; the decoupler's hop (a target's
+//!   publish to its cable command's); the planner's tick jitter, all from the recording.
+//! - `reaction`: `kill -9` of each process of a real-time run in turn; the time until the
+//!   launcher has stopped and reaped a surviving child, and until it has exited.
+//!
+//! The ratio of our per-hop latency to the floor's is the median of the per-stream medians over
+//! every monitor divided by the median of the per-hop medians of the ping (likewise for p99).
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use bus::{CableCommand, CableState, JointEstimate, Stream};
+use iceoryx2::config::Config;
+use iceoryx2::prelude::*;
+use iceoryx2::waitset::WaitSetRunResult;
+
+const CABLEARM: &str = env!("CARGO_BIN_EXE_cablearm");
+/// Hops in series in the pipeline: target, command, state, estimate.
+const HOPS: usize = 4;
+/// Pings per floor measurement (at 1 kHz: 20 s).
+const PINGS: u64 = 20_000;
+const PERIOD: Duration = Duration::from_millis(1);
+/// The ping's size: that of a joint target.
+const PING_WORDS: usize = size_of::<bus::JointTarget>() / 8;
+
+fn main() {
+    if let Ok(hop) = std::env::var("CABLEARM_PING_HOP") {
+        let prefix = std::env::var("CABLEARM_PING_PREFIX").expect("prefix");
+        relay(hop.parse().expect("hop"), &prefix);
+        return;
+    }
+    let asked: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
+    let wants = |what: &str| asked.is_empty() || asked.iter().any(|a| a == what);
+    println!("# Pipeline benchmark, {}", machine());
+    let mut floors = Vec::new();
+    if wants("floor") {
+        floors.push(floor("before"));
+    }
+    if wants("realtime") {
+        let ours = realtime();
+        if wants("floor") {
+            floors.push(floor("after"));
+            ratio(&ours, &floors);
+        }
+    }
+    if wants("reaction") {
+        reaction();
+    }
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
+    format!("nproc = {cores}, {cpu}")
+}
+
+fn wall_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
+}
+
+/// p50, p99 and max of `v` (sorted here), in µs from ns.
+#[derive(Debug, Clone, Copy)]
+struct Pct {
+    p50: f64,
+    p99: f64,
+    max: f64,
+    n: usize,
+}
+
+fn pct(v: &mut [i64]) -> Pct {
+    v.sort_unstable();
+    if v.is_empty() {
+        return Pct {
+            p50: f64::NAN,
+            p99: f64::NAN,
+            max: f64::NAN,
+            n: 0,
+        };
+    }
+    let at = |q: f64| v[((q * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1] as f64 / 1e3;
+    Pct {
+        p50: at(0.5),
+        p99: at(0.99),
+        max: v[v.len() - 1] as f64 / 1e3,
+        n: v.len(),
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.retain(|x| x.is_finite());
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[v.len() / 2]
+}
+
+// ---------------------------------------------------------------------------------------------
+// The floor: a bare iceoryx2 ping through HOPS processes.
+
+#[repr(C)]
+#[derive(Debug, Clone, Copy, ZeroCopySend)]
+#[type_name("bench/Ping")]
+struct Ping {
+    seq: u64,
+    sent_ns: u64,
+    pad: [u64; PING_WORDS - 2],
+}
+
+/// Marks the last ping.
+const LAST: u64 = u64::MAX;
+
+fn ping_config(prefix: &str) -> Config {
+    let mut config = Config::default();
+    config.global.prefix = FileName::new(prefix.as_bytes()).expect("prefix");
+    config
+        .global
+        .set_root_path(&iceoryx2::prelude::Path::new(b"/dev/shm/cablearm/").expect("root"));
+    config
+}
+
+type PingService =
+    iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Ping, ()>;
+type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
+
+/// The services of hop `k` (`ping/k`), configured as the bus configures its streams.
+fn ping_services(node: &Node<ipc::Service>, k: usize) -> (PingService, EventService) {
+    let name = ServiceName::new(&format!("ping/{k}")).expect("name");
+    let pubsub = node
+        .service_builder(&name)
+        .publish_subscribe::<Ping>()
+        .history_size(bus::HISTORY)
+        .subscriber_max_buffer_size(bus::MAX_BUFFER)
+        .max_subscribers(bus::MAX_SUBSCRIBERS)
+        .max_publishers(bus::MAX_PUBLISHERS)
+        .max_nodes(bus::MAX_NODES)
+        .enable_safe_overflow(true)
+        .open_or_create()
+        .expect("ping service");
+    let event = node
+        .service_builder(&name)
+        .event()
+        .max_listeners(bus::MAX_SUBSCRIBERS)
+        .max_notifiers(bus::MAX_PUBLISHERS)
+        .max_nodes(bus::MAX_NODES)
+        .open_or_create()
+        .expect("ping event");
+    (pubsub, event)
+}
+
+/// Hop `hop` (1..=HOPS): receives `ping/{hop-1}`, forwards on `ping/{hop}` unless last; prints
+/// its latencies (ns, one JSON array) when the last ping arrives.
+fn relay(hop: usize, prefix: &str) {
+    let node = NodeBuilder::new()
+        .config(&ping_config(prefix))
+        .create::<ipc::Service>()
+        .expect("node");
+    let out = (hop < HOPS).then(|| {
+        let (p, e) = ping_services(&node, hop);
+        (
+            p.publisher_builder().create().expect("publisher"),
+            e.notifier_builder().create().expect("notifier"),
+        )
+    });
+    let (p, e) = ping_services(&node, hop - 1);
+    let sub = p
+        .subscriber_builder()
+        .buffer_size(bus::MAX_BUFFER)
+        .create()
+        .expect("subscriber");
+    let listener = e.listener_builder().create().expect("listener");
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .expect("waitset");
+    let guard = waitset.attach_notification(&listener).expect("attach");
+    let mut lat: Vec<i64> = Vec::with_capacity(PINGS as usize + 1);
+    let mut gaps = 0u64;
+    let mut next = None;
+    let mut done = false;
+    while !done {
+        let r = waitset.wait_and_process_once_with_timeout(
+            |id| {
+                if id.has_event_from(&guard) {
+                    let _ = listener.try_wait(|_| {});
+                    while let Ok(Some(s)) = sub.receive() {
+                        let now = wall_ns();
+                        let ping = *s.payload();
+                        drop(s);
+                        if ping.seq == LAST {
+                            done = true;
+                        } else {
+                            lat.push(now as i64 - ping.sent_ns as i64);
+                            gaps += ping.seq.saturating_sub(next.unwrap_or(ping.seq));
+                            next = Some(ping.seq + 1);
+                        }
+                        if let Some((publisher, notifier)) = &out {
+                            let mut fwd = ping;
+                            fwd.sent_ns = wall_ns();
+                            publisher.send_copy(fwd).expect("send");
+                            notifier.notify().expect("notify");
+                        }
+                    }
+                }
+                CallbackProgression::Continue
+            },
+            Duration::from_secs(10),
+        );
+        match r {
+            Ok(WaitSetRunResult::AllEventsHandled) | Ok(WaitSetRunResult::Interrupt) => {}
+            other => panic!("hop {hop}: wait ended: {other:?}"),
+        }
+    }
+    println!(
+        "{}",
+        serde_json::json!({ "hop": hop, "gaps": gaps, "lat_ns": lat })
+    );
+}
+
+/// Per-hop latency of the bare ping, in µs.
+struct Floor {
+    /// Latency and gaps of each hop.
+    hops: Vec<(Pct, u64)>,
+}
+
+fn floor(when: &str) -> Floor {
+    let prefix = format!("pingbench_{}_{when}_", std::process::id());
+    let node = NodeBuilder::new()
+        .config(&ping_config(&prefix))
+        .create::<ipc::Service>()
+        .expect("node");
+    let (p0, e0) = ping_services(&node, 0);
+    let publisher = p0.publisher_builder().create().expect("publisher");
+    let notifier = e0.notifier_builder().create().expect("notifier");
+    let services: Vec<_> = (0..HOPS).map(|k| ping_services(&node, k).0).collect();
+    let exe = std::env::current_exe().expect("exe");
+    let relays: Vec<Child> = (1..=HOPS)
+        .map(|hop| {
+            Command::new(&exe)
+                .env("CABLEARM_PING_HOP", hop.to_string())
+                .env("CABLEARM_PING_PREFIX", &prefix)
+                .stdout(Stdio::piped())
+                .spawn()
+                .expect("relay")
+        })
+        .collect();
+    // Every hop subscribed (each relay creates its publisher before its subscriber).
+    use iceoryx2::service::port_factory::PortFactory as _;
+    let t0 = Instant::now();
+    while services
+        .iter()
+        .any(|s| s.dynamic_config().number_of_subscribers() == 0)
+    {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "relays did not start"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    let start = Instant::now();
+    let mut ping = Ping {
+        seq: 0,
+        sent_ns: 0,
+        pad: [0; PING_WORDS - 2],
+    };
+    for seq in 0..=PINGS {
+        let due = start + PERIOD * seq as u32;
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            std::thread::sleep(wait);
+        }
+        ping.seq = if seq == PINGS { LAST } else { seq };
+        ping.sent_ns = wall_ns();
+        publisher.send_copy(ping).expect("send");
+        notifier.notify().expect("notify");
+    }
+    let mut hops = Vec::new();
+    for r in relays {
+        let out = r.wait_with_output().expect("relay output");
+        assert!(out.status.success(), "a relay failed");
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("relay json");
+        let mut lat: Vec<i64> = v["lat_ns"]
+            .as_array()
+            .expect("lat")
+            .iter()
+            .map(|x| x.as_i64().unwrap_or(0))
+            .collect();
+        hops.push((pct(&mut lat), v["gaps"].as_u64().unwrap_or(0)));
+    }
+    println!("\n## Floor ({when}): bare iceoryx2 ping, {PINGS} at 1 kHz through {HOPS} hops\n");
+    println!("| hop | pings | gaps | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|---|");
+    for (i, (p, gaps)) in hops.iter().enumerate() {
+        println!(
+            "| {} | {} | {gaps} | {:.1} | {:.1} | {:.1} |",
+            i + 1,
+            p.n,
+            p.p50,
+            p.p99,
+            p.max
+        );
+    }
+    Floor { hops }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The real-time run.
+
+struct Ours {
+    /// Per-stream p50/p99 of every monitor (recorder included), data streams only.
+    hop_p50: Vec<f64>,
+    hop_p99: Vec<f64>,
+}
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cablearm-bench-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+fn realtime() -> Ours {
+    let dir = temp_dir("realtime");
+    let record = dir.join("run.mcap");
+    let run = format!("bench-{}", std::process::id());
+    let t0 = Instant::now();
+    let mut launch = Command::new(CABLEARM);
+    launch
+        .args(["launch", "--run", &run, "--record"])
+        .arg(&record);
+    if let Ok(scenario) = std::env::var("CABLEARM_BENCH_SCENARIO") {
+        launch.arg("--scenario").arg(scenario);
+    }
+    let launch = launch
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("launch");
+    while !bus::runs::active_runs().contains(&run) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let monitors: Vec<(Child, PathBuf)> = (1..=3)
+        .map(|k| {
+            let summary = dir.join(format!("monitor{k}.json"));
+            let child = Command::new(CABLEARM)
+                .args(["monitor", "--run", &run, "--headless", "--node-name"])
+                .arg(format!("bench-monitor-{k}"))
+                .arg("--summary")
+                .arg(&summary)
+                .stdout(Stdio::null())
+                .spawn()
+                .expect("monitor");
+            (child, summary)
+        })
+        .collect();
+    let out = launch.wait_with_output().expect("launch output");
+    assert!(out.status.success(), "the launch failed");
+    let mut summaries = Vec::new();
+    for (mut child, summary) in monitors {
+        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).expect("stop monitor");
+        child.wait().expect("monitor");
+        let text = std::fs::read_to_string(&summary).expect("monitor summary");
+        summaries.push(serde_json::from_str::<serde_json::Value>(&text).expect("summary json"));
+    }
+
+    let bytes = std::fs::read(&record).expect("recording");
+    let rec = Recording::read(&bytes);
+    let _ = std::fs::remove_dir_all(&dir);
+
+    println!("\n## Real time: the whole mission at 1 kHz, recorded, 3 extra monitors\n");
+    println!("| stream | reader | samples | gaps | p50 µs | p99 µs | max µs |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut hop_p50 = Vec::new();
+    let mut hop_p99 = Vec::new();
+    let mut readers: Vec<(String, BTreeMap<String, (u64, u64, Pct)>)> = vec![(
+        "recorder".into(),
+        rec.streams
+            .iter()
+            .map(|(t, s)| {
+                let mut lat = s.latency.clone();
+                (t.clone(), (s.count, s.gaps, pct(&mut lat)))
+            })
+            .collect(),
+    )];
+    for (k, s) in summaries.iter().enumerate() {
+        let mut m = BTreeMap::new();
+        for (topic, v) in s["streams"].as_object().expect("streams") {
+            let l = &v["latency_us"];
+            let f = |k: &str| l[k].as_f64().unwrap_or(f64::NAN);
+            m.insert(
+                topic.clone(),
+                (
+                    v["received"].as_u64().unwrap_or(0),
+                    v["gaps"].as_u64().unwrap_or(0),
+                    Pct {
+                        p50: f("p50"),
+                        p99: f("p99"),
+                        max: f("max"),
+                        n: 0,
+                    },
+                ),
+            );
+        }
+        readers.push((format!("monitor {}", k + 1), m));
+    }
+    for s in Stream::ALL {
+        for (reader, m) in &readers {
+            if let Some((n, gaps, p)) = m.get(s.topic()) {
+                println!(
+                    "| {} | {reader} | {n} | {gaps} | {:.1} | {:.1} | {:.1} |",
+                    s.topic(),
+                    p.p50,
+                    p.p99,
+                    p.max
+                );
+                if s != Stream::Status {
+                    hop_p50.push(p.p50);
+                    hop_p99.push(p.p99);
+                }
+            }
+        }
+    }
+    println!("\nStages, from the recording (publish to publish, µs):\n");
+    println!("| stage | samples | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|");
+    for (name, mut v) in [
+        (
+            "target → cable command (decoupler: guard, Eq. 13)",
+            rec.decoupler_hop.clone(),
+        ),
+        (
+            "cable command → cable state (drives: waits for the next 1 ms step)",
+            rec.drive_hop.clone(),
+        ),
+        (
+            "cable state → joint estimate (decoupler: solve, FK, clearance)",
+            rec.estimate_hop.clone(),
+        ),
+    ] {
+        let p = pct(&mut v);
+        println!(
+            "| {name} | {} | {:.1} | {:.1} | {:.1} |",
+            p.n, p.p50, p.p99, p.max
+        );
+    }
+    let mut period_dev: Vec<i64> = rec
+        .target_wall
+        .windows(2)
+        .map(|w| (w[1] - w[0] - PERIOD.as_nanos() as i64).abs())
+        .collect();
+    let first = rec.target_wall.first().copied().unwrap_or(0);
+    let mut lateness: Vec<i64> = rec
+        .target_wall
+        .iter()
+        .enumerate()
+        .map(|(k, t)| t - first - k as i64 * PERIOD.as_nanos() as i64)
+        .collect();
+    let least = lateness.iter().copied().min().unwrap_or(0);
+    lateness.iter_mut().for_each(|l| *l -= least);
+    let j = pct(&mut period_dev);
+    let l = pct(&mut lateness);
+    println!(
+        "\nPlanner ticks: {} targets; |period − 1 ms| p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; \
+         lateness against the schedule p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+        j.n + 1,
+        j.p50,
+        j.p99,
+        j.max,
+        l.p50,
+        l.p99,
+        l.max
+    );
+    println!(
+        "Launcher output:\n```\n{}```",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    Ours { hop_p50, hop_p99 }
+}
+
+#[derive(Default)]
+struct StreamRec {
+    count: u64,
+    gaps: u64,
+    next: Option<u64>,
+    latency: Vec<i64>,
+}
+
+#[derive(Default)]
+struct Recording {
+    streams: BTreeMap<String, StreamRec>,
+    target_wall: Vec<i64>,
+    decoupler_hop: Vec<i64>,
+    drive_hop: Vec<i64>,
+    estimate_hop: Vec<i64>,
+}
+
+impl Recording {
+    fn read(bytes: &[u8]) -> Recording {
+        let mut r = Recording::default();
+        // Publish times by seq: the drives and the decoupler publish before the first target.
+        let mut target_wall: HashMap<u64, i64> = HashMap::new();
+        let mut command_wall: HashMap<u64, i64> = HashMap::new();
+        let mut state_wall: HashMap<u64, i64> = HashMap::new();
+        for m in mcap::MessageStream::new(bytes).expect("mcap") {
+            let m = m.expect("message");
+            let data = &m.data[..];
+            let word = |at: usize| u64::from_le_bytes(data[4 + at..12 + at].try_into().unwrap());
+            let seq = word(0);
+            let sec = i32::from_le_bytes(data[20..24].try_into().unwrap());
+            let nsec = u32::from_le_bytes(data[24..28].try_into().unwrap());
+            let published = i64::from(sec) * 1_000_000_000 + i64::from(nsec);
+            let topic = m.channel.topic.clone();
+            let s = r.streams.entry(topic.clone()).or_default();
+            s.count += 1;
+            // The status stream has several publishers: its gaps come from the monitors.
+            if topic != Stream::Status.topic() {
+                s.gaps += seq.saturating_sub(s.next.unwrap_or(seq));
+                s.next = Some(seq + 1);
+            }
+            s.latency.push(m.log_time as i64 - published);
+            match topic.as_str() {
+                t if t == Stream::JointTarget.topic() => {
+                    r.target_wall.push(published);
+                    target_wall.insert(seq, published);
+                }
+                t if t == Stream::CableCommand.topic() => {
+                    let c: CableCommand = bus::decode(data).expect("command");
+                    command_wall.insert(seq, published);
+                    if let Some(t) = target_wall.get(&c.target_seq) {
+                        r.decoupler_hop.push(published - t);
+                    }
+                }
+                t if t == Stream::CableState.topic() => {
+                    let c: CableState = bus::decode(data).expect("state");
+                    state_wall.insert(seq, published);
+                    // A state answers the latest command; count only its first answer.
+                    if let Some(t) = command_wall.remove(&c.command_seq) {
+                        r.drive_hop.push(published - t);
+                    }
+                }
+                t if t == Stream::JointEstimate.topic() => {
+                    let e: JointEstimate = bus::decode(data).expect("estimate");
+                    if let Some(t) = state_wall.remove(&e.state_seq) {
+                        r.estimate_hop.push(published - t);
+                    }
+                }
+                _ => {}
+            }
+        }
+        r
+    }
+}
+
+fn ratio(ours: &Ours, floors: &[Floor]) {
+    let f50 = median(
+        floors
+            .iter()
+            .flat_map(|f| f.hops.iter().map(|h| h.0.p50))
+            .collect(),
+    );
+    let f99 = median(
+        floors
+            .iter()
+            .flat_map(|f| f.hops.iter().map(|h| h.0.p99))
+            .collect(),
+    );
+    let o50 = median(ours.hop_p50.clone());
+    let o99 = median(ours.hop_p99.clone());
+    println!("\n## Per-hop latency against the floor\n");
+    println!("| | ours µs | floor µs | ratio |\n|---|---|---|---|");
+    println!("| p50 | {o50:.1} | {f50:.1} | {:.2}× |", o50 / f50);
+    println!("| p99 | {o99:.1} | {f99:.1} | {:.2}× |", o99 / f99);
+}
+
+// ---------------------------------------------------------------------------------------------
+// The launcher's reaction to a killed child.
+
+fn children(parent: u32) -> Vec<(u32, String)> {
+    let list = std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children"))
+        .unwrap_or_default();
+    list.split_whitespace()
+        .filter_map(|p| p.parse::<u32>().ok())
+        .filter_map(|p| {
+            let cmd = std::fs::read(format!("/proc/{p}/cmdline")).ok()?;
+            let name = cmd.split(|b| *b == 0).nth(1)?;
+            Some((p, String::from_utf8_lossy(name).into_owned()))
+        })
+        .collect()
+}
+
+fn gone(pid: u32) -> bool {
+    !Path::new(&format!("/proc/{pid}")).exists()
+}
+
+fn reaction() {
+    println!("\n## The launcher's reaction to kill -9 of a child (real time)\n");
+    println!("| killed | first other child stopped and reaped ms | launcher exited ms |");
+    println!("|---|---|---|");
+    for victim in ["planner", "decoupler", "driver-sim", "monitor"] {
+        let dir = temp_dir(&format!("kill-{victim}"));
+        let mut launch = Command::new(CABLEARM)
+            .arg("launch")
+            .arg("--record")
+            .arg(dir.join("run.mcap"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("launch");
+        let t0 = Instant::now();
+        let mut kids = Vec::new();
+        while kids.len() < 4 {
+            assert!(
+                t0.elapsed() < Duration::from_secs(30),
+                "the set did not start"
+            );
+            std::thread::sleep(Duration::from_millis(5));
+            kids = children(launch.id());
+        }
+        // Let the mission run a little.
+        std::thread::sleep(Duration::from_secs(2));
+        let (pid, _) = kids
+            .iter()
+            .find(|(_, n)| n == victim)
+            .cloned()
+            .expect("victim");
+        let others: Vec<u32> = kids
+            .iter()
+            .filter(|(_, n)| n != victim)
+            .map(|(p, _)| *p)
+            .collect();
+        let killed = Instant::now();
+        nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(pid as i32),
+            nix::sys::signal::Signal::SIGKILL,
+        )
+        .expect("kill");
+        let mut first = None;
+        let exited = loop {
+            if first.is_none() && others.iter().any(|p| gone(*p)) {
+                first = Some(killed.elapsed());
+            }
+            if let Some(status) = launch.try_wait().expect("wait") {
+                assert!(!status.success(), "the launcher exited 0 after a kill");
+                break killed.elapsed();
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        };
+        let first = first.unwrap_or(exited);
+        println!(
+            "| {victim} | {:.1} | {:.1} |",
+            first.as_secs_f64() * 1e3,
+            exited.as_secs_f64() * 1e3
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
