@@ -331,3 +331,52 @@ fn extra_monitors_attach_and_a_frozen_one_does_not_slow_the_pipeline() {
     drop(frozen_lines.next());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A real-time planner asked to stop with SIGTERM stops by itself, mid-mission, and exits 0 (a
+/// planner that sleeps without watching for signals would run on until the launcher kills it).
+#[test]
+fn a_real_time_planner_stops_on_sigterm() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let run = format!("sigterm-{}", std::process::id());
+    let bus = bus::Bus::open(&run, "test").unwrap();
+    let targets = bus
+        .subscriber_with_buffer::<JointTarget>(Stream::JointTarget, bus::MAX_BUFFER)
+        .unwrap();
+    let mut planner = Command::new(env!("CARGO_BIN_EXE_cablearm"))
+        .args(["planner", "--run", &run])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    // Bounds only against hanging: the mission lasts 80 s.
+    let patience = Duration::from_secs(40);
+    let t0 = Instant::now();
+    let mut first = None;
+    while first.is_none() {
+        assert!(t0.elapsed() < patience, "the planner published nothing");
+        std::thread::sleep(Duration::from_millis(10));
+        first = targets.latest();
+    }
+    let pid = nix::unistd::Pid::from_raw(planner.id() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).unwrap();
+    let t1 = Instant::now();
+    let status = loop {
+        if let Some(s) = planner.try_wait().unwrap() {
+            break s;
+        }
+        if t1.elapsed() > patience {
+            let _ = planner.kill();
+            let _ = planner.wait();
+            panic!("the planner ignored SIGTERM");
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert!(status.success(), "{status}");
+    let last = targets.latest().or(first).unwrap();
+    assert!(
+        last.stamp_ns < 70_000_000_000,
+        "the planner ran the mission to its end ({} s) instead of stopping",
+        last.stamp_ns as f64 * 1e-9
+    );
+}

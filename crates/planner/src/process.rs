@@ -92,9 +92,12 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
         };
         let tip = mission.reference(t).pos;
         if !args.lockstep {
+            // Sleep in the node, so SIGINT or SIGTERM ends the run at once.
             let due = start + Duration::from_secs_f64(t);
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                std::thread::sleep(wait);
+                if !bus.sleep(wait) {
+                    break;
+                }
             }
         }
         if args.lockstep {
