@@ -4,20 +4,22 @@
 //! `cargo bench --bench pipeline [-- floor realtime reaction]` (all three by default) prints
 //! Markdown tables for BENCHMARKS.md:
 //!
-//! - `floor`: a bare iceoryx2 ping at the control rate through a chain of four processes, one
-//!   hop each, the same services (publish-subscribe plus a paired event, history 1, safe
-//!   overflow, the readers' 32-sample buffer) and the same wait (a WaitSet on the event listener) as the bus; per-hop latency
-//!   is the receiver's wall clock minus the sender's, taken just before it sends. Measured before
-//!   and after the real-time run, in the same process.
+//! - `floor`: a bare iceoryx2 ping at the control rate through a chain of four relay
+//!   processes (one hop each), with the bus's service settings (publish-subscribe plus a paired
+//!   event, history 1, safe overflow, 32-sample reader buffers) and its wait (a WaitSet on the
+//!   event listeners); once alone and once with four extra reader processes of every hop, as the
+//!   real-time run has four monitors. Latency is the receiver's wall clock minus the sender's,
+//!   taken just before it sends. Measured before and after the real-time run.
 //! - `realtime`: `cablearm launch` with recording, the whole mission at 1 kHz, and three extra
 //!   monitors attached for the whole run. Gaps per stream and per monitor; per-hop latency
-//!   (publish to a monitor's receive) per stream and monitor; the decoupler's hop (a target's
-//!   publish to its cable command's); the planner's tick jitter, all from the recording.
+//!   (publish to a monitor's receive) per stream and monitor; the stages (a target's publish to
+//!   its cable command's, and so on) and the planner's tick jitter, from the recording.
 //! - `reaction`: `kill -9` of each process of a real-time run in turn; the time until the
 //!   launcher has stopped and reaped a surviving child, and until it has exited.
 //!
-//! The ratio of our per-hop latency to the floor's is the median of the per-stream medians over
-//! every monitor divided by the median of the per-hop medians of the ping (likewise for p99).
+//! Ratios to the floor: our decoupler hop (target to command) against the relays' hops, and the
+//! median over streams and monitors of our monitors' per-stream p50 (p99) against the floor's
+//! readers, both with the floors before and after pooled.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
@@ -32,16 +34,28 @@ use iceoryx2::waitset::WaitSetRunResult;
 const CABLEARM: &str = env!("CARGO_BIN_EXE_cablearm");
 /// Hops in series in the pipeline: target, command, state, estimate.
 const HOPS: usize = 4;
-/// Pings per floor measurement (at 1 kHz: 20 s).
+/// Extra monitors attached to the real-time run (besides its recorder).
+const MONITORS: usize = 3;
+/// Pings per floor measurement (at 1 kHz: 20 s); `CABLEARM_BENCH_PINGS` overrides it.
 const PINGS: u64 = 20_000;
+
+fn pings() -> u64 {
+    std::env::var("CABLEARM_BENCH_PINGS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(PINGS)
+}
 const PERIOD: Duration = Duration::from_millis(1);
 /// The ping's size: that of a joint target.
 const PING_WORDS: usize = size_of::<bus::JointTarget>() / 8;
 
 fn main() {
-    if let Ok(hop) = std::env::var("CABLEARM_PING_HOP") {
+    if let Ok(role) = std::env::var("CABLEARM_PING_ROLE") {
         let prefix = std::env::var("CABLEARM_PING_PREFIX").expect("prefix");
-        relay(hop.parse().expect("hop"), &prefix);
+        match role.strip_prefix("relay:") {
+            Some(hop) => relay(hop.parse().expect("hop"), &prefix),
+            None => watcher(&prefix),
+        }
         return;
     }
     let asked: Vec<String> = std::env::args()
@@ -50,14 +64,21 @@ fn main() {
         .collect();
     let wants = |what: &str| asked.is_empty() || asked.iter().any(|a| a == what);
     println!("# Pipeline benchmark, {}", machine());
+    // The chain alone, and with as many extra readers as the real-time run has monitors.
+    let floors_of = |when: &str| {
+        [0, MONITORS + 1]
+            .into_iter()
+            .map(|w| floor(when, w))
+            .collect::<Vec<_>>()
+    };
     let mut floors = Vec::new();
     if wants("floor") {
-        floors.push(floor("before"));
+        floors.push(floors_of("before"));
     }
     if wants("realtime") {
         let ours = realtime();
         if wants("floor") {
-            floors.push(floor("after"));
+            floors.push(floors_of("after"));
             ratio(&ours, &floors);
         }
     }
@@ -177,7 +198,7 @@ fn ping_services(node: &Node<ipc::Service>, k: usize) -> (PingService, EventServ
 }
 
 /// Hop `hop` (1..=HOPS): receives `ping/{hop-1}`, forwards on `ping/{hop}` unless last; prints
-/// its latencies (ns, one JSON array) when the last ping arrives.
+/// its latencies (ns) and gaps as JSON when the last ping arrives.
 fn relay(hop: usize, prefix: &str) {
     let node = NodeBuilder::new()
         .config(&ping_config(prefix))
@@ -201,11 +222,8 @@ fn relay(hop: usize, prefix: &str) {
         .create::<ipc::Service>()
         .expect("waitset");
     let guard = waitset.attach_notification(&listener).expect("attach");
-    let mut lat: Vec<i64> = Vec::with_capacity(PINGS as usize + 1);
-    let mut gaps = 0u64;
-    let mut next = None;
-    let mut done = false;
-    while !done {
+    let mut seen = Seen::default();
+    while !seen.done {
         let r = waitset.wait_and_process_once_with_timeout(
             |id| {
                 if id.has_event_from(&guard) {
@@ -214,13 +232,7 @@ fn relay(hop: usize, prefix: &str) {
                         let now = wall_ns();
                         let ping = *s.payload();
                         drop(s);
-                        if ping.seq == LAST {
-                            done = true;
-                        } else {
-                            lat.push(now as i64 - ping.sent_ns as i64);
-                            gaps += ping.seq.saturating_sub(next.unwrap_or(ping.seq));
-                            next = Some(ping.seq + 1);
-                        }
+                        seen.add(&ping, now);
                         if let Some((publisher, notifier)) = &out {
                             let mut fwd = ping;
                             fwd.sent_ns = wall_ns();
@@ -233,25 +245,121 @@ fn relay(hop: usize, prefix: &str) {
             },
             Duration::from_secs(10),
         );
-        match r {
-            Ok(WaitSetRunResult::AllEventsHandled) | Ok(WaitSetRunResult::Interrupt) => {}
-            other => panic!("hop {hop}: wait ended: {other:?}"),
-        }
+        check(r, "relay");
     }
-    println!(
-        "{}",
-        serde_json::json!({ "hop": hop, "gaps": gaps, "lat_ns": lat })
-    );
+    println!("{}", serde_json::json!([seen.json()]));
 }
 
-/// Per-hop latency of the bare ping, in µs.
+/// A bare reader of every hop, as a monitor reads every stream: one WaitSet over the four
+/// listeners; prints each hop's latencies and gaps as JSON when the last ping has passed all.
+fn watcher(prefix: &str) {
+    let node = NodeBuilder::new()
+        .config(&ping_config(prefix))
+        .create::<ipc::Service>()
+        .expect("node");
+    let ports: Vec<_> = (0..HOPS)
+        .map(|k| {
+            let (p, e) = ping_services(&node, k);
+            let sub = p
+                .subscriber_builder()
+                .buffer_size(bus::MAX_BUFFER)
+                .create()
+                .expect("subscriber");
+            (sub, e.listener_builder().create().expect("listener"))
+        })
+        .collect();
+    let waitset = WaitSetBuilder::new()
+        .create::<ipc::Service>()
+        .expect("waitset");
+    let guards: Vec<_> = ports
+        .iter()
+        .map(|(_, l)| waitset.attach_notification(l).expect("attach"))
+        .collect();
+    let mut seen: Vec<Seen> = (0..HOPS).map(|_| Seen::default()).collect();
+    while !seen.iter().all(|s| s.done) {
+        let r = waitset.wait_and_process_once_with_timeout(
+            |id| {
+                for (k, g) in guards.iter().enumerate() {
+                    if id.has_event_from(g) {
+                        let (sub, listener) = &ports[k];
+                        let _ = listener.try_wait(|_| {});
+                        while let Ok(Some(s)) = sub.receive() {
+                            let now = wall_ns();
+                            seen[k].add(s.payload(), now);
+                        }
+                    }
+                }
+                CallbackProgression::Continue
+            },
+            Duration::from_secs(10),
+        );
+        check(r, "watcher");
+    }
+    let all: Vec<_> = seen.iter().map(Seen::json).collect();
+    println!("{}", serde_json::json!(all));
+}
+
+fn check(r: Result<WaitSetRunResult, impl std::fmt::Debug>, who: &str) {
+    match r {
+        Ok(WaitSetRunResult::AllEventsHandled) | Ok(WaitSetRunResult::Interrupt) => {}
+        other => panic!("{who}: wait ended: {other:?}"),
+    }
+}
+
+/// What one reader saw of one hop.
+#[derive(Default)]
+struct Seen {
+    lat: Vec<i64>,
+    gaps: u64,
+    next: Option<u64>,
+    done: bool,
+}
+
+impl Seen {
+    fn add(&mut self, ping: &Ping, now: u64) {
+        if ping.seq == LAST {
+            self.done = true;
+            return;
+        }
+        self.lat.push(now as i64 - ping.sent_ns as i64);
+        self.gaps += ping.seq.saturating_sub(self.next.unwrap_or(ping.seq));
+        self.next = Some(ping.seq + 1);
+    }
+
+    fn json(&self) -> serde_json::Value {
+        serde_json::json!({ "gaps": self.gaps, "lat_ns": self.lat })
+    }
+}
+
+/// Per-hop latency of the bare ping: the relays' (one hop each) and every watcher's, pooled.
 struct Floor {
-    /// Latency and gaps of each hop.
-    hops: Vec<(Pct, u64)>,
+    relays: Vec<(Pct, u64)>,
+    watchers: Vec<(Pct, u64)>,
 }
 
-fn floor(when: &str) -> Floor {
-    let prefix = format!("pingbench_{}_{when}_", std::process::id());
+/// Reads the JSON a ping process printed: per hop, (latencies ns, gaps).
+fn ping_output(child: Child) -> Vec<(Vec<i64>, u64)> {
+    let out = child.wait_with_output().expect("ping output");
+    assert!(out.status.success(), "a ping process failed");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("ping json");
+    v.as_array()
+        .expect("hops")
+        .iter()
+        .map(|h| {
+            let lat = h["lat_ns"]
+                .as_array()
+                .expect("lat")
+                .iter()
+                .map(|x| x.as_i64().unwrap_or(0))
+                .collect();
+            (lat, h["gaps"].as_u64().unwrap_or(0))
+        })
+        .collect()
+}
+
+/// Pings through the relay chain at 1 kHz with `watchers` extra readers of every hop.
+fn floor(when: &str, watchers: usize) -> Floor {
+    let prefix = format!("pingbench_{}_{when}_{watchers}_", std::process::id());
     let node = NodeBuilder::new()
         .config(&ping_config(&prefix))
         .create::<ipc::Service>()
@@ -261,26 +369,28 @@ fn floor(when: &str) -> Floor {
     let notifier = e0.notifier_builder().create().expect("notifier");
     let services: Vec<_> = (0..HOPS).map(|k| ping_services(&node, k).0).collect();
     let exe = std::env::current_exe().expect("exe");
+    let spawn = |role: String| {
+        Command::new(&exe)
+            .env("CABLEARM_PING_ROLE", role)
+            .env("CABLEARM_PING_PREFIX", &prefix)
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("ping process")
+    };
     let relays: Vec<Child> = (1..=HOPS)
-        .map(|hop| {
-            Command::new(&exe)
-                .env("CABLEARM_PING_HOP", hop.to_string())
-                .env("CABLEARM_PING_PREFIX", &prefix)
-                .stdout(Stdio::piped())
-                .spawn()
-                .expect("relay")
-        })
+        .map(|hop| spawn(format!("relay:{hop}")))
         .collect();
-    // Every hop subscribed (each relay creates its publisher before its subscriber).
+    let watching: Vec<Child> = (0..watchers).map(|_| spawn("watch".into())).collect();
+    // Every reader subscribed (each relay creates its publisher before its subscriber).
     use iceoryx2::service::port_factory::PortFactory as _;
     let t0 = Instant::now();
     while services
         .iter()
-        .any(|s| s.dynamic_config().number_of_subscribers() == 0)
+        .any(|s| s.dynamic_config().number_of_subscribers() < 1 + watchers)
     {
         assert!(
             t0.elapsed() < Duration::from_secs(30),
-            "relays did not start"
+            "the ping processes did not start"
         );
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -291,51 +401,81 @@ fn floor(when: &str) -> Floor {
         sent_ns: 0,
         pad: [0; PING_WORDS - 2],
     };
-    for seq in 0..=PINGS {
+    let pings = pings();
+    for seq in 0..=pings {
         let due = start + PERIOD * seq as u32;
         if let Some(wait) = due.checked_duration_since(Instant::now()) {
             std::thread::sleep(wait);
         }
-        ping.seq = if seq == PINGS { LAST } else { seq };
+        ping.seq = if seq == pings { LAST } else { seq };
         ping.sent_ns = wall_ns();
         publisher.send_copy(ping).expect("send");
         notifier.notify().expect("notify");
     }
-    let mut hops = Vec::new();
-    for r in relays {
-        let out = r.wait_with_output().expect("relay output");
-        assert!(out.status.success(), "a relay failed");
-        let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("relay json");
-        let mut lat: Vec<i64> = v["lat_ns"]
-            .as_array()
-            .expect("lat")
-            .iter()
-            .map(|x| x.as_i64().unwrap_or(0))
-            .collect();
-        hops.push((pct(&mut lat), v["gaps"].as_u64().unwrap_or(0)));
+    let relays: Vec<(Pct, u64)> = relays
+        .into_iter()
+        .map(|r| {
+            let (mut lat, gaps) = ping_output(r).remove(0);
+            (pct(&mut lat), gaps)
+        })
+        .collect();
+    let mut pooled: Vec<(Vec<i64>, u64)> = (0..HOPS).map(|_| (Vec::new(), 0)).collect();
+    for w in watching {
+        for (k, (lat, gaps)) in ping_output(w).into_iter().enumerate() {
+            pooled[k].0.extend(lat);
+            pooled[k].1 += gaps;
+        }
     }
-    println!("\n## Floor ({when}): bare iceoryx2 ping, {PINGS} at 1 kHz through {HOPS} hops\n");
-    println!("| hop | pings | gaps | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|---|");
-    for (i, (p, gaps)) in hops.iter().enumerate() {
+    let watchers_pct: Vec<(Pct, u64)> = pooled
+        .into_iter()
+        .filter(|(lat, _)| !lat.is_empty())
+        .map(|(mut lat, gaps)| (pct(&mut lat), gaps))
+        .collect();
+    println!(
+        "\n## Floor ({when}): bare iceoryx2 ping, {} at 1 kHz through {HOPS} hops, \
+         {watchers} extra readers of every hop\n",
+        pings
+    );
+    println!("| hop | reader | pings | gaps | p50 µs | p99 µs | max µs |");
+    println!("|---|---|---|---|---|---|---|");
+    for (k, (p, gaps)) in relays.iter().enumerate() {
         println!(
-            "| {} | {} | {gaps} | {:.1} | {:.1} | {:.1} |",
-            i + 1,
+            "| {} | relay | {} | {gaps} | {:.1} | {:.1} | {:.1} |",
+            k + 1,
             p.n,
             p.p50,
             p.p99,
             p.max
         );
+        if let Some((p, gaps)) = watchers_pct.get(k) {
+            println!(
+                "| {} | {watchers} watchers | {} | {gaps} | {:.1} | {:.1} | {:.1} |",
+                k + 1,
+                p.n,
+                p.p50,
+                p.p99,
+                p.max
+            );
+        }
     }
-    Floor { hops }
+    Floor {
+        relays,
+        watchers: watchers_pct,
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
 // The real-time run.
 
+/// What one monitor saw, by topic: received, gaps, latency.
+type Reader = BTreeMap<String, (u64, u64, Pct)>;
+
 struct Ours {
     /// Per-stream p50/p99 of every monitor (recorder included), data streams only.
     hop_p50: Vec<f64>,
     hop_p99: Vec<f64>,
+    /// The decoupler's hop: a target's publish to its cable command's.
+    decoupler: Pct,
 }
 
 fn temp_dir(tag: &str) -> PathBuf {
@@ -369,7 +509,7 @@ fn realtime() -> Ours {
         );
         std::thread::sleep(Duration::from_millis(2));
     }
-    let monitors: Vec<(Child, PathBuf)> = (1..=3)
+    let monitors: Vec<(Child, PathBuf)> = (1..=MONITORS)
         .map(|k| {
             let summary = dir.join(format!("monitor{k}.json"));
             let child = Command::new(CABLEARM)
@@ -403,7 +543,7 @@ fn realtime() -> Ours {
     println!("|---|---|---|---|---|---|---|");
     let mut hop_p50 = Vec::new();
     let mut hop_p99 = Vec::new();
-    let mut readers: Vec<(String, BTreeMap<String, (u64, u64, Pct)>)> = vec![(
+    let mut readers: Vec<(String, Reader)> = vec![(
         "recorder".into(),
         rec.streams
             .iter()
@@ -504,7 +644,12 @@ fn realtime() -> Ours {
         "Launcher output:\n```\n{}```",
         String::from_utf8_lossy(&out.stdout)
     );
-    Ours { hop_p50, hop_p99 }
+    let mut hop = rec.decoupler_hop.clone();
+    Ours {
+        hop_p50,
+        hop_p99,
+        decoupler: pct(&mut hop),
+    }
 }
 
 #[derive(Default)]
@@ -581,25 +726,54 @@ impl Recording {
     }
 }
 
-fn ratio(ours: &Ours, floors: &[Floor]) {
-    let f50 = median(
-        floors
-            .iter()
-            .flat_map(|f| f.hops.iter().map(|h| h.0.p50))
-            .collect(),
+fn ratio(ours: &Ours, floors: &[Vec<Floor>]) {
+    // floors[run][0]: the chain alone; floors[run][1]: with a reader per monitor.
+    let pooled = |i: usize, f: &dyn Fn(&Floor) -> Vec<f64>| {
+        median(floors.iter().flat_map(|run| f(&run[i])).collect())
+    };
+    let relay50 = |fl: &Floor| fl.relays.iter().map(|h| h.0.p50).collect::<Vec<_>>();
+    let relay99 = |fl: &Floor| fl.relays.iter().map(|h| h.0.p99).collect::<Vec<_>>();
+    let watch50 = |fl: &Floor| fl.watchers.iter().map(|h| h.0.p50).collect::<Vec<_>>();
+    let watch99 = |fl: &Floor| fl.watchers.iter().map(|h| h.0.p99).collect::<Vec<_>>();
+    let rows = [
+        (
+            "pipeline hop p50 (target → command vs relay)",
+            ours.decoupler.p50,
+            pooled(0, &relay50),
+            pooled(1, &relay50),
+        ),
+        (
+            "pipeline hop p99",
+            ours.decoupler.p99,
+            pooled(0, &relay99),
+            pooled(1, &relay99),
+        ),
+        (
+            "monitor hop p50 (publish → monitor vs watcher)",
+            median(ours.hop_p50.clone()),
+            pooled(0, &relay50),
+            pooled(1, &watch50),
+        ),
+        (
+            "monitor hop p99",
+            median(ours.hop_p99.clone()),
+            pooled(0, &relay99),
+            pooled(1, &watch99),
+        ),
+    ];
+    println!("\n## Per-hop latency against the floor (floors before and after pooled)\n");
+    println!(
+        "| | ours µs | chain alone µs | ratio | chain + {} readers µs | ratio |",
+        MONITORS + 1
     );
-    let f99 = median(
-        floors
-            .iter()
-            .flat_map(|f| f.hops.iter().map(|h| h.0.p99))
-            .collect(),
-    );
-    let o50 = median(ours.hop_p50.clone());
-    let o99 = median(ours.hop_p99.clone());
-    println!("\n## Per-hop latency against the floor\n");
-    println!("| | ours µs | floor µs | ratio |\n|---|---|---|---|");
-    println!("| p50 | {o50:.1} | {f50:.1} | {:.2}× |", o50 / f50);
-    println!("| p99 | {o99:.1} | {f99:.1} | {:.2}× |", o99 / f99);
+    println!("|---|---|---|---|---|---|");
+    for (name, o, f0, f1) in rows {
+        println!(
+            "| {name} | {o:.1} | {f0:.1} | {:.2}× | {f1:.1} | {:.2}× |",
+            o / f0,
+            o / f1
+        );
+    }
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -639,6 +813,9 @@ fn reaction() {
         let t0 = Instant::now();
         let mut kids = Vec::new();
         while kids.len() < 4 {
+            if let Some(status) = launch.try_wait().expect("wait") {
+                panic!("the launch ended ({status}) before the whole set ran");
+            }
             assert!(
                 t0.elapsed() < Duration::from_secs(30),
                 "the set did not start"

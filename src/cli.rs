@@ -48,6 +48,11 @@ enum Command {
     DriverSim(scenario::ProcessArgs),
     /// Run a monitor that attaches to a running process set (and records it).
     Monitor(MonitorCmd),
+    /// Analyse a recording offline: a summary like `mcap info`, then the run in the paper's
+    /// terms (ranges, tracking, clearance, latency, gaps, faults).
+    Analyze(crate::analyze_cmd::AnalyzeArgs),
+    /// Rewrite a damaged recording (e.g. a killed recorder's) into a valid MCAP file.
+    Recover(crate::analyze_cmd::RecoverArgs),
 }
 
 /// The monitor's command line.
@@ -153,5 +158,7 @@ pub fn run() -> Result<()> {
             }
             Ok(())
         }
+        Some(Command::Analyze(args)) => crate::analyze_cmd::run_analyze(&args),
+        Some(Command::Recover(args)) => crate::analyze_cmd::run_recover(&args),
     }
 }

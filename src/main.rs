@@ -1,6 +1,7 @@
 //! `cablearm`: the one command a user types. Its subcommands start each process of the arm's
 //! software and the tools that go with it.
 
+mod analyze_cmd;
 mod cli;
 mod kin;
 mod launch;

@@ -1,0 +1,190 @@
+//! `cablearm analyze` and `cablearm recover`: a recording analysed offline (the human summary
+//! and the run in the paper's terms, or one JSON object), and a damaged recording rewritten into
+//! a valid MCAP file. Both read the file once, in bounded memory, through `analysis::Sink`s.
+
+use std::fs::File;
+use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
+use std::path::{Path, PathBuf};
+
+use analysis::{AnalysisError, Analyzer, McapReader, RecoverSink, Sink};
+use anyhow::{anyhow, Result};
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+
+use crate::cli::input_error;
+
+/// Files larger than this get a progress bar on stderr, when stderr is a terminal (bytes).
+const PROGRESS_ABOVE: u64 = 100_000_000;
+
+/// The `analyze` command line.
+#[derive(Debug, clap::Args)]
+pub struct AnalyzeArgs {
+    /// The recording to analyse.
+    #[arg(value_name = "FILE.mcap")]
+    pub file: PathBuf,
+    /// Print the analysis as one JSON object (documented in the analysis crate) instead of text.
+    #[arg(long)]
+    pub json: bool,
+    // Further outputs of the same pass over the file go here (`--plots DIR`,
+    // `--export csv|parquet DIR`): each is one more `analysis::Sink` handed to `analysis::run`
+    // beside the analyzer in `run_analyze`.
+}
+
+/// The `recover` command line.
+#[derive(Debug, clap::Args)]
+pub struct RecoverArgs {
+    /// The damaged recording (e.g. one whose recorder was killed).
+    #[arg(value_name = "IN.mcap")]
+    pub input: PathBuf,
+    /// Where to write the valid file (created, or replaced once it is complete).
+    #[arg(value_name = "OUT.mcap")]
+    pub output: PathBuf,
+}
+
+/// Counts the bytes read for the progress bar.
+struct Progress<R> {
+    inner: R,
+    bar: Option<ProgressBar>,
+}
+
+impl<R: Read> Read for Progress<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.inner.read(buf)?;
+        if let Some(bar) = &self.bar {
+            bar.inc(n as u64);
+        }
+        Ok(n)
+    }
+}
+
+type FileReader = McapReader<BufReader<Progress<File>>>;
+
+/// Opens a recording for one pass, with a progress bar when it is large and stderr a terminal.
+fn open(path: &Path) -> Result<(FileReader, Option<ProgressBar>)> {
+    let file = File::open(path)
+        .map_err(|e| input_error(format!("cannot read {}: {e}", path.display())))?;
+    let len = file.metadata().map(|m| m.len()).unwrap_or(0);
+    let bar = (len > PROGRESS_ABOVE && std::io::stderr().is_terminal()).then(|| {
+        let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
+        if let Ok(style) = ProgressStyle::with_template(
+            "{msg} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec}, {eta} left",
+        ) {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar.set_message(
+            path.file_name()
+                .map_or_else(String::new, |n| n.to_string_lossy().into_owned()),
+        );
+        bar
+    });
+    let src = Progress {
+        inner: file,
+        bar: bar.clone(),
+    };
+    Ok((McapReader::new(BufReader::new(src)), bar))
+}
+
+/// An error of the pass over `path`: the input's fault exits with 2, naming the file.
+fn failed(path: &Path, e: AnalysisError) -> anyhow::Error {
+    if e.is_input() {
+        input_error(format!("{}: {e}", path.display()))
+    } else {
+        anyhow!("{e}")
+    }
+}
+
+/// Writes `text` to stdout (a closed pipe is an error, not a panic).
+fn print(text: &str) -> Result<()> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())?;
+    out.flush()?;
+    Ok(())
+}
+
+/// `cablearm analyze FILE.mcap [--json]`.
+pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
+    let (mut reader, bar) = open(&args.file)?;
+    let mut analyzer = Analyzer::new();
+    let pass = {
+        let mut sinks: Vec<&mut dyn Sink> = vec![&mut analyzer];
+        analysis::run(&mut reader, &mut sinks)
+    };
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    pass.map_err(|e| failed(&args.file, e))?;
+    let report = analyzer.finish(&reader);
+    for w in &report.warnings {
+        eprintln!("warning: {}: {w}", args.file.display());
+    }
+    if args.json {
+        print(&(serde_json::to_string(&report)? + "\n"))
+    } else {
+        print(&analysis::text::render(
+            &report,
+            &args.file.display().to_string(),
+        ))
+    }
+}
+
+/// `cablearm recover IN.mcap OUT.mcap`: writes to a temporary file beside OUT and renames it
+/// once complete, so OUT is never a half-written file.
+pub fn run_recover(args: &RecoverArgs) -> Result<()> {
+    let same = match (args.input.canonicalize(), args.output.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    };
+    if same {
+        return Err(input_error(format!(
+            "{}: the output is the input file; name another one",
+            args.output.display()
+        )));
+    }
+    let (mut reader, bar) = open(&args.input)?;
+    let name = args
+        .output
+        .file_name()
+        .ok_or_else(|| input_error(format!("{}: not a file name", args.output.display())))?;
+    let tmp = args.output.with_file_name(format!(
+        ".{}.recovering-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let file = File::create(&tmp).map_err(|e| anyhow!("cannot create {}: {e}", tmp.display()))?;
+    let mut sink = RecoverSink::new(BufWriter::new(file));
+    let pass = analysis::run(&mut reader, &mut [&mut sink]);
+    if let Some(bar) = bar {
+        bar.finish_and_clear();
+    }
+    let done = pass
+        .and_then(|input| sink.finish(input))
+        .map_err(|e| failed(&args.input, e))
+        .and_then(|(recovered, out)| {
+            let file = out
+                .into_inner()
+                .map_err(|e| anyhow!("cannot write {}: {}", tmp.display(), e.error()))?;
+            file.sync_all()
+                .map_err(|e| anyhow!("cannot write {}: {e}", tmp.display()))?;
+            std::fs::rename(&tmp, &args.output)
+                .map_err(|e| anyhow!("cannot write {}: {e}", args.output.display()))?;
+            Ok(recovered)
+        });
+    let recovered = match done {
+        Ok(r) => r,
+        Err(e) => {
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
+    };
+    print(&format!(
+        "recovered {} messages ({} channels, {} schemas, {} metadata records, {} attachments) \
+         from {} into {}\n{}\n",
+        recovered.messages,
+        recovered.channels,
+        recovered.schemas,
+        recovered.metadata,
+        recovered.attachments,
+        args.input.display(),
+        args.output.display(),
+        recovered.loss()
+    ))
+}

@@ -1,0 +1,441 @@
+//! `cablearm analyze` and `cablearm recover` on recordings of real lockstep runs: the ranges
+//! equal a direct computation over the recorded samples, a killed writer's file is analysed
+//! with a warning and recovered into a valid file, damaged or foreign input is refused on one
+//! line, and a channel of an unknown schema is listed and skipped.
+
+mod common;
+
+use bus::{CableCommand, JointTarget};
+use common::{cablearm, refused};
+use serde_json::Value;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// A short mission (2 s, 2001 ticks): the tip moves 30 mm sideways.
+const SHORT: &str =
+    "[[mission.segments]]\nkind = \"line\"\nto_mm = [1995, 20, 20]\nduration_s = 2\n";
+
+fn temp_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("cablearm-analyze-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// Records a lockstep run of the short mission to `dir/run.mcap` (run id unique to this test
+/// process and `tag`); the file's path and bytes.
+fn record(dir: &Path, tag: &str) -> (PathBuf, Vec<u8>) {
+    let scenario = dir.join("short.toml");
+    std::fs::write(&scenario, SHORT).unwrap();
+    let path = dir.join("run.mcap");
+    let run = format!("analyze-{}-{tag}", std::process::id());
+    let out = cablearm(&[
+        "launch",
+        "--lockstep",
+        "--run",
+        &run,
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--record",
+        path.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "launch failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let bytes = std::fs::read(&path).unwrap();
+    (path, bytes)
+}
+
+fn stdout(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn stderr(out: &std::process::Output) -> String {
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Runs `analyze --json` and parses its one object; the stderr too.
+fn analyze_json(path: &Path) -> (Value, String) {
+    let out = cablearm(&["analyze", "--json", path.to_str().unwrap()]);
+    assert!(out.status.success(), "analyze failed: {}", stderr(&out));
+    let v = serde_json::from_slice(&out.stdout).expect("stdout is one JSON object");
+    (v, stderr(&out))
+}
+
+/// The least and greatest value over every sample of a stream: (value, 1-based index, t_s),
+/// the first in file order and the lowest index on a tie.
+#[derive(Debug)]
+struct Direct {
+    min: (f64, usize, f64),
+    max: (f64, usize, f64),
+}
+
+impl Direct {
+    fn new() -> Self {
+        Direct {
+            min: (f64::INFINITY, 0, 0.0),
+            max: (f64::NEG_INFINITY, 0, 0.0),
+        }
+    }
+
+    fn take(&mut self, values: impl Iterator<Item = f64>, publish_time_ns: u64) {
+        let t = publish_time_ns as f64 / 1e9;
+        for (i, v) in values.enumerate() {
+            if v < self.min.0 {
+                self.min = (v, i + 1, t);
+            }
+            if v > self.max.0 {
+                self.max = (v, i + 1, t);
+            }
+        }
+    }
+}
+
+/// The joint (°) and cable (mm) ranges computed straight from the decoded samples.
+fn direct_ranges(bytes: &[u8]) -> (Direct, Direct) {
+    let (mut joints, mut cables) = (Direct::new(), Direct::new());
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        let m = m.unwrap();
+        match m.channel.topic.as_str() {
+            "/arm/joint_target" => {
+                let t: JointTarget = bus::decode(&m.data).unwrap();
+                joints.take(
+                    t.q.iter().map(|q| q * 180.0 / std::f64::consts::PI),
+                    m.publish_time,
+                );
+            }
+            "/arm/cable_command" => {
+                let c: CableCommand = bus::decode(&m.data).unwrap();
+                cables.take(c.dl.iter().map(|d| d * 1000.0), m.publish_time);
+            }
+            _ => {}
+        }
+    }
+    (joints, cables)
+}
+
+fn assert_extreme(v: &Value, key: &str, prefix: &str, want: (f64, usize, f64), what: &str) {
+    let value = v["value"].as_f64().unwrap();
+    assert!(
+        (value - want.0).abs() <= 1e-9 * want.0.abs().max(1.0),
+        "{what}: {value} vs {}",
+        want.0
+    );
+    assert_eq!(
+        v[key].as_str().unwrap(),
+        format!("{prefix}{}", want.1),
+        "{what}"
+    );
+    let t = v["t_s"].as_f64().unwrap();
+    assert!((t - want.2).abs() < 1e-9, "{what}: t {t} vs {}", want.2);
+}
+
+#[test]
+fn the_ranges_are_those_of_the_recorded_samples() {
+    let dir = temp_dir("ranges");
+    let (path, bytes) = record(&dir, "ranges");
+    let (joints, cables) = direct_ranges(&bytes);
+    // A real motion: the extremes are not all at the start.
+    assert!(
+        joints.max.0 - joints.min.0 > 1.0 && cables.max.2 > 0.0,
+        "{joints:?} {cables:?}"
+    );
+
+    let (v, err) = analyze_json(&path);
+    assert!(err.is_empty(), "stderr: {err}");
+    assert_eq!(v["complete"], true);
+    let j = &v["joint_range_deg"];
+    assert_extreme(&j["min"], "joint", "Theta", joints.min, "joint min");
+    assert_extreme(&j["max"], "joint", "Theta", joints.max, "joint max");
+    let c = &v["cable_range_mm"];
+    assert_extreme(&c["min"], "cable", "DeltaL", cables.min, "cable min");
+    assert_extreme(&c["max"], "cable", "DeltaL", cables.max, "cable max");
+    // Every tick of every stream, no gaps, the recorder's counts agree.
+    let streams = v["streams"].as_array().unwrap();
+    assert_eq!(streams.len(), 5);
+    for s in streams.iter().take(4) {
+        assert_eq!(s["messages"], 2001, "{}", s["topic"]);
+        assert_eq!(s["gaps"]["from_seq"], 0, "{}", s["topic"]);
+        assert_eq!(s["gaps"]["recorder"], 0, "{}", s["topic"]);
+        assert_eq!(s["gaps"]["recorder_received"], 2001, "{}", s["topic"]);
+    }
+    assert_eq!(v["decoupler_latency_us"]["matched"], 2001);
+    // The last target is at 2 s; statuses of the stop may come a tick later.
+    assert!(v["summary"]["mission_end_s"].as_f64().unwrap() >= 2.0);
+
+    // The text form: the summary first, then the same extremes in the paper's terms.
+    let out = cablearm(&["analyze", path.to_str().unwrap()]);
+    assert!(
+        out.status.success() && out.stderr.is_empty(),
+        "{}",
+        stderr(&out)
+    );
+    let text = stdout(&out);
+    let summary_at = text.find("channels:").expect("the summary");
+    let paper_at = text
+        .find("in the paper's terms")
+        .expect("the run in the paper's terms");
+    assert!(summary_at < paper_at, "{text}");
+    for (what, d, unit, name, decimals) in [
+        ("min", &joints.min, "°", "Theta", 3),
+        ("max", &joints.max, "°", "Theta", 3),
+        ("min", &cables.min, " mm", "DeltaL", 4),
+        ("max", &cables.max, " mm", "DeltaL", 4),
+    ] {
+        let want = format!(
+            "{what} {:.decimals$}{unit} at {name}{}, {:.3} s",
+            d.0, d.1, d.2
+        );
+        assert!(text.contains(&want), "{want:?} not in\n{text}");
+    }
+    for topic in [
+        "/arm/joint_target",
+        "/arm/cable_command",
+        "/arm/joint_estimate",
+    ] {
+        assert!(text.contains(topic), "{topic}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// The chunks of a complete file: (start offset, length, messages in it).
+fn chunks(bytes: &[u8]) -> Vec<(u64, u64, usize)> {
+    let summary = mcap::Summary::read(bytes).unwrap().expect("a summary");
+    summary
+        .chunk_indexes
+        .iter()
+        .map(|idx| {
+            let n = summary.stream_chunk(bytes, idx).unwrap().count();
+            (idx.chunk_start_offset, idx.chunk_length, n)
+        })
+        .collect()
+}
+
+#[test]
+fn a_killed_writers_file_is_analysed_with_a_warning_and_recovered() {
+    let dir = temp_dir("killed");
+    let (_, bytes) = record(&dir, "killed");
+    let list = chunks(&bytes);
+    assert!(list.len() >= 3, "{} chunks", list.len());
+    // What a recorder killed while writing a chunk leaves: the file up to the middle of it.
+    let k = list.len() / 2;
+    let (start, len, _) = list[k];
+    let cut_at = (start + len / 2) as usize;
+    let saved: usize = list[..k].iter().map(|c| c.2).sum();
+    assert!(saved > 0);
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..cut_at]).unwrap();
+
+    let (v, err) = analyze_json(&cut);
+    assert_eq!(v["complete"], false);
+    assert_eq!(v["summary"]["messages"], saved);
+    assert_eq!(v["incomplete"]["cut"]["record"], "chunk");
+    assert!(v["joint_range_deg"]["max"]["joint"].is_string());
+    let lines: Vec<&str> = err.lines().collect();
+    assert_eq!(lines.len(), 1, "stderr: {err}");
+    assert!(
+        lines[0].starts_with(&format!("warning: {}: incomplete: ", cut.display()))
+            && lines[0].contains("was its writer killed?"),
+        "{err}"
+    );
+    // The text form says so on stderr too, and still analyses.
+    let out = cablearm(&["analyze", cut.to_str().unwrap()]);
+    assert!(out.status.success());
+    assert_eq!(stderr(&out).lines().count(), 1, "{}", stderr(&out));
+    assert!(stdout(&out).contains("in the paper's terms"));
+
+    // Recovery: a file a strict reader accepts, holding every message of the whole chunks.
+    let fixed = dir.join("fixed.mcap");
+    let out = cablearm(&["recover", cut.to_str().unwrap(), fixed.to_str().unwrap()]);
+    assert!(out.status.success(), "recover failed: {}", stderr(&out));
+    assert!(out.stderr.is_empty(), "{}", stderr(&out));
+    let said = stdout(&out);
+    assert!(
+        said.starts_with(&format!("recovered {saved} messages ")),
+        "{said}"
+    );
+    assert!(
+        said.contains("lost: the input ends inside a chunk record")
+            && said.contains(&format!("of its {len} were there")),
+        "{said}"
+    );
+    let out_bytes = std::fs::read(&fixed).unwrap();
+    let summary = mcap::Summary::read(&out_bytes)
+        .expect("the recovered file has a valid summary")
+        .expect("and it is there");
+    assert_eq!(summary.stats.unwrap().message_count, saved as u64);
+    let original: Vec<_> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .take(saved)
+        .map(|m| m.unwrap())
+        .collect();
+    let recovered: Vec<_> = mcap::MessageStream::new(&out_bytes)
+        .unwrap()
+        .map(|m| m.expect("every message reads strictly"))
+        .collect();
+    assert_eq!(recovered.len(), saved);
+    for (a, b) in original.iter().zip(&recovered) {
+        assert_eq!(
+            (
+                &a.channel.topic,
+                a.sequence,
+                a.log_time,
+                a.publish_time,
+                &a.data
+            ),
+            (
+                &b.channel.topic,
+                b.sequence,
+                b.log_time,
+                b.publish_time,
+                &b.data
+            )
+        );
+    }
+    // It analyses as complete, without warnings.
+    let (v, err) = analyze_json(&fixed);
+    assert!(err.is_empty(), "{err}");
+    assert_eq!(v["complete"], true);
+    assert_eq!(v["summary"]["messages"], saved);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn foreign_truncated_and_corrupt_input_is_refused_on_one_line() {
+    let dir = temp_dir("refused");
+    let (_, bytes) = record(&dir, "refused");
+    let list = chunks(&bytes);
+    let text = dir.join("notes.mcap");
+    std::fs::write(&text, "these are notes, not a recording\n").unwrap();
+    let header = dir.join("header.mcap");
+    std::fs::write(&header, &bytes[..20]).unwrap();
+    let flipped = dir.join("flipped.mcap");
+    let (start, len, _) = list[1];
+    let mut b = bytes.clone();
+    b[(start + len / 2) as usize] ^= 0x04;
+    std::fs::write(&flipped, &b).unwrap();
+    let missing = dir.join("missing.mcap");
+    let corrupt_at = format!("corrupt at byte {start}: ");
+    let cases: [(&Path, &str); 4] = [
+        (
+            &text,
+            "not an MCAP file: it does not start with the MCAP magic",
+        ),
+        (
+            &header,
+            "truncated: the file ends after 20 bytes, inside its header record",
+        ),
+        (&flipped, &corrupt_at),
+        (&missing, "cannot read"),
+    ];
+    let out = dir.join("out.mcap");
+    for (input, why) in cases {
+        let name = input.to_str().unwrap();
+        refused(&["analyze", name], &[name, why]);
+        refused(&["analyze", "--json", name], &[name, why]);
+        refused(&["recover", name, out.to_str().unwrap()], &[name, why]);
+        // Nothing is left where the output would have gone.
+        let left: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|n| n.contains("out.mcap"))
+            .collect();
+        assert!(left.is_empty(), "{name}: left {left:?}");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_channel_of_an_unknown_schema_is_listed_and_skipped() {
+    let dir = temp_dir("unknown");
+    let (path, bytes) = record(&dir, "unknown");
+    // The same recording with two more channels: an image schema and no schema at all.
+    let mixed = dir.join("mixed.mcap");
+    {
+        let mut w = mcap::WriteOptions::new()
+            .create(std::io::BufWriter::new(
+                std::fs::File::create(&mixed).unwrap(),
+            ))
+            .unwrap();
+        let image = w
+            .add_schema_with_id(100, "sensor_msgs/msg/Image", "ros2msg", b"uint32 height\n")
+            .unwrap();
+        w.add_channel_with_id(100, image, "/camera/image", "cdr", &BTreeMap::new())
+            .unwrap();
+        w.add_channel_with_id(
+            101,
+            0,
+            "/debug/raw",
+            "application/octet-stream",
+            &BTreeMap::new(),
+        )
+        .unwrap();
+        for (i, m) in mcap::MessageStream::new(&bytes).unwrap().enumerate() {
+            let m = m.unwrap();
+            w.write(&m).unwrap();
+            if i % 1000 == 0 {
+                for (ch, data) in [(100u16, &[0u8, 1, 0, 0, 7, 0, 0, 0][..]), (101, b"raw")] {
+                    let header = mcap::records::MessageHeader {
+                        channel_id: ch,
+                        sequence: i as u32,
+                        log_time: m.log_time,
+                        publish_time: m.publish_time,
+                    };
+                    w.write_to_known_channel(&header, data).unwrap();
+                }
+            }
+        }
+        w.finish().unwrap();
+    }
+    let total = mcap::MessageStream::new(&bytes).unwrap().count();
+    let extra = total.div_ceil(1000);
+    let (plain, _) = analyze_json(&path);
+    let (v, err) = analyze_json(&mixed);
+    assert!(err.is_empty(), "{err}");
+    let unknown: Vec<(String, String, u64)> = v["unknown_channels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["topic"].as_str().unwrap().to_string(),
+                c["schema"].as_str().unwrap().to_string(),
+                c["messages"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        unknown,
+        [
+            (
+                "/camera/image".into(),
+                "sensor_msgs/msg/Image".into(),
+                extra as u64
+            ),
+            ("/debug/raw".into(), String::new(), extra as u64)
+        ]
+    );
+    assert_eq!(v["summary"]["messages"], total + 2 * extra);
+    // Skipped: the run's figures are those of the recording without them.
+    for key in [
+        "joint_range_deg",
+        "cable_range_mm",
+        "tracking_error_mm",
+        "min_clearance_mm",
+    ] {
+        assert_eq!(v[key], plain[key], "{key}");
+    }
+    assert_eq!(v["streams"].as_array().unwrap().len(), 5);
+    let out = cablearm(&["analyze", mixed.to_str().unwrap()]);
+    let text = stdout(&out);
+    let line = text
+        .lines()
+        .find(|l| l.contains("/camera/image"))
+        .expect("the channel is listed");
+    assert!(
+        line.contains("sensor_msgs/msg/Image") && line.contains("skipped"),
+        "{line}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
