@@ -1,9 +1,11 @@
 //! The command-line flags of the monitor, shared by the `monitor` binary and any command that
 //! embeds it (`#[command(flatten)]`).
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use crate::{MonitorError, MonitorOptions};
+use scenario::Scenario;
+
+use crate::{Limits, MonitorError, MonitorOptions};
 
 /// The monitor's flags.
 #[derive(Debug, Clone, clap::Args)]
@@ -14,8 +16,8 @@ pub struct MonitorArgs {
     /// Record every stream to this MCAP file (created or overwritten)
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
-    /// Print one JSON line of statistics per second on stdout (also the output when stdout is
-    /// not a terminal)
+    /// Print one JSON line of statistics per second on stdout instead of the full-screen view
+    /// (also the output when stdout is not a terminal)
     #[arg(long)]
     pub headless: bool,
     /// Acknowledge every joint estimate on /arm/status, so a lockstep planner never outruns
@@ -32,6 +34,10 @@ pub struct MonitorArgs {
     /// The iceoryx2 node name of the monitor
     #[arg(long, value_name = "NAME", default_value = "monitor")]
     pub node_name: String,
+    /// The run's scenario (TOML), for the joint limit and cable stroke the terminal view draws
+    /// its bars against [default: the built-in scenario's, ±45° and ±60 mm]
+    #[arg(long, value_name = "FILE.toml")]
+    pub scenario: Option<PathBuf>,
 }
 
 fn key_value(s: &str) -> Result<(String, String), String> {
@@ -42,7 +48,7 @@ fn key_value(s: &str) -> Result<(String, String), String> {
 }
 
 impl MonitorArgs {
-    /// The options these flags ask for; reads the `--meta-file` files.
+    /// The options these flags ask for; reads the `--meta-file` files and the `--scenario`.
     pub fn options(&self) -> Result<MonitorOptions, MonitorError> {
         let mut metadata = self.meta.clone();
         for (key, file) in &self.meta_file {
@@ -53,6 +59,10 @@ impl MonitorArgs {
             })?;
             metadata.push((key.clone(), text));
         }
+        let limits = match &self.scenario {
+            Some(path) => scenario_limits(path)?,
+            None => Limits::default(),
+        };
         Ok(MonitorOptions {
             run: self.run.clone(),
             record: self.record.clone(),
@@ -60,8 +70,20 @@ impl MonitorArgs {
             ack: self.ack,
             metadata,
             node_name: self.node_name.clone(),
+            limits,
         })
     }
+}
+
+/// The limits of the scenario in `path`.
+fn scenario_limits(path: &Path) -> Result<Limits, MonitorError> {
+    let err = |reason: String| MonitorError::Scenario {
+        path: path.into(),
+        reason,
+    };
+    let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot be read: {e}")))?;
+    let sc = Scenario::from_toml_str(&text).map_err(|e| err(e.0))?;
+    Ok(Limits::from_scenario(&sc))
 }
 
 #[cfg(test)]
@@ -128,6 +150,53 @@ mod tests {
         assert!(
             missing.starts_with("cannot read --meta-file k=/nonexistent/file"),
             "{missing}"
+        );
+    }
+
+    #[test]
+    fn the_scenario_gives_the_limits_and_a_bad_one_is_an_input_error() {
+        let dir = std::env::temp_dir();
+        let good = dir.join(format!("monitor-args-{}-good.toml", std::process::id()));
+        let bad = dir.join(format!("monitor-args-{}-bad.toml", std::process::id()));
+        std::fs::write(
+            &good,
+            "[limits]\nmax_angle_deg = 30\ncable_stroke_mm = 50\n",
+        )
+        .unwrap();
+        std::fs::write(&bad, "[limits]\nmax_angle_deg = -3\n").unwrap();
+        let options = |file: &Path| {
+            Cli::try_parse_from(["monitor".into(), "--scenario".into(), file.to_path_buf()])
+                .map(|c| c.args.options())
+                .unwrap()
+        };
+        let o = options(&good).unwrap();
+        let bad_err = options(&bad).unwrap_err();
+        let missing_err = options(&dir.join("monitor-args-none/x.toml")).unwrap_err();
+        std::fs::remove_file(&good).unwrap();
+        std::fs::remove_file(&bad).unwrap();
+
+        assert!((o.limits.joint_rad - 30f64.to_radians()).abs() < 1e-15);
+        assert!((o.limits.cable_m - 0.050).abs() < 1e-15);
+        let default = Cli::try_parse_from(["monitor"])
+            .unwrap()
+            .args
+            .options()
+            .unwrap();
+        assert_eq!(default.limits, Limits::default());
+
+        let msg = bad_err.to_string();
+        assert!(bad_err.is_input(), "{msg}");
+        assert!(
+            msg.starts_with(&format!("--scenario {}: ", bad.display()))
+                && msg.contains("limits.max_angle_deg")
+                && !msg.contains('\n'),
+            "{msg}"
+        );
+        let msg = missing_err.to_string();
+        assert!(missing_err.is_input(), "{msg}");
+        assert!(
+            msg.contains("x.toml: cannot be read: ") && !msg.contains('\n'),
+            "{msg}"
         );
     }
 }

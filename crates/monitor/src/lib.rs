@@ -4,9 +4,11 @@
 //! [`run`] opens the bus of a run (the one given, or the only one registered in
 //! [`bus::runs`]), subscribes to all five streams with the largest buffer, and sleeps in a
 //! [`bus::Waiter`] that wakes on every publish and every 100 ms. Each wake-up drains every
-//! subscriber; once a second it reports. SIGINT or SIGTERM ends it: it drains once more,
-//! finishes the recording and prints a [`MonitorSummary`]. Attached without a run id, it also
-//! ends when the run's registration goes away.
+//! subscriber; once a second it reports, and with the terminal view it reads the keys and redraws
+//! about ten times a second (never more often, whatever the sample rate). SIGINT or SIGTERM ends
+//! it (and so do `q`, `Esc` and Ctrl-C in the terminal view): it drains once more, finishes the
+//! recording and prints a [`MonitorSummary`]. Attached without a run id, it also ends when the
+//! run's registration goes away.
 //!
 //! # Recording (`--record FILE.mcap`)
 //!
@@ -36,14 +38,34 @@
 //! `kind`: one `"attached"` line (`run`, `node`, `recording`, `ack`) once subscribed, then one
 //! `"stats"` line per second ([`StatsLine`] documents every field), and at the end one
 //! `"summary"` line ([`MonitorSummary`] with `kind` added). Latencies are receive wall time minus
-//! the sample's `publish_time`, in µs. On a terminal without `--headless` the same statistics are
-//! printed as one plain-text line per second: the full-screen terminal view is not built yet.
+//! the sample's `publish_time`, in µs.
+//!
+//! On a terminal without `--headless` the monitor takes the whole screen instead (ratatui on the
+//! alternate screen, raw mode) and draws the same statistics about ten times a second:
+//!
+//! - per stream, in pipeline order: samples received and gaps (live), rate (Hz) and latency
+//!   p50/p99/max (µs) of the latest one-second window;
+//! - the tip error, latest and largest, and the clearance, latest and least (mm);
+//! - the latest estimated joint angles Theta1…Theta20 (`/arm/joint_estimate` `q`, in degrees)
+//!   and measured cable changes DeltaL1…DeltaL30 (`/arm/cable_state` `dl`, in mm) as bars
+//!   growing from the centre, one row per universal joint, against the joint limit and the
+//!   cable stroke ([`Limits`]: from `--scenario FILE.toml`, else ±45° and ±60 mm); a bar within
+//!   10 % of its limit is red;
+//! - the faults by name, most frequent first; the run, the recording, the time attached, and
+//!   `q: quit`.
+//!
+//! `q`, `Esc` or Ctrl-C (a key in raw mode, not SIGINT) end it like SIGINT, with
+//! [`EndReason::Quit`]. The terminal is put back (normal screen, cooked mode, cursor shown) on
+//! every way out, an error or a panic included, and then the summary is printed as one line of
+//! plain text. If the view cannot be opened, the monitor prints JSON lines instead.
 
 #![warn(missing_docs)]
 
 mod args;
 mod record;
+mod screen;
 mod stats;
+mod view;
 
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
@@ -59,17 +81,24 @@ use serde::Serialize;
 
 pub use args::MonitorArgs;
 pub use stats::{Faults, Latency, StreamLine, Tracking};
+pub use view::Limits;
 
 use record::Recorder;
+use screen::Screen;
 use stats::{index, Counts, Stats};
+use view::{StreamView, ViewModel};
 
 /// The longest the monitor sleeps: how late a flush or a report can be.
 const TICK: Duration = Duration::from_millis(100);
 /// How often statistics are reported.
 const REPORT_PERIOD: Duration = Duration::from_secs(1);
+/// The least time between two draws of the terminal view (about 10 a second): a little under
+/// [`TICK`], so that a run with nothing arriving, which wakes the monitor only every tick, is
+/// still drawn on each.
+const REDRAW_PERIOD: Duration = Duration::from_millis(90);
 
 /// What the monitor does.
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct MonitorOptions {
     /// The run to attach to; `None`: the only active run ([`bus::runs::active_runs`]).
     pub run: Option<String>,
@@ -84,10 +113,13 @@ pub struct MonitorOptions {
     pub metadata: Vec<(String, String)>,
     /// The iceoryx2 node name of the monitor.
     pub node_name: String,
+    /// What the terminal view draws the joint and cable bars against.
+    pub limits: Limits,
 }
 
 impl Default for MonitorOptions {
-    /// Attach to the only active run, no recording, no acks, node name `monitor`.
+    /// Attach to the only active run, no recording, no acks, node name `monitor`, the limits
+    /// of the default scenario.
     fn default() -> Self {
         MonitorOptions {
             run: None,
@@ -96,6 +128,7 @@ impl Default for MonitorOptions {
             ack: false,
             metadata: Vec::new(),
             node_name: Process::Monitor.name().into(),
+            limits: Limits::default(),
         }
     }
 }
@@ -130,6 +163,25 @@ pub enum MonitorError {
         /// What failed.
         reason: String,
     },
+    /// The `--scenario` file could not be read or is not a valid scenario.
+    #[error("--scenario {}: {reason}", path.display())]
+    Scenario {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+impl MonitorError {
+    /// Whether the monitor was given bad input (a `--meta-file` or `--scenario` it cannot use),
+    /// as opposed to failing while it ran.
+    pub fn is_input(&self) -> bool {
+        matches!(
+            self,
+            MonitorError::MetaFile { .. } | MonitorError::Scenario { .. }
+        )
+    }
 }
 
 /// Why the monitor stopped.
@@ -140,14 +192,17 @@ pub enum EndReason {
     Signal,
     /// The run it attached to through the registry is no longer active.
     RunEnded,
+    /// `q`, `Esc` or Ctrl-C in the terminal view.
+    Quit,
 }
 
 impl EndReason {
-    /// `signal` or `run_ended`.
+    /// `signal`, `run_ended` or `quit`.
     pub fn name(self) -> &'static str {
         match self {
             EndReason::Signal => "signal",
             EndReason::RunEnded => "run_ended",
+            EndReason::Quit => "quit",
         }
     }
 }
@@ -266,6 +321,9 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
         out: Output::new(json),
         started: now,
         last_report: now,
+        last_window: BTreeMap::new(),
+        limits: opts.limits,
+        last_draw: None,
     };
     m.out
         .attached(&m.run_id, &opts.node_name, opts.record.as_ref(), opts.ack);
@@ -302,6 +360,8 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
     };
     // Finish the file even after a failure: it is then readable to the end.
     let finished = m.finish(&subs, ended);
+    // Back to the normal screen before anything more is printed (errors included).
+    m.out.leave_screen();
     looped?;
     let summary = finished?;
     m.out.summary(&summary);
@@ -371,10 +431,16 @@ struct Monitor {
     out: Output,
     started: Instant,
     last_report: Instant,
+    /// The streams of the latest report: the view's rates and latencies.
+    last_window: BTreeMap<String, StreamLine>,
+    limits: Limits,
+    /// When the view was last drawn; `None` before the first draw.
+    last_draw: Option<Instant>,
 }
 
 impl Monitor {
-    /// One wake-up: drain, flush when due, report once a second.
+    /// One wake-up: drain, flush when due, report once a second, and about ten times a second
+    /// read the keys and draw the terminal view.
     fn step(&mut self, subs: &Subscribers) -> Result<ControlFlow<EndReason>, MonitorError> {
         self.drain(subs)?;
         let now = Instant::now();
@@ -395,9 +461,26 @@ impl Monitor {
                 recording: self.recorder.as_ref().map(|r| r.path().to_path_buf()),
             };
             self.out.stats(&line);
+            self.last_window = line.streams;
             if self.from_registry && !bus::runs::active_runs().contains(&self.run_id) {
                 return Ok(ControlFlow::Break(EndReason::RunEnded));
             }
+        }
+        let draw_due = self
+            .last_draw
+            .is_none_or(|t| now.duration_since(t) >= REDRAW_PERIOD);
+        if self.out.has_screen() && draw_due {
+            self.last_draw = Some(now);
+            if self.out.quit_requested() {
+                return Ok(ControlFlow::Break(EndReason::Quit));
+            }
+            let vm = ViewModel {
+                run: self.run_id.clone(),
+                elapsed_s: now.duration_since(self.started).as_secs_f64(),
+                recording: self.recorder.as_ref().map(|r| r.path().to_path_buf()),
+                ..view_model(&self.stats, &subs.counts(), &self.last_window, self.limits)
+            };
+            self.out.draw(&vm);
         }
         Ok(ControlFlow::Continue(()))
     }
@@ -510,18 +593,103 @@ impl Monitor {
     }
 }
 
-/// Where reports go: JSON lines or plain text on stdout. A stdout nobody reads any more is
-/// given up on (once, with a note on stderr); monitoring and recording go on.
+/// What the terminal view shows of `stats`: the counts of each stream as they are now, its
+/// rate and latency from `window` (the latest report), the latest joints and cables. The run,
+/// elapsed time and recording are left empty for the caller.
+fn view_model(
+    stats: &Stats,
+    counts: &[Counts; 5],
+    window: &BTreeMap<String, StreamLine>,
+    limits: Limits,
+) -> ViewModel {
+    ViewModel {
+        run: String::new(),
+        elapsed_s: 0.0,
+        recording: None,
+        streams: Stream::ALL
+            .into_iter()
+            .map(|s| {
+                let c = counts[index(s)];
+                let w = window.get(s.topic());
+                StreamView {
+                    topic: s.topic().into(),
+                    received: c.received,
+                    gaps: c.gaps,
+                    rate_hz: w.map(|w| w.rate_hz),
+                    latency_us: w.and_then(|w| w.latency_us),
+                }
+            })
+            .collect(),
+        tracking: stats.tracking(),
+        faults: stats.faults().clone(),
+        joints: stats.joints().copied(),
+        cables: stats.cables().copied(),
+        limits,
+    }
+}
+
+/// Where reports go: JSON lines on stdout, or the full-screen terminal view (and plain text
+/// once it is closed). A stdout nobody reads any more is given up on (once, with a note on
+/// stderr), and so is a view that cannot be drawn; monitoring and recording go on.
 struct Output {
     json: bool,
     broken: bool,
+    screen: Option<Screen>,
 }
 
 impl Output {
+    /// JSON lines if `json`, else the terminal view (JSON lines if it cannot be opened).
     fn new(json: bool) -> Output {
+        let screen = match json {
+            true => None,
+            false => match Screen::enter() {
+                Ok(s) => Some(s),
+                Err(e) => {
+                    eprintln!("monitor: cannot open the terminal view ({e}); printing JSON lines");
+                    None
+                }
+            },
+        };
         Output {
-            json,
+            json: screen.is_none(),
             broken: false,
+            screen,
+        }
+    }
+
+    fn has_screen(&self) -> bool {
+        self.screen.is_some()
+    }
+
+    /// Closes the view, if open, putting the terminal back.
+    fn leave_screen(&mut self) {
+        self.screen = None;
+    }
+
+    fn give_up_screen(&mut self, e: &std::io::Error) {
+        self.leave_screen();
+        eprintln!("monitor: stopped the terminal view: {e}");
+    }
+
+    /// Whether a key asked to quit since the last call.
+    fn quit_requested(&mut self) -> bool {
+        let Some(screen) = &mut self.screen else {
+            return false;
+        };
+        match screen.quit_requested() {
+            Ok(quit) => quit,
+            Err(e) => {
+                self.give_up_screen(&e);
+                false
+            }
+        }
+    }
+
+    fn draw(&mut self, vm: &ViewModel) {
+        if let Some(screen) = &mut self.screen {
+            if let Err(e) = screen.draw(vm) {
+                self.give_up_screen(&e);
+            }
         }
     }
 
@@ -543,42 +711,20 @@ impl Output {
         }
     }
 
+    /// The `"attached"` line (JSON only: the view shows the same in its header).
     fn attached(&mut self, run: &str, node: &str, recording: Option<&PathBuf>, ack: bool) {
         if self.json {
             self.json(&serde_json::json!({
                 "kind": "attached", "run": run, "node": node, "recording": recording, "ack": ack,
             }));
-        } else {
-            let rec =
-                recording.map_or(String::new(), |p| format!(", recording to {}", p.display()));
-            self.line(&format!("monitor: attached to run {run}{rec}"));
         }
     }
 
+    /// A `"stats"` line (JSON only: the view draws from the same statistics).
     fn stats(&mut self, s: &StatsLine) {
         if self.json {
-            return self.json(s);
+            self.json(s);
         }
-        let mut text = format!("{:6.1} s", s.elapsed_s);
-        for (topic, st) in &s.streams {
-            let name = topic.rsplit('/').next().unwrap_or(topic);
-            text += &format!(" | {name} {:.0} Hz", st.rate_hz);
-            if st.gaps > 0 {
-                text += &format!(" {} lost", st.gaps);
-            }
-            if let Some(l) = st.latency_us {
-                text += &format!(" p99 {:.0} µs", l.p99);
-            }
-        }
-        let mm = |v: Option<f64>| v.map_or("-".into(), |v| format!("{:.1} mm", v * 1e3));
-        text += &format!(
-            " | tip error {} (max {}) | clearance min {} | faults {}",
-            mm(s.tracking.tip_error_last_m),
-            mm(s.tracking.tip_error_max_m),
-            mm(s.tracking.clearance_min_m),
-            s.faults.total()
-        );
-        self.line(&text);
     }
 
     fn summary(&mut self, s: &MonitorSummary) {
@@ -626,6 +772,52 @@ mod tests {
                 .to_string(),
             "2 runs are active (a, b): choose one with --run ID"
         );
+    }
+
+    #[test]
+    fn the_view_shows_the_counts_now_and_the_rates_of_the_last_report() {
+        use bytemuck::Zeroable;
+        let mut stats = Stats::new();
+        let sent = bus::Time::from_nanos(1_000_000_000);
+        stats.arrived(Stream::CableState, sent, 1_000_020_000);
+        let mut counts = [Counts::default(); 5];
+        counts[index(Stream::CableState)] = Counts {
+            received: 1,
+            gaps: 0,
+        };
+        let window = stats.take_window(&counts, 0.5);
+        let mut e = JointEstimate::zeroed();
+        e.q[4] = 0.5;
+        e.tip_error = 0.002;
+        stats.estimate(&e);
+        let mut cs = CableState::zeroed();
+        cs.dl[7] = -0.01;
+        stats.cable_state(&cs);
+        // Arrived since the report: counted, not yet in a rate.
+        counts[index(Stream::CableState)] = Counts {
+            received: 5,
+            gaps: 2,
+        };
+        let limits = Limits {
+            joint_rad: 0.6,
+            cable_m: 0.05,
+        };
+        let vm = view_model(&stats, &counts, &window, limits);
+        let topics: Vec<&str> = vm.streams.iter().map(|s| s.topic.as_str()).collect();
+        let pipeline: Vec<&str> = Stream::ALL.iter().map(|s| s.topic()).collect();
+        assert_eq!(topics, pipeline);
+        let cs_row = &vm.streams[index(Stream::CableState)];
+        assert_eq!((cs_row.received, cs_row.gaps), (5, 2));
+        assert_eq!(cs_row.rate_hz, Some(2.0));
+        assert_eq!(cs_row.latency_us.unwrap().max, 20.0);
+        assert!(vm.streams[index(Stream::Status)].latency_us.is_none());
+        assert_eq!(vm.joints.unwrap()[4], 0.5);
+        assert_eq!(vm.cables.unwrap()[7], -0.01);
+        assert_eq!(vm.tracking.tip_error_last_m, Some(0.002));
+        assert_eq!(vm.limits, limits);
+        // Before the first report there is no rate.
+        let vm = view_model(&stats, &counts, &BTreeMap::new(), limits);
+        assert!(vm.streams.iter().all(|s| s.rate_hz.is_none()));
     }
 
     #[test]

@@ -2,7 +2,9 @@
 
 use std::collections::BTreeMap;
 
-use bus::{cable_fault, fault, CableState, JointEstimate, Process, Status, Stream, Time};
+use bus::{
+    cable_fault, fault, CableState, JointEstimate, Process, Status, Stream, Time, ANGLES, CABLES,
+};
 use serde::Serialize;
 
 /// Latency percentiles (µs).
@@ -144,6 +146,10 @@ pub(crate) struct Stats {
     tip_error_max: Option<f64>,
     clearance_last: Option<f64>,
     clearance_min: Option<f64>,
+    /// Latest estimated joint angles (rad).
+    q_last: Option<[f64; ANGLES]>,
+    /// Latest measured cable changes (m).
+    dl_last: Option<[f64; CABLES]>,
     faults: Faults,
 }
 
@@ -181,7 +187,7 @@ pub struct StreamLine {
 }
 
 /// Tracking of the tip and the clearance, from `/arm/joint_estimate` (`null` before the first).
-#[derive(Debug, Clone, Copy, Default, Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
 pub struct Tracking {
     /// Latest distance from the estimated tip to its target (m).
     pub tip_error_last_m: Option<f64>,
@@ -205,6 +211,8 @@ impl Stats {
             tip_error_max: None,
             clearance_last: None,
             clearance_min: None,
+            q_last: None,
+            dl_last: None,
             faults: Faults::default(),
         }
     }
@@ -219,6 +227,7 @@ impl Stats {
     }
 
     pub(crate) fn estimate(&mut self, e: &JointEstimate) {
+        self.q_last = Some(e.q);
         self.tip_error_last = Some(e.tip_error);
         self.tip_error_max = Some(
             self.tip_error_max
@@ -248,6 +257,7 @@ impl Stats {
     }
 
     pub(crate) fn cable_state(&mut self, s: &CableState) {
+        self.dl_last = Some(s.dl);
         for bit in 0..32 {
             let b = 1u32 << bit;
             if s.faults & b != 0 {
@@ -267,6 +277,18 @@ impl Stats {
             clearance_last_m: self.clearance_last,
             clearance_min_m: self.clearance_min,
         }
+    }
+
+    /// The latest estimated joint angles α1, ψ1, …, α10, ψ10 (rad), `None` before the first
+    /// `/arm/joint_estimate`.
+    pub(crate) fn joints(&self) -> Option<&[f64; ANGLES]> {
+        self.q_last.as_ref()
+    }
+
+    /// The latest measured cable changes ΔL1…ΔL30 (m), `None` before the first
+    /// `/arm/cable_state`.
+    pub(crate) fn cables(&self) -> Option<&[f64; CABLES]> {
+        self.dl_last.as_ref()
     }
 
     pub(crate) fn faults(&self) -> &Faults {
@@ -366,10 +388,15 @@ mod tests {
         status.fault = 77;
         st.status(&status);
         let mut cs = CableState::zeroed();
+        assert!(st.cables().is_none());
+        cs.dl[29] = -0.05;
         cs.faults = cable_fault::SLACK | cable_fault::STROKE_LIMIT | 1 << 30;
         st.cable_state(&cs);
         cs.faults = cable_fault::SLACK;
+        cs.dl[0] = 0.02;
         st.cable_state(&cs);
+        let dl = st.cables().unwrap();
+        assert_eq!((dl[0], dl[29]), (0.02, -0.05), "the latest cables are kept");
         let f = st.faults();
         assert_eq!(f.status["decoupler: watchdog"], 2);
         assert_eq!(f.status["process 99: fault 77"], 1);
@@ -379,11 +406,14 @@ mod tests {
         assert_eq!(f.total(), 7);
 
         let mut e = JointEstimate::zeroed();
+        assert!(st.joints().is_none());
         for (err, clr) in [(0.002, 0.05), (0.004, 0.01), (0.001, 0.03)] {
             e.tip_error = err;
             e.clearance = clr;
+            e.q[19] = clr;
             st.estimate(&e);
         }
+        assert_eq!(st.joints().unwrap()[19], 0.03, "the latest joints are kept");
         let t = st.tracking();
         assert_eq!(t.tip_error_max_m, Some(0.004));
         assert_eq!(t.tip_error_last_m, Some(0.001));
