@@ -14,6 +14,8 @@ use crate::cli::input_error;
 
 /// Files larger than this get a progress bar on stderr, when stderr is a terminal (bytes).
 const PROGRESS_ABOVE: u64 = 100_000_000;
+/// Bytes read from the file at a time.
+const READ_BUFFER: usize = 256 << 10;
 
 /// The `analyze` command line.
 #[derive(Debug, clap::Args)]
@@ -65,9 +67,9 @@ fn open(path: &Path) -> Result<(FileReader, Option<ProgressBar>)> {
     let len = file.metadata().map(|m| m.len()).unwrap_or(0);
     let bar = (len > PROGRESS_ABOVE && std::io::stderr().is_terminal()).then(|| {
         let bar = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
-        if let Ok(style) = ProgressStyle::with_template(
-            "{msg} [{bar:40}] {bytes}/{total_bytes} {bytes_per_sec}, {eta} left",
-        ) {
+        if let Ok(style) =
+            ProgressStyle::with_template("{msg} [{wide_bar}] {bytes}/{total_bytes} {eta}")
+        {
             bar.set_style(style.progress_chars("=> "));
         }
         bar.set_message(
@@ -80,7 +82,9 @@ fn open(path: &Path) -> Result<(FileReader, Option<ProgressBar>)> {
         inner: file,
         bar: bar.clone(),
     };
-    Ok((McapReader::new(BufReader::new(src)), bar))
+    // The reader asks for a record prefix at a time: serve those from a large buffer.
+    let src = BufReader::with_capacity(READ_BUFFER, src);
+    Ok((McapReader::new(src), bar))
 }
 
 /// An error of the pass over `path`: the input's fault exits with 2, naming the file.
