@@ -375,6 +375,17 @@ pub fn record_name(opcode: u8) -> &'static str {
     }
 }
 
+/// "a chunk", "an attachment": the kind of record with its article.
+fn a_record(opcode: u8) -> String {
+    let name = record_name(opcode);
+    let article = if name.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        "an"
+    } else {
+        "a"
+    };
+    format!("{article} {name}")
+}
+
 impl<R> McapReader<R> {
     /// Bytes read from the source so far.
     pub fn bytes_read(&self) -> u64 {
@@ -660,8 +671,8 @@ impl<R: Read> McapReader<R> {
             McapError::RecordTooLarge { opcode, len } => Err(corrupt(
                 self.boundary.max(magic.len() as u64),
                 format!(
-                    "a {} record claims {len} bytes, more than the {} this reader accepts",
-                    record_name(opcode),
+                    "{} record claims {len} bytes, more than the {} this reader accepts",
+                    a_record(opcode),
                     self.limit
                 ),
             )),
@@ -693,8 +704,8 @@ impl<R: Read> McapReader<R> {
             return Err(corrupt(
                 at,
                 format!(
-                    "the first record is a {} record, not a header",
-                    record_name(opcode)
+                    "the first record is {} record, not a header",
+                    a_record(opcode)
                 ),
             ));
         }
@@ -907,8 +918,8 @@ impl<R: Read> McapReader<R> {
             return Err(corrupt(
                 at,
                 format!(
-                    "a {} record in the chunk claims {len} bytes, {} are left",
-                    record_name(opcode),
+                    "{} record in the chunk claims {len} bytes, {} are left",
+                    a_record(opcode),
                     body.len()
                 ),
             ));
