@@ -102,9 +102,9 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
             toml::to_string(&sc.config).unwrap_or_default()
         ),
     ];
-    // The recorder acknowledges estimates (the lockstep planner waits for that) and, first of
-    // all, announces that it has subscribed to every stream.
-    monitor_args.push("--ack".into());
+    // The recorder announces that it has subscribed to every stream; in lockstep it also
+    // acknowledges each estimate, which the planner waits for.
+    monitor_args.push(if args.lockstep { "--ack" } else { "--announce" }.into());
     let stop = StopSignal::register()?;
     // Open the bus and listen for the recorder's announcement before anything starts.
     let bus = Bus::open(&id, "launcher")?;

@@ -24,6 +24,10 @@ pub struct MonitorArgs {
     /// the recorder
     #[arg(long)]
     pub ack: bool,
+    /// Announce on /arm/status once every stream is subscribed (implied by --ack), so a
+    /// launcher starts the run only when its recorder misses nothing
+    #[arg(long)]
+    pub announce: bool,
     /// Add KEY=VALUE to the recording's "run" metadata (repeatable)
     #[arg(long = "meta", value_name = "KEY=VALUE", value_parser = key_value)]
     pub meta: Vec<(String, String)>,
@@ -68,6 +72,7 @@ impl MonitorArgs {
             record: self.record.clone(),
             headless: self.headless,
             ack: self.ack,
+            announce: self.announce || self.ack,
             metadata,
             node_name: self.node_name.clone(),
             limits,
@@ -119,7 +124,7 @@ mod tests {
         std::fs::remove_file(&file).unwrap();
         assert_eq!(o.run.as_deref(), Some("r1"));
         assert_eq!(o.record, Some(PathBuf::from("out.mcap")));
-        assert!(o.headless && o.ack);
+        assert!(o.headless && o.ack && o.announce, "--ack announces too");
         assert_eq!(o.node_name, "monitor");
         assert_eq!(
             o.metadata,
@@ -138,7 +143,13 @@ mod tests {
             .options()
             .unwrap();
         assert_eq!(o.run, None);
-        assert!(!o.headless && !o.ack && o.metadata.is_empty());
+        assert!(!o.headless && !o.ack && !o.announce && o.metadata.is_empty());
+        let o = Cli::try_parse_from(["monitor", "--announce"])
+            .unwrap()
+            .args
+            .options()
+            .unwrap();
+        assert!(o.announce && !o.ack);
         assert!(Cli::try_parse_from(["monitor", "--meta", "novalue"]).is_err());
         assert!(Cli::try_parse_from(["monitor", "--meta", "=v"]).is_err());
         let missing = Cli::try_parse_from(["monitor", "--meta-file", "k=/nonexistent/file"])

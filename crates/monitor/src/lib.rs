@@ -23,7 +23,11 @@
 //! the end magic (`mcap::io::MessageReader` with `with_skip_end_magic(true)`) reads every message
 //! up to the last flush.
 //!
-//! # Acknowledgements (`--ack`)
+//! # Announcement (`--announce`) and acknowledgements (`--ack`)
+//!
+//! Once subscribed to every stream, an announcing monitor publishes on `/arm/status` one
+//! [`bus::Status`] with `process` = monitor, `detail` = its process id and `value` = NaN: a
+//! launcher starts the planner only after its recorder's announcement.
 //!
 //! For each `/arm/joint_estimate` received (and recorded) the monitor publishes on `/arm/status`
 //! a [`bus::Status`] with `process` = monitor, `state` = running, `heartbeat` = estimates
@@ -38,7 +42,8 @@
 //! `kind`: one `"attached"` line (`run`, `node`, `recording`, `ack`) once subscribed, then one
 //! `"stats"` line per second ([`StatsLine`] documents every field), and at the end one
 //! `"summary"` line ([`MonitorSummary`] with `kind` added). Latencies are receive wall time minus
-//! the sample's `publish_time`, in µs.
+//! the sample's `publish_time`, in µs, of samples published after the monitor subscribed (a
+//! late monitor's first sample of each stream is history, as old as it is).
 //!
 //! On a terminal without `--headless` the monitor takes the whole screen instead (ratatui on the
 //! alternate screen, raw mode) and draws the same statistics about ten times a second:
@@ -108,6 +113,9 @@ pub struct MonitorOptions {
     pub headless: bool,
     /// Acknowledge each joint estimate on `/arm/status` (for a lockstep planner).
     pub ack: bool,
+    /// Announce on `/arm/status` once every stream is subscribed (for a launcher); `ack`
+    /// announces too.
+    pub announce: bool,
     /// Entries of the recording's "run" metadata record (e.g. the run id, the parameters, the
     /// scenario TOML); a later duplicate key wins.
     pub metadata: Vec<(String, String)>,
@@ -126,6 +134,7 @@ impl Default for MonitorOptions {
             record: None,
             headless: false,
             ack: false,
+            announce: false,
             metadata: Vec::new(),
             node_name: Process::Monitor.name().into(),
             limits: Limits::default(),
@@ -289,11 +298,11 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
         joint_estimate: bus.subscriber_with_buffer(Stream::JointEstimate, MAX_BUFFER)?,
         status: bus.subscriber_with_buffer(Stream::Status, MAX_BUFFER)?,
     };
-    let mut ack = match opts.ack {
+    let mut status = match opts.ack || opts.announce {
         true => Some(bus.publisher::<Status>(Stream::Status)?),
         false => None,
     };
-    if let Some(p) = &mut ack {
+    if let Some(p) = &mut status {
         // Announce that every stream is subscribed, so a launcher starts the run only once its
         // recorder misses nothing. `value` is NaN: this acknowledges no estimate.
         p.publish(|s| {
@@ -303,6 +312,11 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
             s.value = f64::NAN;
         })?;
     }
+    // Kept even without acks: a publisher that goes away takes its unread samples with it.
+    let ack = opts.ack;
+    // Samples published before this are history (the latest of each stream, handed to a new
+    // subscriber): recorded and counted, but their age is no delivery latency.
+    let attached_ns = wall_ns();
     let recorder = match &opts.record {
         Some(path) => Some(Recorder::create(path, run_metadata(opts, &run_id))?),
         None => None,
@@ -314,7 +328,9 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
         from_registry,
         stats: Stats::new(),
         recorder,
+        status,
         ack,
+        attached_ns,
         estimates: 0,
         unacked: Vec::new(),
         acks: 0,
@@ -423,7 +439,12 @@ struct Monitor {
     from_registry: bool,
     stats: Stats,
     recorder: Option<Recorder>,
-    ack: Option<Publisher<Status>>,
+    /// The announcement's and the acks' publisher.
+    status: Option<Publisher<Status>>,
+    /// Whether to acknowledge each estimate.
+    ack: bool,
+    /// Wall time when every stream was subscribed (ns since the epoch).
+    attached_ns: u64,
     estimates: u64,
     /// Estimates drained but not yet acknowledged: seq, stamp, estimates so far.
     unacked: Vec<(u64, u64, u64)>,
@@ -444,9 +465,6 @@ impl Monitor {
     fn step(&mut self, subs: &Subscribers) -> Result<ControlFlow<EndReason>, MonitorError> {
         self.drain(subs)?;
         let now = Instant::now();
-        if let Some(r) = &mut self.recorder {
-            r.flush_if_due(now)?;
-        }
         let period = now.duration_since(self.last_report);
         if period >= REPORT_PERIOD {
             self.last_report = now;
@@ -496,7 +514,7 @@ impl Monitor {
             got |= self.take(&subs.joint_estimate, |m, e| {
                 m.stats.estimate(e);
                 m.estimates += 1;
-                if m.ack.is_some() {
+                if m.ack {
                     m.unacked.push((e.seq, e.stamp_ns, m.estimates));
                 }
             })?;
@@ -521,8 +539,10 @@ impl Monitor {
             return Ok(false);
         };
         let received = wall_ns();
-        self.stats
-            .arrived(T::STREAM, sample.publish_time(), received);
+        if sample.publish_time().as_nanos() >= self.attached_ns as i64 {
+            self.stats
+                .arrived(T::STREAM, sample.publish_time(), received);
+        }
         if let Some(r) = &mut self.recorder {
             r.write(&sample, received)?;
         }
@@ -532,7 +552,7 @@ impl Monitor {
 
     /// Publishes the acks of the estimates drained, in order.
     fn acknowledge(&mut self) -> Result<(), MonitorError> {
-        let Some(p) = &mut self.ack else {
+        let Some(p) = self.status.as_mut().filter(|_| self.ack) else {
             return Ok(());
         };
         for (seq, stamp_ns, heartbeat) in self.unacked.drain(..) {

@@ -1,10 +1,13 @@
 //! The MCAP recorder: one schema and one channel per stream, zstd chunks closed at least twice
-//! a second, a "run" metadata record first and a "recording" one last.
+//! a second, a "run" metadata record first and a "recording" one last; written on a thread of
+//! its own.
 
 use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use bus::{cdr_payload, Sample, Stream, MESSAGE_ENCODING, SCHEMA_ENCODING};
@@ -18,23 +21,136 @@ use crate::MonitorError;
 /// (plus one wake-up interval).
 pub(crate) const FLUSH_PERIOD: Duration = Duration::from_millis(500);
 
-/// Writes every sample to an MCAP file.
+/// Messages the receive loop may be ahead of the file writer: about 13 s of the five streams at
+/// 1 kHz (~5 MB). A full queue makes the receive loop wait.
+const QUEUE: usize = 1 << 16;
+
+/// Writes every sample to an MCAP file, on a thread of its own: the receive loop only stamps a
+/// sample and queues it, so compression and disk writes never delay a wake-up (nor an ack).
 pub(crate) struct Recorder {
+    queue: Option<SyncSender<Job>>,
+    thread: Option<JoinHandle<Result<(), MonitorError>>>,
+    path: PathBuf,
+    last_log_time: u64,
+}
+
+/// What the writer thread is asked to do.
+enum Job {
+    /// One message: the stream's index, its header and its CDR bytes.
+    Message(usize, MessageHeader, Vec<u8>),
+    /// The "recording" metadata record, the summary and the footer; then the thread ends.
+    Finish(BTreeMap<String, String>),
+}
+
+/// The writer thread's state.
+struct FileWriter {
     writer: Writer<BufWriter<File>>,
     path: PathBuf,
     channels: [u16; 5],
-    last_log_time: u64,
     unflushed: bool,
     last_flush: Instant,
 }
 
 impl Recorder {
     /// Creates (or truncates) `path` and writes the header, the schemas, the channels and the
-    /// "run" metadata record `run`, then flushes so even an empty recording is readable.
+    /// "run" metadata record `run`, then flushes so even an empty recording is readable; then
+    /// starts the writer thread.
     pub(crate) fn create(
         path: &Path,
         run: BTreeMap<String, String>,
     ) -> Result<Recorder, MonitorError> {
+        let file = FileWriter::create(path, run)?;
+        let (queue, jobs) = sync_channel(QUEUE);
+        let thread = std::thread::Builder::new()
+            .name("mcap-writer".into())
+            .spawn(move || file.serve(&jobs))
+            .map_err(|e| MonitorError::Record {
+                path: path.to_path_buf(),
+                reason: format!("cannot start the writer thread: {e}"),
+            })?;
+        Ok(Recorder {
+            queue: Some(queue),
+            thread: Some(thread),
+            path: path.to_path_buf(),
+            last_log_time: 0,
+        })
+    }
+
+    /// The file written.
+    pub(crate) fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Queues `sample`, received at wall time `received_ns` (ns since the epoch), as one
+    /// message: `log_time` the receive time (made strictly increasing within the file),
+    /// `publish_time` the sample's `stamp_ns`, `sequence` its `seq` (wrapping at 2³²). Fails
+    /// with the writer's error once it has failed.
+    pub(crate) fn write<T: Sample>(
+        &mut self,
+        sample: &T,
+        received_ns: u64,
+    ) -> Result<(), MonitorError> {
+        let log_time = received_ns.max(self.last_log_time + 1);
+        self.last_log_time = log_time;
+        let header = MessageHeader {
+            channel_id: 0, // set by the writer
+            sequence: sample.seq() as u32,
+            log_time,
+            publish_time: sample.stamp_ns(),
+        };
+        self.send(Job::Message(index(T::STREAM), header, cdr_payload(sample)))
+    }
+
+    fn send(&mut self, job: Job) -> Result<(), MonitorError> {
+        let sent = self.queue.as_ref().is_some_and(|q| q.send(job).is_ok());
+        if sent {
+            return Ok(());
+        }
+        // The writer has stopped: its result says why.
+        self.queue = None;
+        Err(self.join().err().unwrap_or_else(|| MonitorError::Record {
+            path: self.path.clone(),
+            reason: "the writer thread has stopped".into(),
+        }))
+    }
+
+    fn join(&mut self) -> Result<(), MonitorError> {
+        match self.thread.take().map(JoinHandle::join) {
+            Some(Ok(result)) => result,
+            Some(Err(_)) => Err(MonitorError::Record {
+                path: self.path.clone(),
+                reason: "the writer thread panicked".into(),
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// Writes everything queued, then the "recording" metadata record `recording`, the summary
+    /// and the footer, and flushes the file.
+    pub(crate) fn finish(
+        mut self,
+        recording: BTreeMap<String, String>,
+    ) -> Result<PathBuf, MonitorError> {
+        self.send(Job::Finish(recording))?;
+        self.queue = None;
+        self.join()?;
+        Ok(self.path.clone())
+    }
+}
+
+impl Drop for Recorder {
+    /// Without [`Recorder::finish`] (an error elsewhere): the writer still writes what was
+    /// queued and closes the file properly.
+    fn drop(&mut self) {
+        if let Some(q) = self.queue.take() {
+            let _ = q.send(Job::Finish(BTreeMap::new()));
+        }
+        let _ = self.join();
+    }
+}
+
+impl FileWriter {
+    fn create(path: &Path, run: BTreeMap<String, String>) -> Result<FileWriter, MonitorError> {
         let err = |e: &dyn std::fmt::Display| MonitorError::Record {
             path: path.to_path_buf(),
             reason: e.to_string(),
@@ -68,11 +184,10 @@ impl Recorder {
             })
             .map_err(|e| err(&e))?;
         writer.flush().map_err(|e| err(&e))?;
-        Ok(Recorder {
+        Ok(FileWriter {
             writer,
             path: path.to_path_buf(),
             channels,
-            last_log_time: 0,
             unflushed: false,
             last_flush: Instant::now(),
         })
@@ -85,64 +200,48 @@ impl Recorder {
         }
     }
 
-    /// The file written.
-    pub(crate) fn path(&self) -> &Path {
-        &self.path
-    }
-
-    /// Writes `sample`, received at wall time `received_ns` (ns since the epoch), as one
-    /// message: `log_time` the receive time (made strictly increasing within the file),
-    /// `publish_time` the sample's `stamp_ns`, `sequence` its `seq` (wrapping at 2³²).
-    pub(crate) fn write<T: Sample>(
-        &mut self,
-        sample: &T,
-        received_ns: u64,
-    ) -> Result<(), MonitorError> {
-        let log_time = received_ns.max(self.last_log_time + 1);
-        self.last_log_time = log_time;
-        let header = MessageHeader {
-            channel_id: self.channels[index(T::STREAM)],
-            sequence: sample.seq() as u32,
-            log_time,
-            publish_time: sample.stamp_ns(),
-        };
-        self.writer
-            .write_to_known_channel(&header, &cdr_payload(sample))
-            .map_err(|e| self.error(e))?;
-        self.unflushed = true;
-        Ok(())
-    }
-
-    /// Closes the open chunk and writes it out if [`FLUSH_PERIOD`] has passed since the last
-    /// time and something was written since.
-    pub(crate) fn flush_if_due(&mut self, now: Instant) -> Result<(), MonitorError> {
-        if self.unflushed && now.duration_since(self.last_flush) >= FLUSH_PERIOD {
-            self.writer.flush().map_err(|e| self.error(e))?;
-            self.unflushed = false;
-            self.last_flush = now;
+    /// Writes the jobs as they come, closing the open chunk every [`FLUSH_PERIOD`] when
+    /// something was written since, until asked to finish (or the queue is dropped).
+    fn serve(mut self, jobs: &Receiver<Job>) -> Result<(), MonitorError> {
+        loop {
+            let wait = FLUSH_PERIOD.saturating_sub(self.last_flush.elapsed());
+            match jobs.recv_timeout(wait) {
+                Ok(Job::Message(stream, mut header, data)) => {
+                    header.channel_id = self.channels[stream];
+                    self.writer
+                        .write_to_known_channel(&header, &data)
+                        .map_err(|e| self.error(e))?;
+                    self.unflushed = true;
+                }
+                Ok(Job::Finish(recording)) => return self.finish(recording),
+                Err(RecvTimeoutError::Timeout) => {}
+                Err(RecvTimeoutError::Disconnected) => return self.finish(BTreeMap::new()),
+            }
+            if self.unflushed && self.last_flush.elapsed() >= FLUSH_PERIOD {
+                self.writer.flush().map_err(|e| self.error(e))?;
+                self.unflushed = false;
+                self.last_flush = Instant::now();
+            }
         }
-        Ok(())
     }
 
-    /// Writes the "recording" metadata record `recording`, the summary and the footer, and
-    /// flushes the file.
-    pub(crate) fn finish(
-        mut self,
-        recording: BTreeMap<String, String>,
-    ) -> Result<PathBuf, MonitorError> {
-        self.writer
-            .write_metadata(&Metadata {
-                name: "recording".into(),
-                metadata: recording,
-            })
-            .map_err(|e| self.error(e))?;
+    fn finish(mut self, recording: BTreeMap<String, String>) -> Result<(), MonitorError> {
+        if !recording.is_empty() {
+            self.writer
+                .write_metadata(&Metadata {
+                    name: "recording".into(),
+                    metadata: recording,
+                })
+                .map_err(|e| self.error(e))?;
+        }
         self.writer.finish().map_err(|e| self.error(e))?;
-        let Recorder { writer, path, .. } = self;
-        let mut file = writer.into_inner();
-        file.flush().map_err(|e| MonitorError::Record {
-            path: path.clone(),
-            reason: e.to_string(),
-        })?;
-        Ok(path)
+        let path = self.path;
+        self.writer
+            .into_inner()
+            .flush()
+            .map_err(|e| MonitorError::Record {
+                path,
+                reason: e.to_string(),
+            })
     }
 }
