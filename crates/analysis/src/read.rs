@@ -18,7 +18,7 @@
 //! | the whole data section, then a cut summary or no end magic | the same, [`Missing::Summary`] / [`Missing::EndMagic`] |
 //! | everything up to the end magic | [`Completeness::Complete`] |
 
-use std::collections::{BTreeMap, HashMap};
+use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::io::{ErrorKind, Read};
 
 use bus::{Stream, MESSAGE_ENCODING, SCHEMA_ENCODING};
@@ -35,6 +35,16 @@ use crate::AnalysisError;
 /// (bytes). The recorder's chunks are 1 MiB.
 pub const DEFAULT_RECORD_LIMIT: usize = 64 << 20;
 
+/// Decompression threads by default ([`ReadOptions::decompress_threads`]).
+pub const DEFAULT_DECOMPRESS_THREADS: usize = 2;
+/// At most this many bytes of records are read ahead (beside the chunks on threads).
+const AHEAD_BYTES: usize = 16 << 20;
+/// At most this many records are read ahead.
+const AHEAD_RECORDS: usize = 1024;
+/// Chunk bytes read in place before the decompression threads start: a small file (most
+/// damaged ones, every fuzzing input) is not worth them.
+const PARALLEL_AFTER: u64 = 8 << 20;
+
 /// The most bytes asked of the source in one `read` call (bytes).
 const READ_BLOCK: usize = 256 << 10;
 
@@ -47,12 +57,17 @@ pub struct ReadOptions {
     /// The largest record accepted, compressed and decompressed (bytes). A record that claims
     /// more is reported as corrupt. Memory use is a small multiple of this.
     pub record_limit: usize,
+    /// Threads that decompress zstd chunks ahead of the one being read, once a file has had
+    /// 8 MiB of chunks; 0: every chunk in place, one record at a time. The events are the
+    /// same either way.
+    pub decompress_threads: usize,
 }
 
 impl Default for ReadOptions {
     fn default() -> Self {
         ReadOptions {
             record_limit: DEFAULT_RECORD_LIMIT,
+            decompress_threads: DEFAULT_DECOMPRESS_THREADS,
         }
     }
 }
@@ -293,6 +308,163 @@ enum Current {
     },
 }
 
+/// A top-level record read ahead: where it starts in the file, and what it is.
+struct Ahead {
+    start: u64,
+    item: AheadItem,
+}
+
+impl Ahead {
+    /// A chunk record, decompressing or to be decompressed in place.
+    fn is_chunk(&self) -> bool {
+        match &self.item {
+            AheadItem::Chunk { .. } => true,
+            AheadItem::Record { opcode, .. } => *opcode == op::CHUNK,
+            AheadItem::End(_) => false,
+        }
+    }
+
+    /// The bytes it holds here (a chunk on a thread: none).
+    fn bytes(&self) -> usize {
+        match &self.item {
+            AheadItem::Record { body, .. } => body.len(),
+            _ => 0,
+        }
+    }
+}
+
+/// Decompressed bytes and their CRC, or why they could not be had.
+type Decompressed = Result<(Vec<u8>, u32), String>;
+
+enum AheadItem {
+    /// A record to handle as it is.
+    Record { opcode: u8, body: Vec<u8> },
+    /// A zstd chunk decompressing on a worker, which gives back its record's body and the
+    /// result, in the order it was handed its chunks.
+    Chunk { worker: usize },
+    /// The end of the records: a clean end, or what stopped the reading there.
+    End(Result<(), End>),
+}
+
+/// What stopped the reading of records.
+enum End {
+    /// The linear reader's error (often the end of an incomplete file).
+    Linear(McapError),
+    /// The source failed.
+    Read(AnalysisError),
+}
+
+/// A chunk for a decompression thread: the record's body, a buffer to decompress into, the
+/// compressed bytes' range in the body, the uncompressed size.
+type Job = (Vec<u8>, Vec<u8>, std::ops::Range<usize>, usize);
+
+/// Decompression threads, handed chunks in turn. They end when the reader is
+/// dropped (their queues close).
+struct Workers {
+    jobs: Vec<std::sync::mpsc::Sender<Job>>,
+    results: Vec<std::sync::mpsc::Receiver<(Vec<u8>, Decompressed)>>,
+    next: usize,
+}
+
+impl Workers {
+    fn start(threads: usize) -> Workers {
+        let (mut jobs, mut results) = (Vec::new(), Vec::new());
+        for _ in 0..threads {
+            let (job_tx, job_rx) = std::sync::mpsc::channel::<Job>();
+            let (res_tx, res_rx) = std::sync::mpsc::channel();
+            let spawned = std::thread::Builder::new()
+                .name("mcap-unzstd".into())
+                .spawn(move || {
+                    let mut z = None;
+                    for (body, out, range, size) in job_rx {
+                        let result = decompress(&mut z, &body[range], out, size);
+                        if res_tx.send((body, result)).is_err() {
+                            break;
+                        }
+                    }
+                });
+            if spawned.is_ok() {
+                jobs.push(job_tx);
+                results.push(res_rx);
+            }
+        }
+        Workers {
+            jobs,
+            results,
+            next: 0,
+        }
+    }
+
+    /// Hands a chunk to the next thread; which one, or the body back if none runs.
+    fn submit(
+        &mut self,
+        body: Vec<u8>,
+        out: Vec<u8>,
+        range: std::ops::Range<usize>,
+        size: usize,
+    ) -> Result<usize, Vec<u8>> {
+        if self.jobs.is_empty() {
+            return Err(body);
+        }
+        let w = self.next % self.jobs.len();
+        self.next += 1;
+        self.jobs[w]
+            .send((body, out, range, size))
+            .map(|()| w)
+            .map_err(|e| e.0 .0)
+    }
+
+    /// The next result of thread `w`.
+    fn take(&self, w: usize) -> Option<(Vec<u8>, Decompressed)> {
+        self.results.get(w)?.recv().ok()
+    }
+}
+
+/// Decompresses one zstd chunk of `size` bytes into `out` (reusing the context in `z`); the
+/// bytes and their CRC.
+fn decompress(
+    z: &mut Option<zstd::bulk::Decompressor<'static>>,
+    data: &[u8],
+    mut out: Vec<u8>,
+    size: usize,
+) -> Decompressed {
+    if z.is_none() {
+        let mut d = zstd::bulk::Decompressor::new().map_err(|e| one_line(&e))?;
+        // The chunk's own CRC is checked: zstd's content checksum would hash it twice.
+        d.set_parameter(zstd::zstd_safe::DParameter::ForceIgnoreChecksum(true))
+            .map_err(|e| one_line(&e))?;
+        *z = Some(d);
+    }
+    let Some(d) = z.as_mut() else {
+        return Err("no zstd context".into());
+    };
+    out.clear();
+    // Into the spare capacity: zstd refuses to write past it.
+    out.reserve_exact(size);
+    d.decompress_to_buffer(data, &mut out)
+        .map_err(|e| one_line(&e))?;
+    let crc = crc32fast::hash(&out);
+    Ok((out, crc))
+}
+
+/// For a zstd chunk record whose header parses and whose size is within `limit`: the range of
+/// its compressed bytes in `body` and its uncompressed size.
+fn zstd_chunk(body: &[u8], limit: usize) -> Option<(std::ops::Range<usize>, usize)> {
+    let mut f = Fields::new(body);
+    f.u64("message start time").ok()?;
+    f.u64("message end time").ok()?;
+    let uncompressed = f.u64("uncompressed size").ok()?;
+    f.u32("uncompressed CRC").ok()?;
+    if f.str("compression").ok()? != "zstd" {
+        return None;
+    }
+    let compressed = usize::try_from(f.u64("compressed size").ok()?).ok()?;
+    let rest = f.rest().len();
+    let start = body.len() - rest;
+    let size = usize::try_from(uncompressed).ok().filter(|&n| n <= limit)?;
+    (compressed <= rest).then_some((start..start + compressed, size))
+}
+
 #[derive(Debug)]
 enum State {
     Reading,
@@ -335,6 +507,19 @@ pub struct McapReader<R> {
     chunk: Vec<u8>,
     chunk_pos: usize,
     zstd: Option<zstd::bulk::Decompressor<'static>>,
+    /// Top-level records read ahead of the one being handled, their chunks decompressing on
+    /// threads of their own meanwhile, and how the file ended once that is known.
+    ahead: VecDeque<Ahead>,
+    /// A chunk decompressed ahead for the record being handled: its bytes and their CRC.
+    ready: Option<Result<(Vec<u8>, u32), String>>,
+    /// Decompressed chunk buffers done with, for the next chunks.
+    spare: Vec<Vec<u8>>,
+    /// Bytes of chunk records read so far.
+    chunks_read: u64,
+    /// [`ReadOptions::decompress_threads`].
+    threads: usize,
+    /// The decompression threads, started once a file proves large ([`PARALLEL_AFTER`] bytes).
+    workers: Option<Workers>,
     header: Option<(String, String)>,
     schemas: HashMap<u16, SchemaInfo>,
     channels: HashMap<u16, ChannelInfo>,
@@ -454,6 +639,12 @@ impl<R: Read> McapReader<R> {
             chunk: Vec::new(),
             chunk_pos: 0,
             zstd: None,
+            ahead: VecDeque::new(),
+            ready: None,
+            spare: Vec::new(),
+            chunks_read: 0,
+            threads: options.decompress_threads,
+            workers: None,
             header: None,
             schemas: HashMap::new(),
             channels: HashMap::new(),
@@ -576,19 +767,75 @@ impl<R: Read> McapReader<R> {
         Ok(())
     }
 
-    /// The next top-level record's opcode, its body copied into `scratch`; `None` at the end.
+    /// The next top-level record's opcode, its body in `scratch` (and, for a chunk, its
+    /// decompressed bytes in `ready`); `None` at the end. With decompression threads, records
+    /// are read up to one chunk per thread ahead, so those decompress on other cores while this
+    /// one is handled; how the file ended is judged only once every record before that point
+    /// has been handled.
     fn top_record(&mut self) -> Result<Option<u8>, AnalysisError> {
-        loop {
-            let need = match self.lin.next_event() {
-                None => {
-                    self.state = State::Done(Completeness::Complete);
-                    return Ok(None);
+        while self.wants_more() {
+            self.read_ahead();
+        }
+        let Some(next) = self.ahead.pop_front() else {
+            return Ok(None);
+        };
+        self.record_start = next.start;
+        match next.item {
+            AheadItem::Record { opcode, body } => {
+                self.recycle_scratch(body);
+                Ok(Some(opcode))
+            }
+            AheadItem::Chunk { worker } => match self.workers.as_ref().and_then(|w| w.take(worker))
+            {
+                Some((body, result)) => {
+                    self.recycle_scratch(body);
+                    self.ready = Some(result);
+                    Ok(Some(op::CHUNK))
                 }
+                None => Err(corrupt(
+                    next.start,
+                    "the chunk's decompression thread failed",
+                )),
+            },
+            AheadItem::End(Ok(())) => {
+                self.state = State::Done(Completeness::Complete);
+                Ok(None)
+            }
+            AheadItem::End(Err(End::Linear(e))) => self.ended_by(e),
+            AheadItem::End(Err(End::Read(e))) => Err(e),
+        }
+    }
+
+    /// Whether to read another record ahead: always when none is queued; in place (no
+    /// threads), never otherwise; else until `threads` chunks, [`AHEAD_BYTES`] or
+    /// [`AHEAD_RECORDS`] are queued, or the end.
+    fn wants_more(&self) -> bool {
+        let Some(last) = self.ahead.back() else {
+            return true;
+        };
+        if matches!(last.item, AheadItem::End(_)) || self.threads == 0 {
+            return false;
+        }
+        let chunks = self.ahead.iter().filter(|a| a.is_chunk()).count();
+        let bytes: usize = self.ahead.iter().map(Ahead::bytes).sum();
+        chunks < self.threads && bytes < AHEAD_BYTES && self.ahead.len() < AHEAD_RECORDS
+    }
+
+    /// Makes `body` the current record's body.
+    fn recycle_scratch(&mut self, body: Vec<u8>) {
+        self.scratch = body;
+    }
+
+    /// Reads one more top-level record (or the end of the file) into `ahead`; a chunk starts
+    /// decompressing at once.
+    fn read_ahead(&mut self) {
+        let item = loop {
+            let need = match self.lin.next_event() {
+                None => break AheadItem::End(Ok(())),
                 Some(Ok(LinearReadEvent::ReadRequest(need))) => need,
                 Some(Ok(LinearReadEvent::Record { opcode, data })) => {
-                    self.scratch.clear();
-                    self.scratch.extend_from_slice(data);
-                    self.record_start = if self.records == 0 {
+                    let body = data.to_vec();
+                    let start = if self.records == 0 {
                         mcap::MAGIC.len() as u64
                     } else {
                         self.boundary
@@ -596,11 +843,46 @@ impl<R: Read> McapReader<R> {
                     self.boundary = self.consumed;
                     self.records += 1;
                     self.head.clear();
-                    return Ok(Some(opcode));
+                    let item = if opcode == op::CHUNK {
+                        self.start_chunk(body)
+                    } else {
+                        AheadItem::Record { opcode, body }
+                    };
+                    self.ahead.push_back(Ahead { start, item });
+                    return;
                 }
-                Some(Err(e)) => return self.ended_by(e),
+                Some(Err(e)) => break AheadItem::End(Err(End::Linear(e))),
             };
-            self.fill(need)?;
+            if let Err(e) = self.fill(need) {
+                break AheadItem::End(Err(End::Read(e)));
+            }
+        };
+        let start = self.boundary;
+        self.ahead.push_back(Ahead { start, item });
+    }
+
+    /// Hands the chunk record `body` to a decompression thread, once the file has had
+    /// [`PARALLEL_AFTER`] bytes of chunks. Earlier chunks, a chunk whose header does not parse, and one
+    /// that is not zstd are left to [`McapReader::open_chunk`], in place.
+    fn start_chunk(&mut self, body: Vec<u8>) -> AheadItem {
+        self.chunks_read += body.len() as u64;
+        let zstd = zstd_chunk(&body, self.limit)
+            .filter(|_| self.threads > 0 && self.chunks_read > PARALLEL_AFTER);
+        let Some((range, size)) = zstd else {
+            return AheadItem::Record {
+                opcode: op::CHUNK,
+                body,
+            };
+        };
+        let threads = self.threads;
+        let workers = self.workers.get_or_insert_with(|| Workers::start(threads));
+        let out = self.spare.pop().unwrap_or_default();
+        match workers.submit(body, out, range, size) {
+            Ok(worker) => AheadItem::Chunk { worker },
+            Err(body) => AheadItem::Record {
+                opcode: op::CHUNK,
+                body,
+            },
         }
     }
 
@@ -817,15 +1099,31 @@ impl<R: Read> McapReader<R> {
                     ),
                 )
             })?;
-        self.chunk.clear();
         self.chunk_pos = 0;
+        let mut calculated = None;
+        if let Some(ready) = self.ready.take() {
+            let (buf, crc) = ready
+                .map_err(|e| corrupt(at, format!("the chunk does not decompress (zstd): {e}")))?;
+            let old = std::mem::replace(&mut self.chunk, buf);
+            self.spare.push(old);
+            calculated = Some(crc);
+        } else {
+            self.chunk.clear();
+        }
         match compression {
+            _ if calculated.is_some() => {}
             "" => self.chunk.extend_from_slice(data),
             "zstd" => {
                 if self.zstd.is_none() {
-                    self.zstd = Some(zstd::bulk::Decompressor::new().map_err(|e| {
-                        corrupt(at, format!("cannot start zstd: {}", one_line(&e)))
-                    })?);
+                    let mut z = zstd::bulk::Decompressor::new()
+                        .map_err(|e| corrupt(at, format!("cannot start zstd: {}", one_line(&e))))?;
+                    // The chunk's own CRC is checked below: hashing each frame a second time
+                    // (zstd's content checksum) only costs time.
+                    z.set_parameter(zstd::zstd_safe::DParameter::ForceIgnoreChecksum(true))
+                        .map_err(|e| {
+                            corrupt(at, format!("cannot set up zstd: {}", one_line(&e)))
+                        })?;
+                    self.zstd = Some(z);
                 }
                 if let Some(z) = self.zstd.as_mut() {
                     // Into the spare capacity: zstd refuses to write past it.
@@ -866,7 +1164,7 @@ impl<R: Read> McapReader<R> {
             ));
         }
         if crc != 0 {
-            let calculated = crc32fast::hash(&self.chunk);
+            let calculated = calculated.unwrap_or_else(|| crc32fast::hash(&self.chunk));
             if calculated != crc {
                 self.chunk.clear();
                 return Err(corrupt(

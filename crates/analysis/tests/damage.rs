@@ -198,7 +198,14 @@ fn a_record_claiming_more_than_the_limit_is_refused_without_allocating_it() {
         "{e}"
     );
     // A smaller limit refuses the file's own chunks.
-    let e = read_all(&bytes, &ReadOptions { record_limit: 1000 }).unwrap_err();
+    let e = read_all(
+        &bytes,
+        &ReadOptions {
+            record_limit: 1000,
+            ..ReadOptions::default()
+        },
+    )
+    .unwrap_err();
     assert!(
         e.to_string()
             .contains("more than the 1000 this reader accepts"),
@@ -292,7 +299,13 @@ fn mangled_files_never_panic_and_errors_are_one_line() {
         w.into_inner().into_inner()
     };
     let mut rng = Rng(0x9e37_79b9_7f4a_7c15);
-    let options = [ReadOptions::default(), ReadOptions { record_limit: 4096 }];
+    let options = [
+        ReadOptions::default(),
+        ReadOptions {
+            record_limit: 4096,
+            ..ReadOptions::default()
+        },
+    ];
     let mut outcomes = [0usize; 3];
     for round in 0..3000 {
         let base = if round % 2 == 0 { &bytes } else { &plain };
