@@ -150,7 +150,12 @@ pub fn run() -> Result<()> {
         Some(Command::Decoupler(args)) => Ok(decoupler::run_args(&args)?),
         Some(Command::DriverSim(args)) => Ok(driver_sim::run_args(&args)?),
         Some(Command::Monitor(m)) => {
-            let summary = monitor::run(&m.args.options()?)?;
+            // A bad --scenario or --meta-file is the user's input: exit code 2.
+            let input = |e: monitor::MonitorError| match e.is_input() {
+                true => input_error(e.to_string()),
+                false => e.into(),
+            };
+            let summary = monitor::run(&m.args.options().map_err(input)?).map_err(input)?;
             if let Some(path) = &m.summary {
                 std::fs::write(path, serde_json::to_string_pretty(&summary)?).map_err(|e| {
                     anyhow::anyhow!("cannot write --summary {}: {e}", path.display())
