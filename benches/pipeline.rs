@@ -613,26 +613,28 @@ fn realtime() -> Ours {
             p.n, p.p50, p.p99, p.max
         );
     }
+    // By seq: a target the recorder lost leaves a hole, not a shift.
     let mut period_dev: Vec<i64> = rec
         .target_wall
         .windows(2)
-        .map(|w| (w[1] - w[0] - PERIOD.as_nanos() as i64).abs())
+        .filter(|w| w[1].0 == w[0].0 + 1)
+        .map(|w| (w[1].1 - w[0].1 - PERIOD.as_nanos() as i64).abs())
         .collect();
-    let first = rec.target_wall.first().copied().unwrap_or(0);
+    let first = rec.target_wall.first().map_or(0, |&(_, t)| t);
+    let first_seq = rec.target_wall.first().map_or(0, |&(k, _)| k);
     let mut lateness: Vec<i64> = rec
         .target_wall
         .iter()
-        .enumerate()
-        .map(|(k, t)| t - first - k as i64 * PERIOD.as_nanos() as i64)
+        .map(|&(k, t)| t - first - (k - first_seq) as i64 * PERIOD.as_nanos() as i64)
         .collect();
     let least = lateness.iter().copied().min().unwrap_or(0);
     lateness.iter_mut().for_each(|l| *l -= least);
     let j = pct(&mut period_dev);
     let l = pct(&mut lateness);
     println!(
-        "\nPlanner ticks: {} targets; |period − 1 ms| p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; \
+        "\nPlanner ticks: {} consecutive pairs; |period − 1 ms| p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; \
          lateness against the schedule p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
-        j.n + 1,
+        j.n,
         j.p50,
         j.p99,
         j.max,
@@ -663,7 +665,8 @@ struct StreamRec {
 #[derive(Default)]
 struct Recording {
     streams: BTreeMap<String, StreamRec>,
-    target_wall: Vec<i64>,
+    /// (seq, wall-clock publish time ns) of every target recorded.
+    target_wall: Vec<(u64, i64)>,
     decoupler_hop: Vec<i64>,
     drive_hop: Vec<i64>,
     estimate_hop: Vec<i64>,
@@ -695,7 +698,7 @@ impl Recording {
             s.latency.push(m.log_time as i64 - published);
             match topic.as_str() {
                 t if t == Stream::JointTarget.topic() => {
-                    r.target_wall.push(published);
+                    r.target_wall.push((seq, published));
                     target_wall.insert(seq, published);
                 }
                 t if t == Stream::CableCommand.topic() => {
