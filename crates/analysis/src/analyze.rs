@@ -334,7 +334,8 @@ impl Analyzer {
         if let Some(last) = publisher.and_then(|p| ch.last_seq.get_mut(p)) {
             if let Some(prev) = *last {
                 if seq > prev {
-                    acc.gaps += seq - prev - 1;
+                    // A damaged seq can skip almost 2⁶⁴ at once: the count saturates.
+                    acc.gaps = acc.gaps.saturating_add(seq - prev - 1);
                 } else {
                     acc.out_of_order += 1;
                 }
