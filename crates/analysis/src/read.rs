@@ -462,7 +462,8 @@ fn zstd_chunk(body: &[u8], limit: usize) -> Option<(std::ops::Range<usize>, usiz
     let rest = f.rest().len();
     let start = body.len() - rest;
     let size = usize::try_from(uncompressed).ok().filter(|&n| n <= limit)?;
-    (compressed <= rest).then_some((start..start + compressed, size))
+    // Lazily: a `compressed` beyond `rest` may overflow the sum.
+    (compressed <= rest).then(|| (start..start + compressed, size))
 }
 
 #[derive(Debug)]

@@ -5,6 +5,7 @@
 use std::collections::BTreeMap;
 use std::io::Cursor;
 
+use analysis::AnalysisError;
 use bus::{cdr_payload, JointTarget, Sample, Stream, Time, MESSAGE_ENCODING, SCHEMA_ENCODING};
 use mcap::records::MessageHeader;
 
@@ -52,4 +53,37 @@ fn a_seq_that_jumps_by_almost_2_pow_64_saturates_the_gap_count() {
     assert_eq!(recovered.messages, 4);
     let again = analysis::analyze_bytes(&out.into_inner()).unwrap();
     assert_eq!(again.streams, report.streams);
+}
+
+/// A record as it is in a file: opcode, length, body.
+fn record(opcode: u8, body: &[u8]) -> Vec<u8> {
+    let mut out = vec![opcode];
+    out.extend_from_slice(&(body.len() as u64).to_le_bytes());
+    out.extend_from_slice(body);
+    out
+}
+
+/// A zstd chunk whose header claims 2⁶⁴−33 compressed bytes and holds none: the range of its
+/// compressed bytes overflowed while the reader judged whether to decompress it on a thread.
+/// It is corrupt.
+#[test]
+fn a_zstd_chunk_that_claims_almost_2_pow_64_compressed_bytes_is_corrupt() {
+    let mut chunk = Vec::new();
+    chunk.extend_from_slice(&0u64.to_le_bytes()); // message start time
+    chunk.extend_from_slice(&0u64.to_le_bytes()); // message end time
+    chunk.extend_from_slice(&0u64.to_le_bytes()); // uncompressed size
+    chunk.extend_from_slice(&0u32.to_le_bytes()); // uncompressed CRC
+    chunk.extend_from_slice(&4u32.to_le_bytes());
+    chunk.extend_from_slice(b"zstd");
+    chunk.extend_from_slice(&(u64::MAX - 32).to_le_bytes()); // compressed size
+    let mut bytes = mcap::MAGIC.to_vec();
+    bytes.extend(record(0x01, &[0; 8])); // a header: empty profile and library
+    bytes.extend(record(0x06, &chunk));
+    let e = analysis::analyze_bytes(&bytes).unwrap_err();
+    assert!(
+        matches!(&e, AnalysisError::Corrupt { offset: 25, .. }),
+        "{e}"
+    );
+    let e = analysis::recover(&bytes[..], Cursor::new(Vec::new())).unwrap_err();
+    assert!(matches!(e, AnalysisError::Corrupt { .. }), "{e}");
 }
