@@ -1,9 +1,13 @@
 //! The mission figure: one SVG with the planned tip path and the arm projected on the world
 //! x–y, x–z and y–z planes, the oil tank drawn in each, millimetres on every axis and the same
 //! scale on both axes of a panel (circles look round).
+//!
+//! The views, the tank's outline and the font are shared with the plots of a recording
+//! (`analyze --plots`, `crate::analyze_plots`), so both draw the tank alike.
 
 use anyhow::{anyhow, bail, Context, Result};
 use kinematics::fk::forward;
+use kinematics::scene::Tank;
 use planner::plan::Plan;
 use planner::scenario::Scenario;
 use plotters::coord::types::RangedCoordf64;
@@ -13,6 +17,7 @@ use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
 use std::f64::consts::FRAC_1_SQRT_2;
 use std::path::Path;
+use std::sync::OnceLock;
 
 /// Size of the figure, px.
 const WIDTH: u32 = 1500;
@@ -36,25 +41,45 @@ const PAD: f64 = 0.04;
 const PAD_MIN_MM: f64 = 40.0;
 
 const TIP: RGBColor = RGBColor(214, 39, 40);
-const TANK: RGBColor = RGBColor(31, 78, 140);
+pub(crate) const TANK: RGBColor = RGBColor(31, 78, 140);
 const ARM: RGBColor = RGBColor(70, 70, 70);
 const START: RGBColor = RGBColor(0, 140, 60);
-const FONT: &str = "sans-serif";
+/// The font family every plot names; [`register_font`] gives it the embedded Noto Sans.
+pub(crate) const FONT: &str = "sans-serif";
 
-type Pt = (f64, f64);
+pub(crate) type Pt = (f64, f64);
 type Svg<'a> = SVGBackend<'a>;
-type Chart<'a, 'b> = ChartContext<'a, Svg<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+/// A chart in millimetres on both axes, on any backend.
+pub(crate) type MmChart<'a, DB> = ChartContext<'a, DB, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 type DrawResult<T> = std::result::Result<T, DrawingAreaErrorKind<std::io::Error>>;
+/// A drawing on backend `DB` that can fail.
+pub(crate) type Drawn<DB> =
+    std::result::Result<(), DrawingAreaErrorKind<<DB as DrawingBackend>::ErrorType>>;
 
-/// One panel: which world axes go right and up.
-struct View {
-    title: &'static str,
-    /// World axis drawn to the right and up: 0 = x, 1 = y, 2 = z.
-    h: usize,
-    v: usize,
+/// Gives the font family [`FONT`] the Noto Sans embedded in the binary (plotters' `ab_glyph`
+/// text: no system fonts are looked up), once per process. Text cannot be laid out before.
+pub(crate) fn register_font() -> Result<()> {
+    static LOADED: OnceLock<bool> = OnceLock::new();
+    let loaded = *LOADED.get_or_init(|| {
+        plotters::style::register_font(FONT, FontStyle::Normal, ttf_noto_sans::REGULAR).is_ok()
+    });
+    if loaded {
+        Ok(())
+    } else {
+        bail!("the embedded font does not load")
+    }
 }
 
-const VIEWS: [View; 3] = [
+/// One panel: which world axes go right and up.
+pub(crate) struct View {
+    pub(crate) title: &'static str,
+    /// World axis drawn to the right and up: 0 = x, 1 = y, 2 = z.
+    pub(crate) h: usize,
+    pub(crate) v: usize,
+}
+
+/// The three projections: top (x–y), side (x–z) and end (y–z) view.
+pub(crate) const VIEWS: [View; 3] = [
     View {
         title: "top view (x–y)",
         h: 0,
@@ -72,7 +97,7 @@ const VIEWS: [View; 3] = [
     },
 ];
 
-const AXIS_NAMES: [&str; 3] = ["x", "y", "z"];
+pub(crate) const AXIS_NAMES: [&str; 3] = ["x", "y", "z"];
 
 /// What is drawn, world frame, mm.
 struct Scene {
@@ -80,18 +105,26 @@ struct Scene {
     path: Vec<[f64; 3]>,
     /// The arm's body (base, joint centres, tip) at a few instants, with the instant, s.
     arms: Vec<(f64, Vec<[f64; 3]>)>,
-    /// The tank, mm.
-    near_x: f64,
-    far_x: f64,
-    axis: [f64; 3],
-    radius: f64,
-    near_opening: f64,
-    far_opening: f64,
+    tank: TankOutline,
+}
+
+/// The tank as drawn, world frame, mm.
+pub(crate) struct TankOutline {
+    /// x of the near and the far wall (mm).
+    pub(crate) near_x: f64,
+    pub(crate) far_x: f64,
+    /// A point on the axis (mm); the axis runs along x.
+    pub(crate) axis: [f64; 3],
+    /// Radius of the shell and of the two openings (mm).
+    pub(crate) radius: f64,
+    pub(crate) near_opening: f64,
+    pub(crate) far_opening: f64,
 }
 
 /// Writes the mission figure to `path`: the planned tip path on the x–y, x–z and y–z planes with
 /// the tank and the arm at a few instants of the mission.
 pub fn mission_svg(path: &Path, sc: &Scenario, plan: &Plan) -> Result<()> {
+    register_font()?;
     if plan.ticks.is_empty() {
         bail!(
             "cannot draw the mission plot {}: the plan has no ticks",
@@ -135,13 +168,41 @@ impl Scene {
                 (ticks[i].t, body.iter().map(mm).collect())
             })
             .collect();
-        let tank = &sc.tank;
         Self {
             path,
             arms,
+            tank: TankOutline::new(&sc.tank),
+        }
+    }
+
+    /// Least and greatest of everything drawn in a view: (h range, v range).
+    fn bounds(&self, view: &View) -> ((f64, f64), (f64, f64)) {
+        let mut b = (
+            (f64::INFINITY, f64::NEG_INFINITY),
+            (f64::INFINITY, f64::NEG_INFINITY),
+        );
+        let mut add = |(x, y): Pt| {
+            b.0 = (b.0 .0.min(x), b.0 .1.max(x));
+            b.1 = (b.1 .0.min(y), b.1 .1.max(y));
+        };
+        for p in self.path.iter().chain(self.arms.iter().flat_map(|a| &a.1)) {
+            add(project(view, p));
+        }
+        for p in self.tank.lines(view).into_iter().flatten() {
+            add(p);
+        }
+        b
+    }
+}
+
+impl TankOutline {
+    /// The outline of `tank` (SI units) in mm.
+    pub(crate) fn new(tank: &Tank) -> Self {
+        let p = tank.axis_point();
+        Self {
             near_x: tank.near_x() * 1e3,
             far_x: tank.far_x() * 1e3,
-            axis: mm(&tank.axis_point()),
+            axis: [p.x * 1e3, p.y * 1e3, p.z * 1e3],
             radius: tank.radius() * 1e3,
             near_opening: tank.near_opening_radius() * 1e3,
             far_opening: tank.far_opening_radius() * 1e3,
@@ -150,7 +211,7 @@ impl Scene {
 
     /// The tank's outline in a view: walls (with their openings left open) and shell seen from
     /// the side, or the shell and the two openings as circles seen along the axis.
-    fn tank_lines(&self, view: &View) -> Vec<Vec<Pt>> {
+    pub(crate) fn lines(&self, view: &View) -> Vec<Vec<Pt>> {
         if view.h == 0 {
             let c = self.axis[view.v];
             let (r, n, f) = (self.radius, self.near_x, self.far_x);
@@ -176,7 +237,7 @@ impl Scene {
     }
 
     /// The tank's inside, lightly filled.
-    fn tank_area(&self, view: &View) -> Vec<Pt> {
+    pub(crate) fn area(&self, view: &View) -> Vec<Pt> {
         if view.h == 0 {
             let (c, r) = (self.axis[view.v], self.radius);
             vec![
@@ -189,34 +250,15 @@ impl Scene {
             circle((self.axis[view.h], self.axis[view.v]), self.radius)
         }
     }
-
-    /// Least and greatest of everything drawn in a view: (h range, v range).
-    fn bounds(&self, view: &View) -> ((f64, f64), (f64, f64)) {
-        let mut b = (
-            (f64::INFINITY, f64::NEG_INFINITY),
-            (f64::INFINITY, f64::NEG_INFINITY),
-        );
-        let mut add = |(x, y): Pt| {
-            b.0 = (b.0 .0.min(x), b.0 .1.max(x));
-            b.1 = (b.1 .0.min(y), b.1 .1.max(y));
-        };
-        for p in self.path.iter().chain(self.arms.iter().flat_map(|a| &a.1)) {
-            add(project(view, p));
-        }
-        for p in self.tank_lines(view).into_iter().flatten() {
-            add(p);
-        }
-        b
-    }
 }
 
 /// A world point (mm) in a view's plane.
-fn project(view: &View, p: &[f64; 3]) -> Pt {
+pub(crate) fn project(view: &View, p: &[f64; 3]) -> Pt {
     (p[view.h], p[view.v])
 }
 
 /// Drops points closer than `min` to the last one kept (the last point is always kept).
-fn thin(points: &[Pt], min: f64) -> Vec<Pt> {
+pub(crate) fn thin(points: &[Pt], min: f64) -> Vec<Pt> {
     let mut out: Vec<Pt> = Vec::with_capacity(points.len());
     for (i, &p) in points.iter().enumerate() {
         let far = out
@@ -230,7 +272,7 @@ fn thin(points: &[Pt], min: f64) -> Vec<Pt> {
 }
 
 /// A circle as a closed polyline.
-fn circle((cx, cy): Pt, r: f64) -> Vec<Pt> {
+pub(crate) fn circle((cx, cy): Pt, r: f64) -> Vec<Pt> {
     (0..=120)
         .map(|k| {
             let a = k as f64 / 120.0 * std::f64::consts::TAU;
@@ -251,7 +293,7 @@ fn headline(plan: &Plan) -> String {
 
 /// Splits `avail` px of plotting width among panels that would like `ideal` px each: none gets
 /// more than it would like, the rest share what is left evenly.
-fn share_widths(ideal: &[f64], avail: f64) -> Vec<f64> {
+pub(crate) fn share_widths(ideal: &[f64], avail: f64) -> Vec<f64> {
     let total: f64 = ideal.iter().sum();
     if total <= avail {
         // Everyone fits: spread the spare width so the figure is filled.
@@ -312,7 +354,7 @@ fn draw(svg: &mut String, scene: &Scene, headline: &str) -> DrawResult<()> {
 }
 
 /// A view's bounds with some free space around.
-fn padded(((h0, h1), (v0, v1)): ((f64, f64), (f64, f64))) -> ((f64, f64), (f64, f64)) {
+pub(crate) fn padded(((h0, h1), (v0, v1)): ((f64, f64), (f64, f64))) -> ((f64, f64), (f64, f64)) {
     let pad = |a: f64, b: f64| {
         let p = ((b - a) * PAD).max(PAD_MIN_MM);
         (a - p, b + p)
@@ -322,7 +364,7 @@ fn padded(((h0, h1), (v0, v1)): ((f64, f64), (f64, f64))) -> ((f64, f64), (f64, 
 
 /// Grows the smaller span of `(h, v)` about its centre so one mm is as many px on both axes of
 /// a plotting area of `w × h` px.
-fn equal_aspect(
+pub(crate) fn equal_aspect(
     ((h0, h1), (v0, v1)): ((f64, f64), (f64, f64)),
     w: f64,
     h: f64,
@@ -376,30 +418,8 @@ fn panel(
 
     let pts = |ps: &[[f64; 3]]| ps.iter().map(|p| project(view, p)).collect::<Vec<_>>();
 
-    // The tank: a light fill, the centre line, the outline.
-    chart.draw_series(std::iter::once(Polygon::new(
-        scene.tank_area(view),
-        TANK.mix(0.10).filled(),
-    )))?;
-    if view.h == 0 {
-        let c = scene.axis[view.v];
-        let ext = 0.25 * (scene.far_x - scene.near_x);
-        chart.draw_series(std::iter::once(DashedPathElement::new(
-            vec![(scene.near_x - ext, c), (scene.far_x + ext, c)],
-            8,
-            4,
-            TANK.mix(0.5).stroke_width(1),
-        )))?;
-    } else {
-        let (cx, cy) = (scene.axis[view.h], scene.axis[view.v]);
-        let d = 0.25 * scene.radius;
-        for seg in [[(cx - d, cy), (cx + d, cy)], [(cx, cy - d), (cx, cy + d)]] {
-            chart.draw_series(std::iter::once(PathElement::new(
-                seg.to_vec(),
-                TANK.mix(0.5).stroke_width(1),
-            )))?;
-        }
-    }
+    // The tank: a light fill, the centre line; its outline over the arm, below.
+    draw_tank_inside(&mut chart, &scene.tank, view)?;
 
     // The arm at a few instants, lighter early, darker late.
     let n = scene.arms.len().max(2) as f64;
@@ -422,17 +442,7 @@ fn panel(
         )?;
     }
 
-    for (k, line) in scene.tank_lines(view).into_iter().enumerate() {
-        let s = chart.draw_series(std::iter::once(PathElement::new(
-            line,
-            TANK.stroke_width(2),
-        )))?;
-        if legend && k == 0 {
-            s.label("tank (walls with their openings, shell)")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], TANK.stroke_width(2)));
-        }
-    }
-    tank_notes(&mut chart, scene, view)?;
+    draw_tank_outline(&mut chart, &scene.tank, view, legend)?;
 
     // The tip's path, its start and its end.
     let path = thin(&pts(&scene.path), 1.5 * mm_per_px);
@@ -489,32 +499,89 @@ fn panel(
     Ok(())
 }
 
+/// The tank's inside in a view: a light fill and its centre line (the axis seen from the side,
+/// a cross seen along it).
+pub(crate) fn draw_tank_inside<DB: DrawingBackend>(
+    chart: &mut MmChart<'_, DB>,
+    tank: &TankOutline,
+    view: &View,
+) -> Drawn<DB> {
+    chart.draw_series(std::iter::once(Polygon::new(
+        tank.area(view),
+        TANK.mix(0.10).filled(),
+    )))?;
+    if view.h == 0 {
+        let c = tank.axis[view.v];
+        let ext = 0.25 * (tank.far_x - tank.near_x);
+        chart.draw_series(std::iter::once(DashedPathElement::new(
+            vec![(tank.near_x - ext, c), (tank.far_x + ext, c)],
+            8,
+            4,
+            TANK.mix(0.5).stroke_width(1),
+        )))?;
+    } else {
+        let (cx, cy) = (tank.axis[view.h], tank.axis[view.v]);
+        let d = 0.25 * tank.radius;
+        for seg in [[(cx - d, cy), (cx + d, cy)], [(cx, cy - d), (cx, cy + d)]] {
+            chart.draw_series(std::iter::once(PathElement::new(
+                seg.to_vec(),
+                TANK.mix(0.5).stroke_width(1),
+            )))?;
+        }
+    }
+    Ok(())
+}
+
+/// The tank's outline in a view (a legend entry when `legend`) and the names of its parts.
+pub(crate) fn draw_tank_outline<DB: DrawingBackend>(
+    chart: &mut MmChart<'_, DB>,
+    tank: &TankOutline,
+    view: &View,
+    legend: bool,
+) -> Drawn<DB> {
+    for (k, line) in tank.lines(view).into_iter().enumerate() {
+        let s = chart.draw_series(std::iter::once(PathElement::new(
+            line,
+            TANK.stroke_width(2),
+        )))?;
+        if legend && k == 0 {
+            s.label("tank (walls with their openings, shell)")
+                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], TANK.stroke_width(2)));
+        }
+    }
+    tank_notes(chart, tank, view)
+}
+
 /// Names on the tank: the walls seen from the side, the circles seen along the axis.
-fn tank_notes(chart: &mut Chart<'_, '_>, scene: &Scene, view: &View) -> DrawResult<()> {
+fn tank_notes<DB: DrawingBackend>(
+    chart: &mut MmChart<'_, DB>,
+    tank: &TankOutline,
+    view: &View,
+) -> Drawn<DB> {
     let font = (FONT, 12).into_font().color(&TANK);
     if view.h == 0 {
         // Above the tank: the arm comes in from below (toward the base line).
         let above = font.clone().pos(Pos::new(HPos::Center, VPos::Bottom));
-        let y = scene.axis[view.v] + 1.06 * scene.radius;
+        let y = tank.axis[view.v] + 1.06 * tank.radius;
         chart.draw_series([
-            Text::new("near wall", (scene.near_x, y), above.clone()),
-            Text::new("far wall (P)", (scene.far_x, y), above),
+            Text::new("near wall", (tank.near_x, y), above.clone()),
+            Text::new("far wall (P)", (tank.far_x, y), above),
         ])?;
     } else {
         // Names to the upper left of the shell, each with a leader to its circle at 135°.
-        let (cx, cy) = (scene.axis[view.h], scene.axis[view.v]);
-        let r = scene.radius;
+        let (cx, cy) = (tank.axis[view.h], tank.axis[view.v]);
+        let r = tank.radius;
         let right = font.pos(Pos::new(HPos::Right, VPos::Center));
         let notes = [
             (format!("shell R {:.0}", r), r, 1.05),
             (
-                format!("near opening r {:.0}", scene.near_opening),
-                scene.near_opening,
+                format!("near opening r {:.0}", tank.near_opening),
+                tank.near_opening,
                 0.75,
             ),
             (
-                format!("opening P r {:.0}", scene.far_opening),
-                scene.far_opening,
+                format!("opening P r {:.0}", tank.far_opening),
+                tank.far_opening,
                 0.45,
             ),
         ];
