@@ -6,6 +6,7 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
 use std::path::{Path, PathBuf};
 
+use crate::analyze_plots::PlotSink;
 use analysis::{AnalysisError, Analyzer, McapReader, RecoverSink, Sink};
 use anyhow::{anyhow, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -26,6 +27,10 @@ pub struct AnalyzeArgs {
     /// Print the analysis as one JSON object (documented in the analysis crate) instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Also draw the run into DIR (created if missing), each as PNG and SVG: joint_angles,
+    /// cable_changes, tip_path, tracking_error, latency.
+    #[arg(long, value_name = "DIR")]
+    pub plots: Option<PathBuf>,
     // Further outputs of the same pass over the file go here (`--plots DIR`,
     // `--export csv|parquet DIR`): each is one more `analysis::Sink` handed to `analysis::run`
     // beside the analyzer in `run_analyze`.
@@ -108,8 +113,12 @@ fn print(text: &str) -> Result<()> {
 pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
     let (mut reader, bar) = open(&args.file)?;
     let mut analyzer = Analyzer::new();
+    let mut plots = args.plots.as_ref().map(|_| PlotSink::new());
     let pass = {
         let mut sinks: Vec<&mut dyn Sink> = vec![&mut analyzer];
+        if let Some(p) = plots.as_mut() {
+            sinks.push(p);
+        }
         analysis::run(&mut reader, &mut sinks)
     };
     if let Some(bar) = bar {
@@ -120,13 +129,16 @@ pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
     for w in &report.warnings {
         eprintln!("warning: {}: {w}", args.file.display());
     }
+    // The files drawn: after the text report, or on stderr beside the one JSON object.
+    let drawn = match (&args.plots, &plots) {
+        (Some(dir), Some(sink)) => crate::analyze_plots::listing(&sink.write(dir)?),
+        _ => String::new(),
+    };
     if args.json {
+        eprint!("{drawn}");
         print(&(serde_json::to_string(&report)? + "\n"))
     } else {
-        print(&analysis::text::render(
-            &report,
-            &args.file.display().to_string(),
-        ))
+        print(&(analysis::text::render(&report, &args.file.display().to_string()) + &drawn))
     }
 }
 

@@ -2,6 +2,7 @@
 //! software and the tools that go with it.
 
 mod analyze_cmd;
+mod analyze_plots;
 mod cli;
 mod kin;
 mod launch;
