@@ -128,7 +128,7 @@ fn generate(dir: &Path, file: &Path) {
     let mut ids = std::collections::BTreeMap::new();
     for m in &messages {
         let c = &m.channel;
-        if !ids.contains_key(&c.id) {
+        if let std::collections::btree_map::Entry::Vacant(slot) = ids.entry(c.id) {
             let schema = c.schema.as_ref().expect("schema");
             let s = w
                 .add_schema(&schema.name, &schema.encoding, &schema.data)
@@ -136,7 +136,7 @@ fn generate(dir: &Path, file: &Path) {
             let id = w
                 .add_channel(s, &c.topic, &c.message_encoding, &c.metadata)
                 .expect("channel");
-            ids.insert(c.id, id);
+            slot.insert(id);
         }
     }
     let mut copy = 0u64;
