@@ -28,8 +28,10 @@ pub const BUS_ROOT: &str = "/dev/shm/cablearm/";
 pub const HISTORY: usize = 1;
 /// Subscriber slots per stream: 8 for the process set and 8 more for monitors that attach later.
 pub const MAX_SUBSCRIBERS: usize = 16;
-/// Publisher slots per stream (every process publishes [`Stream::Status`]; spare for restarts).
-pub const MAX_PUBLISHERS: usize = 8;
+/// Publisher slots per stream: every process and every announcing monitor publishes
+/// [`Stream::Status`], the launcher probes each stream, and a killed publisher holds its slot
+/// until it is cleaned up.
+pub const MAX_PUBLISHERS: usize = 16;
 /// Nodes (processes, or buses in one process) that may open a stream at once.
 pub const MAX_NODES: usize = 32;
 /// Largest subscriber buffer a stream offers (samples); a recorder asks for this.
