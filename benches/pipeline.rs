@@ -815,7 +815,9 @@ fn reaction() {
             .expect("launch");
         let t0 = Instant::now();
         let mut kids = Vec::new();
-        while kids.len() < 4 {
+        // All four by name (a child caught between fork and exec still has the launcher's).
+        let names = ["planner", "decoupler", "driver-sim", "monitor"];
+        while !names.iter().all(|n| kids.iter().any(|(_, k)| k == n)) {
             if let Some(status) = launch.try_wait().expect("wait") {
                 panic!("the launch ended ({status}) before the whole set ran");
             }
