@@ -63,6 +63,7 @@
 mod analyze;
 mod bytes;
 mod error;
+pub mod export;
 pub mod histogram;
 pub mod read;
 pub mod recover;
@@ -72,6 +73,7 @@ pub mod text;
 
 pub use analyze::{analyze, analyze_bytes, run, Analyzer, Sink};
 pub use error::AnalysisError;
+pub use export::{ExportFormat, Exported, ExportedFile, Exporter, ParquetLimits};
 pub use read::{
     known_stream, ChannelInfo, Completeness, Event, Incomplete, McapReader, MessageRef, Missing,
     ReadOptions, SchemaInfo,
