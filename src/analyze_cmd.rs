@@ -2,12 +2,15 @@
 //! and the run in the paper's terms, or one JSON object), and a damaged recording rewritten into
 //! a valid MCAP file. Both read the file once, in bounded memory, through `analysis::Sink`s.
 
+use std::ffi::OsString;
 use std::fs::File;
 use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
 use std::path::{Path, PathBuf};
 
 use crate::analyze_plots::PlotSink;
-use analysis::{AnalysisError, Analyzer, McapReader, RecoverSink, Sink};
+use analysis::{
+    AnalysisError, Analyzer, ExportFormat, Exported, Exporter, McapReader, RecoverSink, Sink,
+};
 use anyhow::{anyhow, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -34,6 +37,12 @@ pub struct AnalyzeArgs {
     // Further outputs of the same pass over the file go here (`--plots DIR`,
     // `--export csv|parquet DIR`): each is one more `analysis::Sink` handed to `analysis::run`
     // beside the analyzer in `run_analyze`.
+    /// Also write every stream's samples as a table into DIR (created if missing), one file
+    /// per stream: joint_target, cable_command, cable_state, joint_estimate, status, each
+    /// `.csv` or `.parquet` (FORMAT: csv or parquet). Columns and units: the analysis crate's
+    /// `export` module.
+    #[arg(long, num_args = 2, value_names = ["FORMAT", "DIR"])]
+    pub export: Option<Vec<OsString>>,
 }
 
 /// The `recover` command line.
@@ -112,10 +121,22 @@ fn print(text: &str) -> Result<()> {
 /// `cablearm analyze FILE.mcap [--json]`.
 pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
     let (mut reader, bar) = open(&args.file)?;
+    let mut exporter = match exporter(args.export.as_deref()) {
+        Ok(e) => e,
+        Err(e) => {
+            if let Some(bar) = bar {
+                bar.finish_and_clear();
+            }
+            return Err(e);
+        }
+    };
     let mut analyzer = Analyzer::new();
     let mut plots = args.plots.as_ref().map(|_| PlotSink::new());
     let pass = {
         let mut sinks: Vec<&mut dyn Sink> = vec![&mut analyzer];
+        if let Some(x) = exporter.as_mut() {
+            sinks.push(x);
+        }
         if let Some(p) = plots.as_mut() {
             sinks.push(p);
         }
@@ -124,8 +145,17 @@ pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
     if let Some(bar) = bar {
         bar.finish_and_clear();
     }
+    if pass.is_err() {
+        if let Some(x) = exporter.take() {
+            x.discard();
+        }
+    }
     pass.map_err(|e| failed(&args.file, e))?;
     let report = analyzer.finish(&reader);
+    let exported = exporter
+        .map(Exporter::finish)
+        .transpose()
+        .map_err(|e| anyhow!("{e}"))?;
     for w in &report.warnings {
         eprintln!("warning: {}: {w}", args.file.display());
     }
@@ -134,12 +164,23 @@ pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
         (Some(dir), Some(sink)) => crate::analyze_plots::listing(&sink.write(dir)?),
         _ => String::new(),
     };
-    if args.json {
+    let printed = if args.json {
         eprint!("{drawn}");
         print(&(serde_json::to_string(&report)? + "\n"))
     } else {
         print(&(analysis::text::render(&report, &args.file.display().to_string()) + &drawn))
+    };
+    printed?;
+    // The tables written: after the text report, or on stderr beside the one JSON object.
+    if let Some(x) = &exported {
+        let listing = export_listing(x);
+        if args.json {
+            eprint!("{listing}");
+        } else {
+            print(&listing)?;
+        }
     }
+    Ok(())
 }
 
 /// `cablearm recover IN.mcap OUT.mcap`: writes to a temporary file beside OUT and renames it
@@ -203,4 +244,59 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         args.output.display(),
         recovered.loss()
     ))
+}
+
+/// The formats of `--export`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExportArg {
+    /// Comma-separated values, a header line first.
+    Csv,
+    /// Apache Parquet, zstd-compressed.
+    Parquet,
+}
+
+impl From<ExportArg> for ExportFormat {
+    fn from(a: ExportArg) -> Self {
+        match a {
+            ExportArg::Csv => ExportFormat::Csv,
+            ExportArg::Parquet => ExportFormat::Parquet,
+        }
+    }
+}
+
+/// The exporter `--export FORMAT DIR` asks for (DIR created), if any. A FORMAT that is neither
+/// `csv` nor `parquet` is a usage error.
+fn exporter(export: Option<&[OsString]>) -> Result<Option<Exporter>> {
+    let (format, dir) = match export {
+        None => return Ok(None),
+        Some([format, dir]) => (format, dir),
+        Some(_) => return Err(input_error("--export takes a format and a directory")),
+    };
+    let format = format
+        .to_str()
+        .and_then(|f| <ExportArg as clap::ValueEnum>::from_str(f, true).ok())
+        .ok_or_else(|| {
+            input_error(format!(
+                "--export: {} is not a format: csv or parquet",
+                format.to_string_lossy()
+            ))
+        })?;
+    let exporter = Exporter::create(dir, format.into()).map_err(|e| anyhow!("{e}"))?;
+    Ok(Some(exporter))
+}
+
+/// One line per table written: its path and rows (and messages that did not decode).
+fn export_listing(exported: &Exported) -> String {
+    exported
+        .files
+        .iter()
+        .map(|f| {
+            let skipped = if f.skipped > 0 {
+                format!(", {} messages skipped (payload did not decode)", f.skipped)
+            } else {
+                String::new()
+            };
+            format!("export: {} {} rows{skipped}\n", f.path.display(), f.rows)
+        })
+        .collect()
 }
