@@ -11,38 +11,15 @@ use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// A short mission (2 s, 2001 ticks): the tip moves 30 mm sideways.
-const SHORT: &str =
-    "[[mission.segments]]\nkind = \"line\"\nto_mm = [1995, 20, 20]\nduration_s = 2\n";
-
 fn temp_dir(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("cablearm-analyze-{}-{tag}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     dir
 }
 
-/// Records a lockstep run of the short mission to `dir/run.mcap` (run id unique to this test
-/// process and `tag`); the file's path and bytes.
+/// Records the short mission into `dir/run.mcap`; its path and bytes.
 fn record(dir: &Path, tag: &str) -> (PathBuf, Vec<u8>) {
-    let scenario = dir.join("short.toml");
-    std::fs::write(&scenario, SHORT).unwrap();
-    let path = dir.join("run.mcap");
-    let run = format!("analyze-{}-{tag}", std::process::id());
-    let out = cablearm(&[
-        "launch",
-        "--lockstep",
-        "--run",
-        &run,
-        "--scenario",
-        scenario.to_str().unwrap(),
-        "--record",
-        path.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "launch failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let path = common::record_short(dir, &format!("analyze-{tag}"));
     let bytes = std::fs::read(&path).unwrap();
     (path, bytes)
 }

@@ -18,10 +18,6 @@ use analysis::export::csv;
 use analysis::export::parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use common::{cablearm, refused};
 
-/// A short mission (2 s, 2001 ticks): the tip moves 30 mm sideways.
-const SHORT: &str =
-    "[[mission.segments]]\nkind = \"line\"\nto_mm = [1995, 20, 20]\nduration_s = 2\n";
-
 const TABLES: [(&str, &str); 5] = [
     ("/arm/joint_target", "joint_target"),
     ("/arm/cable_command", "cable_command"),
@@ -37,27 +33,9 @@ fn temp_dir(tag: &str) -> PathBuf {
     dir
 }
 
-/// Records a lockstep run of the short mission to `dir/run.mcap`; its path and bytes.
+/// Records the short mission into `dir/run.mcap`; its path and bytes.
 fn record(dir: &Path, tag: &str) -> (PathBuf, Vec<u8>) {
-    let scenario = dir.join("short.toml");
-    std::fs::write(&scenario, SHORT).unwrap();
-    let path = dir.join("run.mcap");
-    let run = format!("export-{}-{tag}", std::process::id());
-    let out = cablearm(&[
-        "launch",
-        "--lockstep",
-        "--run",
-        &run,
-        "--scenario",
-        scenario.to_str().unwrap(),
-        "--record",
-        path.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "launch failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let path = common::record_short(dir, &format!("export-{tag}"));
     let bytes = std::fs::read(&path).unwrap();
     (path, bytes)
 }

@@ -12,10 +12,6 @@ use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-/// A short mission (2 s, 2001 ticks): the tip moves 30 mm sideways.
-const SHORT: &str =
-    "[[mission.segments]]\nkind = \"line\"\nto_mm = [1995, 20, 20]\nduration_s = 2\n";
-
 /// The figures, with their size in px.
 const FIGURES: [(&str, (u32, u32)); 5] = [
     ("joint_angles", (1600, 1250)),
@@ -36,29 +32,9 @@ fn temp_dir(tag: &str) -> PathBuf {
     dir
 }
 
-/// A lockstep run of the short mission recorded into `dir/run.mcap` (run id unique to this test
-/// process and `tag`).
+/// Records the short mission into `dir/run.mcap`; its path.
 fn record(dir: &Path, tag: &str) -> PathBuf {
-    let scenario = dir.join("short.toml");
-    std::fs::write(&scenario, SHORT).unwrap();
-    let path = dir.join("run.mcap");
-    let run = format!("plots-{}-{tag}", std::process::id());
-    let out = cablearm(&[
-        "launch",
-        "--lockstep",
-        "--run",
-        &run,
-        "--scenario",
-        scenario.to_str().unwrap(),
-        "--record",
-        path.to_str().unwrap(),
-    ]);
-    assert!(
-        out.status.success(),
-        "launch failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    path
+    common::record_short(dir, &format!("plots-{tag}"))
 }
 
 fn stdout(out: &Output) -> String {

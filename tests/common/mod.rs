@@ -3,6 +3,7 @@
 #![allow(dead_code)] // each test binary uses its own part of this
 
 use serde_json::Value;
+use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 /// Runs the `cablearm` binary with `args`.
@@ -54,4 +55,33 @@ pub fn refused(args: &[&str], needles: &[&str]) {
             "{args:?}: {stderr:?} does not name {needle:?}"
         );
     }
+}
+
+/// A short mission (2 s, 2001 ticks): the tip moves 30 mm sideways.
+pub const SHORT: &str =
+    "[[mission.segments]]\nkind = \"line\"\nto_mm = [1995, 20, 20]\nduration_s = 2\n";
+
+/// Records a lockstep run of [`SHORT`] to `dir/run.mcap` (run id unique to this test process
+/// and `tag`); the file's path.
+pub fn record_short(dir: &Path, tag: &str) -> PathBuf {
+    let scenario = dir.join("short.toml");
+    std::fs::write(&scenario, SHORT).unwrap();
+    let path = dir.join("run.mcap");
+    let run = format!("rec-{}-{tag}", std::process::id());
+    let out = cablearm(&[
+        "launch",
+        "--lockstep",
+        "--run",
+        &run,
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--record",
+        path.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "launch failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    path
 }
