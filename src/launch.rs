@@ -1,7 +1,8 @@
 //! `cablearm launch`: the whole process set in a fresh run, with recording, watched to its end.
 //!
-//! Start order: the recording monitor, the drives, the decoupler; once every stream has its
-//! readers, the planner. When the planner has run the mission the others stop in order
+//! Start order: the drives and the decoupler; once they read their streams, the recording
+//! monitor; once every stream has its readers, the planner. A publisher wakes its readers in the
+//! order they subscribed, so the control path is always woken before any monitor. When the planner has run the mission the others stop in order
 //! (decoupler, drives, then the monitor, which finishes the MCAP file). If any child ends on its
 //! own, the others are stopped and the launcher fails naming it and how it ended. Ctrl-C stops
 //! everything in order. Every child is reaped, whatever happens.
@@ -109,12 +110,10 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     // Open the bus and listen for the recorder's announcement before anything starts.
     let bus = Bus::open(&id, "launcher")?;
     let statuses = bus.subscriber_with_buffer::<bus::Status>(Stream::Status, bus::MAX_BUFFER)?;
-    let mut sup = Supervisor::start(&[
-        spec("monitor", &monitor_args),
-        spec("driver-sim", &common),
-        spec("decoupler", &common),
-    ])?;
-    wait_until_ready(&bus, &mut sup, &stop, &statuses)?;
+    let mut sup = Supervisor::start(&[spec("driver-sim", &common), spec("decoupler", &common)])?;
+    wait_until_ready(&bus, &mut sup, &stop, &statuses, &CONTROL_READERS, false)?;
+    sup.spawn(&spec("monitor", &monitor_args))?;
+    wait_until_ready(&bus, &mut sup, &stop, &statuses, &RUN_READERS, true)?;
     let mut planner_args = common.clone();
     if args.lockstep {
         planner_args.push("--recorder-ack".into());
@@ -171,17 +170,25 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     Ok(())
 }
 
-/// Waits until the recorder has announced itself and every stream has the readers the run needs
-/// (decoupler, drives and the recorder), failing if a child ends first or it takes too long.
-/// Monitors attached from outside may count among the readers; the announcement is what makes
-/// sure the recorder is one of them.
+/// Readers each stream needs before the recorder starts: the decoupler reads targets and
+/// states, the drives read commands (target, command, state, estimate, status).
+const CONTROL_READERS: [usize; 5] = [1, 1, 1, 0, 0];
+/// Readers each stream needs before the planner starts: the control path and the recorder.
+const RUN_READERS: [usize; 5] = [2, 2, 2, 1, 1];
+
+/// Waits until every stream has `need` readers (in [`Stream::ALL`]'s order) and, if
+/// `recorder`, the recorder has announced itself; fails if a child ends first or it takes too
+/// long. Monitors attached from outside may count among the readers; the announcement is what
+/// makes sure the recorder is one of them.
 fn wait_until_ready(
     bus: &Bus,
     sup: &mut Supervisor,
     stop: &StopSignal,
     statuses: &bus::Subscriber<bus::Status>,
+    need: &[usize; 5],
+    recorder: bool,
 ) -> Result<()> {
-    let recorder = sup
+    let recorder_pid = sup
         .pids()
         .into_iter()
         .find(|(n, _)| n == "monitor")
@@ -198,21 +205,21 @@ fn wait_until_ready(
     let started = Instant::now();
     loop {
         let counts = [
-            (Stream::JointTarget, probes.0.subscribers(), 2),
-            (Stream::CableCommand, probes.1.subscribers(), 2),
-            (Stream::CableState, probes.2.subscribers(), 2),
-            (Stream::JointEstimate, probes.3.subscribers(), 1),
-            (Stream::Status, probes.4.subscribers(), 1),
+            (Stream::JointTarget, probes.0.subscribers(), need[0]),
+            (Stream::CableCommand, probes.1.subscribers(), need[1]),
+            (Stream::CableState, probes.2.subscribers(), need[2]),
+            (Stream::JointEstimate, probes.3.subscribers(), need[3]),
+            (Stream::Status, probes.4.subscribers(), need[4]),
         ];
         while let Some(s) = statuses.try_recv() {
-            announced |= s.process == bus::Process::Monitor.code() && s.detail == recorder;
+            announced |= s.process == bus::Process::Monitor.code() && s.detail == recorder_pid;
         }
         let mut missing: Vec<String> = counts
             .iter()
             .filter(|(_, have, need)| have < need)
             .map(|(s, have, need)| format!("{} has {have} of {need} readers", s.topic()))
             .collect();
-        if !announced {
+        if recorder && !announced {
             missing.push("the recorder has not announced itself".into());
         }
         if missing.is_empty() {

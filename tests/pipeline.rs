@@ -380,3 +380,54 @@ fn a_real_time_planner_stops_on_sigterm() {
         last.stamp_ns as f64 * 1e-9
     );
 }
+
+/// A launch wakes the control path before any monitor: each stream's first reader in wake order
+/// is the process that acts on it (the decoupler for targets and states, the drives for
+/// commands), and the recorder comes after. (A publish wakes readers in the order they
+/// subscribed, and every reader woken first delays the next.)
+#[test]
+fn a_launch_wakes_the_control_path_before_the_recorder() {
+    use std::process::{Command, Stdio};
+    use std::time::{Duration, Instant};
+    let dir = temp_dir("order");
+    let scenario = dir.join("short.toml");
+    std::fs::write(&scenario, common::SHORT).unwrap();
+    let run = format!("order-{}", std::process::id());
+    let mut launch = Command::new(env!("CARGO_BIN_EXE_cablearm"))
+        .args(["launch", "--run", &run, "--scenario"])
+        .arg(&scenario)
+        .arg("--record")
+        .arg(dir.join("run.mcap"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let bus = bus::Bus::open(&run, "order-test").unwrap();
+    let first_readers = [
+        (Stream::JointTarget, "decoupler"),
+        (Stream::CableCommand, "driver-sim"),
+        (Stream::CableState, "decoupler"),
+    ];
+    // Bound only against hanging; the readers are all there once the planner runs.
+    let t0 = Instant::now();
+    let orders = loop {
+        let orders: Vec<Vec<String>> = first_readers
+            .iter()
+            .map(|(s, _)| bus.wake_order(*s).unwrap())
+            .collect();
+        if orders.iter().all(|o| o.len() >= 2) {
+            break orders;
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "the readers never all subscribed: {orders:?}"
+        );
+        assert!(launch.try_wait().unwrap().is_none(), "the launch ended");
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    for ((stream, first), order) in first_readers.iter().zip(&orders) {
+        assert_eq!(order[..2], [*first, "monitor"], "{stream}: {order:?}");
+    }
+    assert!(launch.wait().unwrap().success());
+    std::fs::remove_dir_all(&dir).unwrap();
+}

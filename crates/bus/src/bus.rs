@@ -450,8 +450,19 @@ impl Bus {
                 stream,
                 reason: e.to_string(),
             })?;
-        let event = self
-            .node
+        Ok((pubsub, self.event_service(stream)?))
+    }
+
+    /// The event service (notifiers and listeners) of `stream`.
+    fn event_service(
+        &self,
+        stream: Stream,
+    ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, BusError> {
+        let name = ServiceName::new(stream.topic()).map_err(|e| BusError::Service {
+            stream,
+            reason: e.to_string(),
+        })?;
+        self.node
             .service_builder(&name)
             .event()
             .max_listeners(MAX_SUBSCRIBERS)
@@ -461,8 +472,38 @@ impl Bus {
             .map_err(|e| BusError::Service {
                 stream,
                 reason: format!("event service: {e}"),
-            })?;
-        Ok((pubsub, event))
+            })
+    }
+
+    /// The node names of `stream`'s readers in the order a publish wakes them: the order in
+    /// which they subscribed (a slot freed by a reader that left is taken by the next one).
+    /// `?` stands for a node whose details cannot be read.
+    pub fn wake_order(&self, stream: Stream) -> Result<Vec<String>, BusError> {
+        use iceoryx2::node::{NodeState, NodeView};
+        use iceoryx2::service::port_factory::PortFactory as _;
+        let event = self.event_service(stream)?;
+        let mut ids = Vec::new();
+        event.dynamic_config().list_listeners(|l| {
+            ids.push(l.node_id);
+            CallbackProgression::Continue
+        });
+        let mut names = std::collections::HashMap::new();
+        let listed = Node::<ipc::Service>::list(self.node.config(), |state| {
+            if let NodeState::Alive(view) = &state {
+                if let Some(d) = view.details() {
+                    names.insert(*view.id(), d.name().as_str().to_string());
+                }
+            }
+            CallbackProgression::Continue
+        });
+        listed.map_err(|e| BusError::Service {
+            stream,
+            reason: format!("cannot list the nodes: {e}"),
+        })?;
+        Ok(ids
+            .iter()
+            .map(|id| names.get(id).cloned().unwrap_or_else(|| "?".into()))
+            .collect())
     }
 }
 
