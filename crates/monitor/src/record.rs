@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::mpsc::{sync_channel, Receiver, RecvTimeoutError, SyncSender};
+use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -20,6 +20,25 @@ use crate::MonitorError;
 /// How often the open chunk is closed and written out: what a `kill -9` can lose at most
 /// (plus one wake-up interval).
 pub(crate) const FLUSH_PERIOD: Duration = Duration::from_millis(500);
+/// How often the writer thread takes what was queued: a few hundred messages a round in real
+/// time, well inside the queue in lockstep.
+const POLL_PERIOD: Duration = Duration::from_millis(10);
+/// Niceness of the writer thread. Compressing a chunk takes milliseconds of CPU in one go; at
+/// the lowest priority it runs in the gaps between the run's wake-ups instead of in front of
+/// them (the recorder's own wake-ups included), and it still runs whenever a core is idle.
+pub(crate) const WRITER_NICE: i32 = 19;
+
+/// Lowers the calling thread's priority to [`WRITER_NICE`]. On Linux the nice value belongs to
+/// the thread, so the recorder's receiving thread keeps its own. Raising one's niceness needs
+/// no privilege; should it fail anyway, the thread just runs at the normal priority.
+fn yield_to_the_run() {
+    #[cfg(target_os = "linux")]
+    // SAFETY: two system calls on the calling thread that take and return plain integers.
+    unsafe {
+        let tid = libc::gettid();
+        let _ = libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, WRITER_NICE);
+    }
+}
 
 /// Messages the receive loop may be ahead of the file writer: about 13 s of the five streams at
 /// 1 kHz (~5 MB). A full queue makes the receive loop wait.
@@ -63,7 +82,10 @@ impl Recorder {
         let (queue, jobs) = sync_channel(QUEUE);
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
-            .spawn(move || file.serve(&jobs))
+            .spawn(move || {
+                yield_to_the_run();
+                file.serve(&jobs)
+            })
             .map_err(|e| MonitorError::Record {
                 path: path.to_path_buf(),
                 reason: format!("cannot start the writer thread: {e}"),
@@ -200,28 +222,32 @@ impl FileWriter {
         }
     }
 
-    /// Writes the jobs as they come, closing the open chunk every [`FLUSH_PERIOD`] when
-    /// something was written since, until asked to finish (or the queue is dropped).
+    /// Writes what was queued every [`POLL_PERIOD`], closing the open chunk every
+    /// [`FLUSH_PERIOD`] when something was written since, until asked to finish (or the queue is
+    /// dropped). The thread sleeps between rounds instead of waiting on the queue, so queuing a
+    /// sample never has to wake it: the receive loop pays no system call per sample.
     fn serve(mut self, jobs: &Receiver<Job>) -> Result<(), MonitorError> {
         loop {
-            let wait = FLUSH_PERIOD.saturating_sub(self.last_flush.elapsed());
-            match jobs.recv_timeout(wait) {
-                Ok(Job::Message(stream, mut header, data)) => {
-                    header.channel_id = self.channels[stream];
-                    self.writer
-                        .write_to_known_channel(&header, &data)
-                        .map_err(|e| self.error(e))?;
-                    self.unflushed = true;
+            loop {
+                match jobs.try_recv() {
+                    Ok(Job::Message(stream, mut header, data)) => {
+                        header.channel_id = self.channels[stream];
+                        self.writer
+                            .write_to_known_channel(&header, &data)
+                            .map_err(|e| self.error(e))?;
+                        self.unflushed = true;
+                    }
+                    Ok(Job::Finish(recording)) => return self.finish(recording),
+                    Err(TryRecvError::Empty) => break,
+                    Err(TryRecvError::Disconnected) => return self.finish(BTreeMap::new()),
                 }
-                Ok(Job::Finish(recording)) => return self.finish(recording),
-                Err(RecvTimeoutError::Timeout) => {}
-                Err(RecvTimeoutError::Disconnected) => return self.finish(BTreeMap::new()),
             }
             if self.unflushed && self.last_flush.elapsed() >= FLUSH_PERIOD {
                 self.writer.flush().map_err(|e| self.error(e))?;
                 self.unflushed = false;
                 self.last_flush = Instant::now();
             }
+            std::thread::sleep(POLL_PERIOD);
         }
     }
 

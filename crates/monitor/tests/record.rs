@@ -580,3 +580,53 @@ fn attached_through_the_registry_it_ends_with_the_run() {
     assert_eq!(meta["recording"]["/arm/joint_target.received"], "0");
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The nice value in a `/proc/…/stat` line (field 19, counted after the name in parentheses).
+#[cfg(target_os = "linux")]
+fn nice_of(stat: &str) -> Option<i64> {
+    let (_, rest) = stat.rsplit_once(") ")?;
+    rest.split(' ').nth(16)?.parse().ok()
+}
+
+/// The nice value of each thread of process `pid`, by thread name (Linux `/proc`).
+#[cfg(target_os = "linux")]
+fn thread_nice(pid: u32) -> BTreeMap<String, i64> {
+    let mut found = BTreeMap::new();
+    for task in std::fs::read_dir(format!("/proc/{pid}/task")).unwrap() {
+        let task = task.unwrap().path();
+        let name = std::fs::read_to_string(task.join("comm")).unwrap_or_default();
+        let stat = std::fs::read_to_string(task.join("stat")).unwrap_or_default();
+        if let Some(nice) = nice_of(&stat) {
+            found.insert(name.trim_end().to_string(), nice);
+        }
+    }
+    found
+}
+
+#[cfg(target_os = "linux")]
+#[test]
+fn the_file_writer_yields_the_cpu_to_the_run() {
+    let dir = scratch("nice");
+    let run = run_id("nice");
+    let file = dir.join("run.mcap");
+    let _pipeline = Pipeline::open(&run);
+    let mut monitor = MonitorProcess::spawn(
+        &[
+            "--run",
+            &run,
+            "--record",
+            file.to_str().unwrap(),
+            "--headless",
+        ],
+        &dir.join("runs"),
+    );
+    monitor.until("attached", |_| true);
+    let ours = nice_of(&std::fs::read_to_string("/proc/self/stat").unwrap()).unwrap();
+    let threads = thread_nice(monitor.child.id());
+    assert_eq!(threads.get("mcap-writer"), Some(&19), "{threads:?}");
+    assert_eq!(threads.get("monitor"), Some(&ours), "{threads:?}");
+    monitor.signal(Signal::SIGTERM);
+    let (status, _) = monitor.end();
+    assert!(status.success(), "{status}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
