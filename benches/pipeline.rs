@@ -247,6 +247,11 @@ fn relay(hop: usize, prefix: &str) {
         );
         check(r, "relay");
     }
+    // A publisher that goes away takes its unread samples with it: stay until the watchers
+    // have surely taken the last ping.
+    if out.is_some() {
+        std::thread::sleep(Duration::from_millis(500));
+    }
     println!("{}", serde_json::json!([seen.json()]));
 }
 
