@@ -483,9 +483,18 @@ fn a_killed_recorder_leaves_its_flushed_messages_readable() {
         assert!(Instant::now() < deadline, "nothing flushed");
         std::thread::sleep(Duration::from_millis(20));
     }
-    // More rounds, some of them still in the open chunk when the recorder dies.
+    // More rounds, some of them still in the open chunk when the recorder dies: the writer
+    // streams a chunk into the file as it fills it, so the kill comes once the file has grown.
+    let flushed_len = std::fs::metadata(&file).unwrap().len();
     for k in FLUSHED..FLUSHED + MORE {
         pipeline.round(k);
+    }
+    while std::fs::metadata(&file).unwrap().len() == flushed_len {
+        assert!(
+            Instant::now() < deadline,
+            "the open chunk never reached the file"
+        );
+        std::thread::sleep(Duration::from_millis(2));
     }
     monitor.signal(Signal::SIGKILL);
     let (status, _) = monitor.end();
