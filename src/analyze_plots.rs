@@ -58,8 +58,8 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use scenario::Scenario;
 
 use crate::plot::{
-    draw_tank_inside, draw_tank_outline, equal_aspect, padded, project, share_widths, thin, Drawn,
-    Pt, TankOutline, View, AXIS_NAMES, FONT, VIEWS,
+    draw_tank_inside, draw_tank_outline, mm_chart, padded, project, share_widths, thin, Drawn, Pt,
+    TankOutline, View, FONT, VIEWS,
 };
 
 /// Buckets of a [`TimeSeries`]: a line has at most twice as many points.
@@ -466,16 +466,6 @@ struct StreamInfo {
     latency: LatencyBins,
 }
 
-fn slot(stream: Stream) -> usize {
-    match stream {
-        Stream::JointTarget => 0,
-        Stream::CableCommand => 1,
-        Stream::CableState => 2,
-        Stream::JointEstimate => 3,
-        Stream::Status => 4,
-    }
-}
-
 /// Takes the events of one pass and draws the run ([`PlotSink::write`]); see the module docs.
 #[derive(Debug, Clone)]
 pub struct PlotSink {
@@ -508,7 +498,7 @@ impl Sink for PlotSink {
         match event {
             Event::Channel(c) => {
                 if let Some(stream) = c.stream {
-                    self.streams[slot(stream)]
+                    self.streams[stream.index()]
                         .topic
                         .get_or_insert_with(|| c.topic.clone());
                 }
@@ -543,7 +533,7 @@ impl PlotSink {
         let Some(stream) = m.channel.stream else {
             return;
         };
-        let info = &mut self.streams[slot(stream)];
+        let info = &mut self.streams[stream.index()];
         info.messages += 1;
         let Ok(sample) = Decoded::decode(stream, m.data) else {
             info.decode_errors += 1;
@@ -1071,7 +1061,7 @@ fn skipped_note(values: u64, undecoded: u64) -> String {
 
 /// The stream's topic as recorded, or its default name.
 fn topic(sink: &PlotSink, stream: Stream) -> String {
-    sink.streams[slot(stream)]
+    sink.streams[stream.index()]
         .topic
         .clone()
         .unwrap_or_else(|| stream.topic().to_string())
@@ -1205,7 +1195,7 @@ fn joint_angles<DB: DrawingBackend>(
     ctx: &Setting,
 ) -> Drawn<DB> {
     let s = &sink.joints;
-    let info = &sink.streams[slot(Stream::JointTarget)];
+    let info = &sink.streams[Stream::JointTarget.index()];
     let body = headline(
         root,
         "Joint angles Theta1 … Theta20 over mission time",
@@ -1238,7 +1228,7 @@ fn cable_changes<DB: DrawingBackend>(
     ctx: &Setting,
 ) -> Drawn<DB> {
     let s = &sink.cables;
-    let info = &sink.streams[slot(Stream::CableCommand)];
+    let info = &sink.streams[Stream::CableCommand.index()];
     let body = headline(
         root,
         "Cable length changes DeltaL1 … DeltaL30 over mission time (positive = longer)",
@@ -1270,7 +1260,7 @@ fn tracking_error<DB: DrawingBackend>(
     sink: &PlotSink,
     ctx: &Setting,
 ) -> Drawn<DB> {
-    let info = &sink.streams[slot(Stream::JointEstimate)];
+    let info = &sink.streams[Stream::JointEstimate.index()];
     let estimate = topic(sink, Stream::JointEstimate);
     let (e, c) = (&sink.tip_error, &sink.clearance);
     let body = headline(
@@ -1416,8 +1406,8 @@ fn tip_path<DB: DrawingBackend>(
             ctx.run,
             skipped_note(
                 sink.planned.skipped() + sink.reconstructed.skipped(),
-                sink.streams[slot(Stream::JointTarget)].decode_errors
-                    + sink.streams[slot(Stream::JointEstimate)].decode_errors
+                sink.streams[Stream::JointTarget.index()].decode_errors
+                    + sink.streams[Stream::JointEstimate.index()].decode_errors
             )
         ),
     )?;
@@ -1551,28 +1541,11 @@ fn path_panel<DB: DrawingBackend>(
         .margin_top(4)
         .x_label_area_size(44)
         .y_label_area_size(62);
-    let probe = builder.build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
-    let (px, py) = probe.plotting_area().get_pixel_range();
-    let (w, h) = (
-        (px.end - px.start).max(1) as f64,
-        (py.end - py.start).max(1) as f64,
-    );
-    let ((h0, h1), (v0, v1)) = equal_aspect(panel.bounds, w, h);
-    let mm_per_px = (h1 - h0) / w;
-    let mut chart = builder.build_cartesian_2d(h0..h1, v0..v1)?;
-    chart
-        .configure_mesh()
-        .x_desc(format!("{} [mm]", AXIS_NAMES[view.h]))
-        .y_desc(format!("{} [mm]", AXIS_NAMES[view.v]))
-        .x_labels(((w / 70.0) as usize).max(3))
-        .y_labels(((h / 50.0) as usize).max(3))
-        .x_label_formatter(&|v| format!("{v:.0}"))
-        .y_label_formatter(&|v| format!("{v:.0}"))
-        .label_style((FONT, 13).into_font())
-        .axis_desc_style((FONT, 14).into_font())
-        .bold_line_style(BLACK.mix(0.10))
-        .light_line_style(BLACK.mix(0.04))
-        .draw()?;
+    let (mut chart, mm_per_px) = mm_chart(&mut builder, panel.bounds, view, 13)?;
+    let ((h0, h1), (v0, v1)) = {
+        let (x, y) = (chart.x_range(), chart.y_range());
+        ((x.start, x.end), (y.start, y.end))
+    };
     if !panel.zoom {
         draw_tank_inside(&mut chart, &ctx.tank, view)?;
     }
@@ -1694,7 +1667,7 @@ fn latency<DB: DrawingBackend>(
     };
     let panels = body.split_evenly((Stream::ALL.len(), 1));
     for (k, (stream, area)) in Stream::ALL.iter().zip(&panels).enumerate() {
-        let info = &sink.streams[slot(*stream)];
+        let info = &sink.streams[stream.index()];
         let last = k + 1 == Stream::ALL.len();
         latency_panel(area, &topic(sink, *stream), info, (x0, x1), last)?;
     }

@@ -377,6 +377,39 @@ pub(crate) fn equal_aspect(
     (grow(h0, h1, w), grow(v0, v1, h))
 }
 
+/// The chart of `view` in millimetres, equally scaled on both axes and covering `bounds`
+/// (mm), with its grid and axis names drawn (tick labels `label_px` high); and its mm per pixel.
+pub(crate) fn mm_chart<'a, DB: DrawingBackend>(
+    builder: &mut ChartBuilder<'a, '_, DB>,
+    bounds: ((f64, f64), (f64, f64)),
+    view: &View,
+    label_px: u32,
+) -> std::result::Result<(MmChart<'a, DB>, f64), DrawingAreaErrorKind<DB::ErrorType>> {
+    // The plotting area's size in px, from a chart that draws nothing.
+    let probe = builder.build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
+    let (px, py) = probe.plotting_area().get_pixel_range();
+    let (w, h) = (
+        (px.end - px.start).max(1) as f64,
+        (py.end - py.start).max(1) as f64,
+    );
+    let ((h0, h1), (v0, v1)) = equal_aspect(bounds, w, h);
+    let mut chart = builder.build_cartesian_2d(h0..h1, v0..v1)?;
+    chart
+        .configure_mesh()
+        .x_desc(format!("{} [mm]", AXIS_NAMES[view.h]))
+        .y_desc(format!("{} [mm]", AXIS_NAMES[view.v]))
+        .x_labels(((w / 70.0) as usize).max(3))
+        .y_labels(((h / 50.0) as usize).max(3))
+        .x_label_formatter(&|v| format!("{v:.0}"))
+        .y_label_formatter(&|v| format!("{v:.0}"))
+        .label_style((FONT, label_px).into_font())
+        .axis_desc_style((FONT, 14).into_font())
+        .bold_line_style(BLACK.mix(0.10))
+        .light_line_style(BLACK.mix(0.04))
+        .draw()?;
+    Ok((chart, (h1 - h0) / w))
+}
+
 fn panel(
     area: &DrawingArea<Svg<'_>, Shift>,
     scene: &Scene,
@@ -393,28 +426,7 @@ fn panel(
         .margin_right(MARGIN)
         .x_label_area_size(X_LABELS)
         .y_label_area_size(Y_LABELS);
-    // The plotting area's size in px, from a chart that draws nothing.
-    let probe = builder.build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
-    let (px, py) = probe.plotting_area().get_pixel_range();
-    let (w, h) = ((px.end - px.start) as f64, (py.end - py.start) as f64);
-    let ((h0, h1), (v0, v1)) = equal_aspect(bounds, w, h);
-    let mm_per_px = (h1 - h0) / w;
-    let mut chart = builder.build_cartesian_2d(h0..h1, v0..v1)?;
-
-    let grid = RGBColor(0, 0, 0);
-    chart
-        .configure_mesh()
-        .x_desc(format!("{} [mm]", AXIS_NAMES[view.h]))
-        .y_desc(format!("{} [mm]", AXIS_NAMES[view.v]))
-        .x_labels(((w / 70.0) as usize).max(3))
-        .y_labels(((h / 50.0) as usize).max(3))
-        .x_label_formatter(&|v| format!("{v:.0}"))
-        .y_label_formatter(&|v| format!("{v:.0}"))
-        .label_style((FONT, 12).into_font())
-        .axis_desc_style((FONT, 14).into_font())
-        .bold_line_style(grid.mix(0.10))
-        .light_line_style(grid.mix(0.04))
-        .draw()?;
+    let (mut chart, mm_per_px) = mm_chart(&mut builder, bounds, view, 12)?;
 
     let pts = |ps: &[[f64; 3]]| ps.iter().map(|p| project(view, p)).collect::<Vec<_>>();
 

@@ -258,16 +258,6 @@ impl Default for Analyzer {
     }
 }
 
-fn slot(stream: Stream) -> usize {
-    match stream {
-        Stream::JointTarget => 0,
-        Stream::CableCommand => 1,
-        Stream::CableState => 2,
-        Stream::JointEstimate => 3,
-        Stream::Status => 4,
-    }
-}
-
 impl Analyzer {
     /// An analyzer that has seen nothing yet.
     pub fn new() -> Self {
@@ -306,7 +296,7 @@ impl Analyzer {
         let Some(stream) = ch.stream else {
             return;
         };
-        let acc = &mut self.streams[slot(stream)];
+        let acc = &mut self.streams[stream.index()];
         acc.messages += 1;
         let sample = match Decoded::decode(stream, m.data) {
             Ok(s) => s,
@@ -357,15 +347,8 @@ impl Analyzer {
                 self.hop.command(s.target_seq, sent_ns);
             }
             Decoded::CableState(s) => {
-                for bit in 0..32 {
-                    let b = 1u32 << bit;
-                    if s.faults & b != 0 {
-                        let name = cable_fault::ALL
-                            .iter()
-                            .find(|(known, _)| *known == b)
-                            .map_or_else(|| format!("bit {bit}"), |(_, n)| (*n).to_string());
-                        acc.fault(None, name, t);
-                    }
+                for name in cable_fault::names(s.faults) {
+                    acc.fault(None, name.into_owned(), t);
                 }
             }
             Decoded::JointEstimate(s) => {
@@ -442,7 +425,7 @@ impl Analyzer {
         };
         let mut streams = Vec::new();
         for stream in Stream::ALL {
-            let acc = &self.streams[slot(stream)];
+            let acc = &self.streams[stream.index()];
             let Some(topic) = acc.topic.clone() else {
                 continue;
             };
@@ -498,7 +481,7 @@ impl Analyzer {
             cable: cable_name(e.1),
             t_s: seconds(e.2),
         };
-        let has = |s: Stream| self.streams[slot(s)].topic.is_some();
+        let has = |s: Stream| self.streams[s.index()].topic.is_some();
         Report {
             complete: incomplete.is_none(),
             incomplete,
@@ -570,7 +553,7 @@ impl Sink for Analyzer {
             Event::Schema(_) => {}
             Event::Channel(c) => {
                 if let Some(stream) = c.stream {
-                    let acc = &mut self.streams[slot(stream)];
+                    let acc = &mut self.streams[stream.index()];
                     if acc.topic.is_none() {
                         acc.topic = Some(c.topic.clone());
                     }

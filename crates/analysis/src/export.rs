@@ -636,16 +636,6 @@ pub struct Exporter {
     tables: [Option<Table>; 5],
 }
 
-fn slot(stream: Stream) -> usize {
-    match stream {
-        Stream::JointTarget => 0,
-        Stream::CableCommand => 1,
-        Stream::CableState => 2,
-        Stream::JointEstimate => 3,
-        Stream::Status => 4,
-    }
-}
-
 impl Exporter {
     /// An exporter writing `format` files into `dir`, which is created if it is missing.
     pub fn create(dir: impl Into<PathBuf>, format: ExportFormat) -> Result<Self, AnalysisError> {
@@ -731,7 +721,7 @@ impl Sink for Exporter {
         match event {
             Event::Channel(c) => {
                 if let Some(stream) = c.stream {
-                    let table = &mut self.tables[slot(stream)];
+                    let table = &mut self.tables[stream.index()];
                     if table.is_none() {
                         *table = Some(Table::create(&self.dir, stream, self.format, self.limits)?);
                     }
@@ -741,7 +731,7 @@ impl Sink for Exporter {
                 let Some(stream) = m.channel.stream else {
                     return Ok(());
                 };
-                let Some(table) = self.tables[slot(stream)].as_mut() else {
+                let Some(table) = self.tables[stream.index()].as_mut() else {
                     return Ok(());
                 };
                 match Decoded::decode(stream, m.data) {

@@ -229,11 +229,14 @@ pub mod cable_fault {
         (WATCHDOG, "watchdog"),
     ];
 
-    /// The names of the bits set in `bits`, lowest bit first (unknown bits are skipped).
-    pub fn names(bits: u32) -> impl Iterator<Item = &'static str> {
-        ALL.into_iter()
-            .filter(move |(b, _)| bits & b != 0)
-            .map(|(_, n)| n)
+    /// The names of the bits set in `bits`, lowest bit first; a bit without a name is `bit N`.
+    pub fn names(bits: u32) -> impl Iterator<Item = std::borrow::Cow<'static, str>> {
+        (0..32).filter(move |i| bits & (1 << i) != 0).map(|i| {
+            match ALL.iter().find(|(b, _)| *b == 1 << i) {
+                Some((_, n)) => (*n).into(),
+                None => format!("bit {i}").into(),
+            }
+        })
     }
 }
 
@@ -261,8 +264,8 @@ mod tests {
         assert_eq!(fault::name(fault::CHILD_DIED), "child died");
         assert_eq!(fault::name(999), "unknown");
         let names: Vec<_> =
-            cable_fault::names(cable_fault::SLACK | cable_fault::STROKE_LIMIT).collect();
-        assert_eq!(names, ["stroke limit", "slack"]);
+            cable_fault::names(cable_fault::SLACK | cable_fault::STROKE_LIMIT | 1 << 30).collect();
+        assert_eq!(names, ["stroke limit", "slack", "bit 30"]);
         let all = cable_fault::ALL.iter().fold(0, |a, (b, _)| {
             assert_eq!(a & b, 0);
             a | b

@@ -198,6 +198,17 @@ impl Stream {
         Stream::Status,
     ];
 
+    /// The position of the stream in [`Stream::ALL`], for tables with a slot per stream.
+    pub const fn index(self) -> usize {
+        match self {
+            Stream::JointTarget => 0,
+            Stream::CableCommand => 1,
+            Stream::CableState => 2,
+            Stream::JointEstimate => 3,
+            Stream::Status => 4,
+        }
+    }
+
     /// The topic, also the iceoryx2 service name and the MCAP channel topic (e.g. `/arm/joint_target`).
     pub const fn topic(self) -> &'static str {
         match self {
@@ -309,6 +320,13 @@ const _: () = assert!(size_of::<Time>() == 8 && core::mem::align_of::<Time>() ==
 mod tests {
     use super::*;
     use core::mem::offset_of;
+
+    #[test]
+    fn a_stream_s_index_is_its_place_in_all() {
+        for (i, s) in Stream::ALL.into_iter().enumerate() {
+            assert_eq!(s.index(), i, "{s}");
+        }
+    }
 
     #[test]
     fn header_offsets_are_common() {

@@ -90,7 +90,7 @@ pub use view::Limits;
 
 use record::Recorder;
 use screen::Screen;
-use stats::{index, Counts, Stats};
+use stats::{Counts, Stats};
 use view::{StreamView, ViewModel};
 
 /// The longest the monitor sleeps: how late a flush or a report can be.
@@ -425,11 +425,11 @@ impl Subscribers {
             }
         }
         let mut c = [Counts::default(); 5];
-        c[index(Stream::JointTarget)] = of(&self.joint_target);
-        c[index(Stream::CableCommand)] = of(&self.cable_command);
-        c[index(Stream::CableState)] = of(&self.cable_state);
-        c[index(Stream::JointEstimate)] = of(&self.joint_estimate);
-        c[index(Stream::Status)] = of(&self.status);
+        c[Stream::JointTarget.index()] = of(&self.joint_target);
+        c[Stream::CableCommand.index()] = of(&self.cable_command);
+        c[Stream::CableState.index()] = of(&self.cable_state);
+        c[Stream::JointEstimate.index()] = of(&self.joint_estimate);
+        c[Stream::Status.index()] = of(&self.status);
         c
     }
 }
@@ -579,7 +579,7 @@ impl Monitor {
             Some(r) => {
                 let mut meta = BTreeMap::from([("ended".to_string(), ended.name().to_string())]);
                 for s in Stream::ALL {
-                    let c = counts[index(s)];
+                    let c = counts[s.index()];
                     meta.insert(format!("{}.received", s.topic()), c.received.to_string());
                     meta.insert(format!("{}.gaps", s.topic()), c.gaps.to_string());
                 }
@@ -595,7 +595,7 @@ impl Monitor {
             streams: Stream::ALL
                 .into_iter()
                 .map(|s| {
-                    let c = counts[index(s)];
+                    let c = counts[s.index()];
                     let summary = StreamSummary {
                         received: c.received,
                         gaps: c.gaps,
@@ -629,7 +629,7 @@ fn view_model(
         streams: Stream::ALL
             .into_iter()
             .map(|s| {
-                let c = counts[index(s)];
+                let c = counts[s.index()];
                 let w = window.get(s.topic());
                 StreamView {
                     topic: s.topic().into(),
@@ -801,7 +801,7 @@ mod tests {
         let sent = bus::Time::from_nanos(1_000_000_000);
         stats.arrived(Stream::CableState, sent, 1_000_020_000);
         let mut counts = [Counts::default(); 5];
-        counts[index(Stream::CableState)] = Counts {
+        counts[Stream::CableState.index()] = Counts {
             received: 1,
             gaps: 0,
         };
@@ -814,7 +814,7 @@ mod tests {
         cs.dl[7] = -0.01;
         stats.cable_state(&cs);
         // Arrived since the report: counted, not yet in a rate.
-        counts[index(Stream::CableState)] = Counts {
+        counts[Stream::CableState.index()] = Counts {
             received: 5,
             gaps: 2,
         };
@@ -826,11 +826,11 @@ mod tests {
         let topics: Vec<&str> = vm.streams.iter().map(|s| s.topic.as_str()).collect();
         let pipeline: Vec<&str> = Stream::ALL.iter().map(|s| s.topic()).collect();
         assert_eq!(topics, pipeline);
-        let cs_row = &vm.streams[index(Stream::CableState)];
+        let cs_row = &vm.streams[Stream::CableState.index()];
         assert_eq!((cs_row.received, cs_row.gaps), (5, 2));
         assert_eq!(cs_row.rate_hz, Some(2.0));
         assert_eq!(cs_row.latency_us.unwrap().max, 20.0);
-        assert!(vm.streams[index(Stream::Status)].latency_us.is_none());
+        assert!(vm.streams[Stream::Status.index()].latency_us.is_none());
         assert_eq!(vm.joints.unwrap()[4], 0.5);
         assert_eq!(vm.cables.unwrap()[7], -0.01);
         assert_eq!(vm.tracking.tip_error_last_m, Some(0.002));

@@ -14,7 +14,6 @@ use bus::{cdr_payload, Sample, Stream, MESSAGE_ENCODING, SCHEMA_ENCODING};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 
-use crate::stats::index;
 use crate::MonitorError;
 
 /// How often the open chunk is closed and written out: what a `kill -9` can lose at most
@@ -120,7 +119,7 @@ impl Recorder {
             log_time,
             publish_time: sample.stamp_ns(),
         };
-        self.send(Job::Message(index(T::STREAM), header, cdr_payload(sample)))
+        self.send(Job::Message(T::STREAM.index(), header, cdr_payload(sample)))
     }
 
     fn send(&mut self, job: Job) -> Result<(), MonitorError> {
@@ -195,7 +194,7 @@ impl FileWriter {
                     stream.schema_text().as_bytes(),
                 )
                 .map_err(|e| err(&e))?;
-            channels[index(stream)] = writer
+            channels[stream.index()] = writer
                 .add_channel(schema, stream.topic(), MESSAGE_ENCODING, &BTreeMap::new())
                 .map_err(|e| err(&e))?;
         }

@@ -153,17 +153,6 @@ pub(crate) struct Stats {
     faults: Faults,
 }
 
-/// The position of `s` in [`Stream::ALL`].
-pub(crate) const fn index(s: Stream) -> usize {
-    match s {
-        Stream::JointTarget => 0,
-        Stream::CableCommand => 1,
-        Stream::CableState => 2,
-        Stream::JointEstimate => 3,
-        Stream::Status => 4,
-    }
-}
-
 /// Per-stream counts the subscribers keep.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub(crate) struct Counts {
@@ -221,7 +210,7 @@ impl Stats {
     /// epoch). A sample stamped later than it arrived (a clock step) counts as 0 latency.
     pub(crate) fn arrived(&mut self, stream: Stream, sent: Time, received_ns: u64) {
         let latency = (received_ns as i64).saturating_sub(sent.as_nanos()).max(0) as u64;
-        let s = &mut self.streams[index(stream)];
+        let s = &mut self.streams[stream.index()];
         s.window.push(latency);
         s.run.add(latency);
     }
@@ -258,15 +247,8 @@ impl Stats {
 
     pub(crate) fn cable_state(&mut self, s: &CableState) {
         self.dl_last = Some(s.dl);
-        for bit in 0..32 {
-            let b = 1u32 << bit;
-            if s.faults & b != 0 {
-                let name = cable_fault::ALL
-                    .iter()
-                    .find(|(known, _)| *known == b)
-                    .map_or_else(|| format!("bit {bit}"), |(_, n)| (*n).to_string());
-                *self.faults.cable.entry(name).or_insert(0) += 1;
-            }
+        for name in cable_fault::names(s.faults) {
+            *self.faults.cable.entry(name.into_owned()).or_insert(0) += 1;
         }
     }
 
@@ -297,7 +279,7 @@ impl Stats {
 
     /// Latency over the whole run of `stream`.
     pub(crate) fn run_latency(&self, stream: Stream) -> Option<Latency> {
-        self.streams[index(stream)].run.latency()
+        self.streams[stream.index()].run.latency()
     }
 
     /// The line of each stream for a report covering `period_s` seconds, and starts a new window.
@@ -309,16 +291,16 @@ impl Stats {
         Stream::ALL
             .into_iter()
             .map(|stream| {
-                let s = &mut self.streams[index(stream)];
+                let s = &mut self.streams[stream.index()];
                 let n = s.window.len();
                 let line = StreamLine {
-                    received: counts[index(stream)].received,
+                    received: counts[stream.index()].received,
                     rate_hz: if period_s > 0.0 {
                         n as f64 / period_s
                     } else {
                         0.0
                     },
-                    gaps: counts[index(stream)].gaps,
+                    gaps: counts[stream.index()].gaps,
                     latency_us: window_latency(&mut s.window),
                     latency_run_us: s.run.latency(),
                 };
