@@ -27,6 +27,20 @@ fn epoch(ns: u64) -> String {
     format!("{}.{:09} s", ns / 1_000_000_000, ns % 1_000_000_000)
 }
 
+/// p50, p99 and max with one decimal, or `-` each without a latency.
+fn latency_cells(l: Option<&crate::report::Latency>) -> (String, String, String) {
+    l.map_or_else(
+        || ("-".into(), "-".into(), "-".into()),
+        |l| {
+            (
+                format!("{:.1}", l.p50),
+                format!("{:.1}", l.p99),
+                format!("{:.1}", l.max),
+            )
+        },
+    )
+}
+
 fn opt(v: Option<u64>) -> String {
     v.map_or_else(|| "-".into(), |v| v.to_string())
 }
@@ -176,16 +190,7 @@ pub fn render(report: &Report, name: &str) -> String {
             "stream", "samples", "gaps", "rec.gaps", "p50 µs", "p99 µs", "max µs"
         );
         for st in &report.streams {
-            let (p50, p99, max) = st.latency_us.as_ref().map_or_else(
-                || ("-".to_string(), "-".to_string(), "-".to_string()),
-                |l| {
-                    (
-                        format!("{:.1}", l.p50),
-                        format!("{:.1}", l.p99),
-                        format!("{:.1}", l.max),
-                    )
-                },
-            );
+            let (p50, p99, max) = latency_cells(st.latency_us.as_ref());
             let _ = writeln!(
                 o,
                 "  {:<width$} {:>9} {:>6} {:>9} {p50:>10} {p99:>10} {max:>10}",
@@ -196,16 +201,7 @@ pub fn render(report: &Report, name: &str) -> String {
             );
         }
         if let Some(h) = &report.decoupler_latency_us {
-            let (p50, p99, max) = h.latency_us.as_ref().map_or_else(
-                || ("-".to_string(), "-".to_string(), "-".to_string()),
-                |l| {
-                    (
-                        format!("{:.1}", l.p50),
-                        format!("{:.1}", l.p99),
-                        format!("{:.1}", l.max),
-                    )
-                },
-            );
+            let (p50, p99, max) = latency_cells(h.latency_us.as_ref());
             let _ = writeln!(
                 o,
                 "  {:<width$} {:>9} {:>6} {:>9} {p50:>10} {p99:>10} {max:>10}",
