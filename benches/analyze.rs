@@ -8,6 +8,9 @@
 //! `scripts/py_decode_all.py` (mcap + mcap-ros2-support, every message decoded) once, when
 //! Python has those packages. Prints a Markdown table for BENCHMARKS.md.
 
+mod common;
+use common::machine;
+
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::Instant;
@@ -78,20 +81,6 @@ fn main() {
             ours / 1e6
         ),
     }
-}
-
-fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|s| s.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    format!("nproc = {cores}, {cpu}")
 }
 
 /// Records the mission once, then writes copies of it shifted in time into `file` until it

@@ -21,6 +21,9 @@
 //! median over streams and monitors of our monitors' per-stream p50 (p99) against the floor's
 //! readers, both with the floors before and after pooled.
 
+mod common;
+use common::machine;
+
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
@@ -85,20 +88,6 @@ fn main() {
     if wants("reaction") {
         reaction();
     }
-}
-
-fn machine() -> String {
-    let cpu = std::fs::read_to_string("/proc/cpuinfo")
-        .ok()
-        .and_then(|t| {
-            t.lines()
-                .find(|l| l.starts_with("model name"))
-                .and_then(|l| l.split(':').nth(1))
-                .map(|s| s.trim().to_string())
-        })
-        .unwrap_or_else(|| "unknown CPU".into());
-    let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
-    format!("nproc = {cores}, {cpu}")
 }
 
 fn wall_ns() -> u64 {
