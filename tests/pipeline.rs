@@ -5,13 +5,9 @@
 mod common;
 
 use bus::{CableCommand, CableState, JointEstimate, JointTarget, Sample, Stream};
-use common::cablearm;
+use common::{cablearm, SHORT};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-
-/// A short mission (2 s, 2001 ticks) that keeps the test quick: the tip moves 30 mm sideways.
-const SHORT: &str =
-    "[[mission.segments]]\nkind = \"line\"\nto_mm = [1995, 20, 20]\nduration_s = 2\n";
 
 fn temp_dir(tag: &str) -> PathBuf {
     let dir = std::env::temp_dir().join(format!("cablearm-pipeline-{}-{tag}", std::process::id()));
@@ -391,7 +387,7 @@ fn a_launch_wakes_the_control_path_before_the_recorder() {
     use std::time::{Duration, Instant};
     let dir = temp_dir("order");
     let scenario = dir.join("short.toml");
-    std::fs::write(&scenario, common::SHORT).unwrap();
+    std::fs::write(&scenario, SHORT).unwrap();
     let run = format!("order-{}", std::process::id());
     let mut launch = Command::new(env!("CARGO_BIN_EXE_cablearm"))
         .args(["launch", "--run", &run, "--scenario"])
