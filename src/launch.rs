@@ -37,6 +37,13 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     // The scenario is read here first, so a bad file is refused before anything starts.
     let sc = args.mission.load()?;
     let rate = args.mission.rate;
+    let period_ms = 1e3 / rate;
+    if !args.lockstep && sc.config.drives.sync_shift_ms >= period_ms {
+        return Err(input_error(format!(
+            "drives: sync_shift_ms = {} must be below the control period ({period_ms} ms at --rate {rate})",
+            sc.config.drives.sync_shift_ms
+        )));
+    }
     let swept = bus::sweep_dead_runs();
     tracing::debug!("swept dead runs: {swept:?}");
     let id = match &args.run {

@@ -43,7 +43,9 @@ pub use samples::{
     CableCommand, CableState, JointEstimate, JointTarget, Sample, Status, Stream, Time, ANGLES,
     CABLES,
 };
-pub use wait::{stop_requested, wait_any, Ended, Listens, WaitOutcome, Waiter, Wake};
+pub use wait::{
+    stop_requested, tight_timer_slack, wait_any, Ended, Listens, WaitOutcome, Waiter, Wake,
+};
 
 /// The iceoryx2 crate this bus is built on, re-exported so callers name the same version
 /// (e.g. to attach a [`Subscriber::listener`] to a WaitSet of their own).

@@ -33,6 +33,15 @@ pub fn stop_requested() -> bool {
     stop_latched()
 }
 
+/// Asks the kernel to end this thread's timed waits ([`crate::Bus::sleep`], a [`Waiter`]'s
+/// timeouts) within 1 µs of their deadline instead of its default slack of 50 µs
+/// (`PR_SET_TIMERSLACK`). For the threads that keep a control clock; others should not, as it
+/// costs the kernel the batching of timer wake-ups.
+pub fn tight_timer_slack() {
+    // SAFETY: PR_SET_TIMERSLACK takes one integer argument and touches no memory of ours.
+    let _ = unsafe { libc::prctl(libc::PR_SET_TIMERSLACK, 1_000 as libc::c_ulong) };
+}
+
 /// Anything with a listener a [`Waiter`] can wait on (every [`Subscriber`]).
 pub trait Listens {
     /// The listener woken by each publish on the stream.

@@ -75,6 +75,10 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
     let mut resolver = Resolver::new(sc.robot.clone(), sc.tank.clone(), gains, mission.start_q);
     let dt = 1.0 / rate;
     let n = checked.ticks.len();
+    if !args.lockstep {
+        // The ticks are timed sleeps: wake at the deadline, not up to 50 µs after it.
+        bus::tight_timer_slack();
+    }
     let start = Instant::now();
     let (mut estimated, mut recorded) = (None::<u64>, None::<u64>);
     for k in 0..n {

@@ -148,6 +148,11 @@ pub struct DriveConfig {
     pub slack_alarm_n: f64,
     /// No fresh command for this long: hold position and report, ms.
     pub watchdog_ms: f64,
+    /// Real time: how long after a cable command is published the drives take it and step,
+    /// ms. The drives keep their clock locked to this phase of the commands (as drives on a
+    /// distributed clock are shifted against the controller's cycle), so a cable state answers
+    /// its command after this fixed delay. Below the control period.
+    pub sync_shift_ms: f64,
 }
 
 impl DriveConfig {
@@ -173,7 +178,11 @@ impl DriveConfig {
                 });
             }
         }
-        for (key, value) in [("noise_um", c.noise_um), ("slack_alarm_n", c.slack_alarm_n)] {
+        for (key, value) in [
+            ("noise_um", c.noise_um),
+            ("slack_alarm_n", c.slack_alarm_n),
+            ("sync_shift_ms", c.sync_shift_ms),
+        ] {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(DriveConfigError {
                     key,
@@ -207,6 +216,7 @@ impl Default for DriveConfig {
             pretension_n: 30.0,
             slack_alarm_n: 5.0,
             watchdog_ms: 50.0,
+            sync_shift_ms: 0.4,
         }
     }
 }
