@@ -63,9 +63,16 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
     let mission = Mission::new(&sc).map_err(crate::plan::PlanError::from)?;
     let bus = Bus::open(&args.run, "planner")?;
     let mut targets = bus.publisher::<JointTarget>(Stream::JointTarget)?;
-    let estimates =
-        bus.subscriber_with_buffer::<JointEstimate>(Stream::JointEstimate, bus::MAX_BUFFER)?;
-    let statuses = bus.subscriber_with_buffer::<Status>(Stream::Status, bus::MAX_BUFFER)?;
+    // Only lockstep reads the estimates and acknowledgements back. In real time a reader that
+    // never reads would still cost every publisher a notification and an overflow per sample.
+    let feedback = if args.lockstep {
+        Some((
+            bus.subscriber_with_buffer::<JointEstimate>(Stream::JointEstimate, bus::MAX_BUFFER)?,
+            bus.subscriber_with_buffer::<Status>(Stream::Status, bus::MAX_BUFFER)?,
+        ))
+    } else {
+        None
+    };
     let mut report = Reporter::new(&bus, Process::Planner)?;
     report.state(ProcessState::Running, 0)?;
     let gains = ResolverGains {
@@ -104,7 +111,7 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
                 }
             }
         }
-        if args.lockstep {
+        if let Some((estimates, statuses)) = &feedback {
             // Flow control: at most WINDOW targets ahead of the pipeline's estimates and of the
             // recorder's acknowledgements, well inside every reader's buffer, so nothing is
             // ever dropped. Every stage handles its samples in order, so the run stays
@@ -112,13 +119,13 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
             let k = k as u64;
             let behind = |seen: Option<u64>| seen.map_or(k, |s| k.saturating_sub(s + 1));
             loop {
-                drain(&estimates, &statuses, &mut estimated, &mut recorded);
+                drain(estimates, statuses, &mut estimated, &mut recorded);
                 let free =
                     behind(estimated) < WINDOW && (!recorder_ack || behind(recorded) < WINDOW);
                 if free || stop_requested() {
                     break;
                 }
-                let subs: [&dyn Listens; 2] = [&estimates, &statuses];
+                let subs: [&dyn Listens; 2] = [estimates, statuses];
                 if let WaitOutcome::Signal = wait_any(&subs, Duration::from_millis(100))? {
                     break;
                 }
@@ -133,17 +140,17 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
         })?;
         report.beat_due(stamp_ns)?;
     }
-    if args.lockstep && n > 0 {
+    if let Some((estimates, statuses)) = feedback.as_ref().filter(|_| n > 0) {
         // The last targets are still in flight: wait for them to come back and be recorded.
         let last = n as u64 - 1;
         loop {
-            drain(&estimates, &statuses, &mut estimated, &mut recorded);
+            drain(estimates, statuses, &mut estimated, &mut recorded);
             let done = estimated.is_some_and(|e| e >= last)
                 && (!recorder_ack || recorded.is_some_and(|r| r >= last));
             if done || stop_requested() {
                 break;
             }
-            let subs: [&dyn Listens; 2] = [&estimates, &statuses];
+            let subs: [&dyn Listens; 2] = [estimates, statuses];
             if let WaitOutcome::Signal = wait_any(&subs, Duration::from_millis(100))? {
                 break;
             }
