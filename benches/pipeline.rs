@@ -4,12 +4,16 @@
 //! `cargo bench --bench pipeline [-- floor realtime reaction]` (all three by default) prints
 //! Markdown tables for BENCHMARKS.md:
 //!
-//! - `floor`: a bare iceoryx2 ping at the control rate through a chain of four relay
-//!   processes (one hop each), with the bus's service settings (publish-subscribe plus a paired
-//!   event, history 1, safe overflow, 32-sample reader buffers) and its wait (a WaitSet on the
-//!   event listeners); once alone and once with four extra reader processes of every hop, as the
-//!   real-time run has four monitors. Latency is the receiver's wall clock minus the sender's,
-//!   taken just before it sends. Measured before and after the real-time run.
+//! - `floor`: bare iceoryx2 in the pipeline's own shape, with the bus's service settings
+//!   (publish-subscribe plus a paired event, history 1, safe overflow, 32-sample reader
+//!   buffers) and its waits: this process sends a ping at the control rate as the planner
+//!   sends targets (`ping/0`); a relay process, as the decoupler, forwards it at once
+//!   (`ping/1`); a drive process, as the drives, is not woken by it but steps on the same
+//!   phase-locked clock (`driver_sim::clock`) and sends `ping/2` at each step; the relay
+//!   forwards that too (`ping/3`). Once alone and once with four extra reader processes of
+//!   every stream, as the real-time run has four monitors. A relay's hop is its forward's
+//!   stamp minus the stamp of what it forwards (publish to publish, as the decoupler's hop is
+//!   taken from the recording); a reader's is its receive time minus the stamp.
 //! - `realtime`: `cablearm launch` with recording, the whole mission at 1 kHz, and three extra
 //!   monitors attached for the whole run. Gaps per stream and per monitor; per-hop latency
 //!   (publish to a monitor's receive) per stream and monitor; the stages (a target's publish to
@@ -17,9 +21,12 @@
 //! - `reaction`: `kill -9` of each process of a real-time run in turn; the time until the
 //!   launcher has stopped and reaped a surviving child, and until it has exited.
 //!
-//! Ratios to the floor: our decoupler hop (target to command) against the relays' hops, and the
-//! median over streams and monitors of our monitors' per-stream p50 (p99) against the floor's
-//! readers, both with the floors before and after pooled.
+//!
+//! The sequence is floor, then `CABLEARM_BENCH_ROUNDS` (default 3) times real time and floor
+//! again. Each round's ratios are against the floors just before and after it (pooled), and the
+//! table gives every round and the median: our two decoupler hops (target to command, state to
+//! estimate) against the relay's two, and the median over streams and monitors of our monitors'
+//! per-stream p50 (p99) against the floor's readers.
 
 mod common;
 use common::machine;
@@ -35,7 +42,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 
 const CABLEARM: &str = env!("CARGO_BIN_EXE_cablearm");
-/// Hops in series in the pipeline: target, command, state, estimate.
+/// Streams of the pipeline in the order they follow each other: target, command, state,
+/// estimate.
 const HOPS: usize = 4;
 /// Extra monitors attached to the real-time run (besides its recorder).
 const MONITORS: usize = 3;
@@ -48,6 +56,16 @@ fn pings() -> u64 {
         .and_then(|v| v.parse().ok())
         .unwrap_or(PINGS)
 }
+/// Real-time runs, each followed by a floor; `CABLEARM_BENCH_ROUNDS` overrides it.
+const ROUNDS: usize = 3;
+
+fn rounds() -> usize {
+    std::env::var("CABLEARM_BENCH_ROUNDS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(ROUNDS)
+        .max(1)
+}
 const PERIOD: Duration = Duration::from_millis(1);
 /// The ping's size: that of a joint target.
 const PING_WORDS: usize = size_of::<bus::JointTarget>() / 8;
@@ -55,9 +73,10 @@ const PING_WORDS: usize = size_of::<bus::JointTarget>() / 8;
 fn main() {
     if let Ok(role) = std::env::var("CABLEARM_PING_ROLE") {
         let prefix = std::env::var("CABLEARM_PING_PREFIX").expect("prefix");
-        match role.strip_prefix("relay:") {
-            Some(hop) => relay(hop.parse().expect("hop"), &prefix),
-            None => watcher(&prefix),
+        match role.as_str() {
+            "relay" => relay(&prefix),
+            "drive" => drive(&prefix),
+            _ => watcher(&prefix),
         }
         return;
     }
@@ -67,7 +86,7 @@ fn main() {
         .collect();
     let wants = |what: &str| asked.is_empty() || asked.iter().any(|a| a == what);
     println!("# Pipeline benchmark, {}", machine());
-    // The chain alone, and with as many extra readers as the real-time run has monitors.
+    // The shape alone, and with as many extra readers as the real-time run has monitors.
     let floors_of = |when: &str| {
         [0, MONITORS + 1]
             .into_iter()
@@ -76,12 +95,17 @@ fn main() {
     };
     let mut floors = Vec::new();
     if wants("floor") {
-        floors.push(floors_of("before"));
+        floors.push(floors_of("before round 1"));
     }
     if wants("realtime") {
-        let ours = realtime();
+        let mut ours = Vec::new();
+        for round in 1..=rounds() {
+            ours.push(realtime(round));
+            if wants("floor") {
+                floors.push(floors_of(&format!("after round {round}")));
+            }
+        }
         if wants("floor") {
-            floors.push(floors_of("after"));
             ratio(&ours, &floors);
         }
     }
@@ -127,14 +151,15 @@ fn pct(v: &mut [i64]) -> Pct {
 fn median(mut v: Vec<f64>) -> f64 {
     v.retain(|x| x.is_finite());
     v.sort_by(f64::total_cmp);
-    if v.is_empty() {
-        return f64::NAN;
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
     }
-    v[v.len() / 2]
 }
 
 // ---------------------------------------------------------------------------------------------
-// The floor: a bare iceoryx2 ping through HOPS processes.
+// The floor: bare iceoryx2 in the pipeline's shape.
 
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]
@@ -186,47 +211,83 @@ fn ping_services(node: &Node<ipc::Service>, k: usize) -> (PingService, EventServ
     (pubsub, event)
 }
 
-/// Hop `hop` (1..=HOPS): receives `ping/{hop-1}`, forwards on `ping/{hop}` unless last; prints
-/// its latencies (ns) and gaps as JSON when the last ping arrives.
-fn relay(hop: usize, prefix: &str) {
-    let node = NodeBuilder::new()
-        .config(&ping_config(prefix))
-        .create::<ipc::Service>()
-        .expect("node");
-    let out = (hop < HOPS).then(|| {
-        let (p, e) = ping_services(&node, hop);
-        (
-            p.publisher_builder().create().expect("publisher"),
-            e.notifier_builder().create().expect("notifier"),
-        )
-    });
-    let (p, e) = ping_services(&node, hop - 1);
+/// A subscriber of `ping/k` with the bus's reader buffer, and its listener.
+fn ping_reader(
+    node: &Node<ipc::Service>,
+    k: usize,
+) -> (
+    iceoryx2::port::subscriber::Subscriber<ipc::Service, Ping, ()>,
+    iceoryx2::port::listener::Listener<ipc::Service>,
+) {
+    let (p, e) = ping_services(node, k);
     let sub = p
         .subscriber_builder()
         .buffer_size(bus::MAX_BUFFER)
         .create()
         .expect("subscriber");
-    let listener = e.listener_builder().create().expect("listener");
+    (sub, e.listener_builder().create().expect("listener"))
+}
+
+/// A publisher of `ping/k` and its notifier.
+fn ping_writer(
+    node: &Node<ipc::Service>,
+    k: usize,
+) -> (
+    iceoryx2::port::publisher::Publisher<ipc::Service, Ping, ()>,
+    iceoryx2::port::notifier::Notifier<ipc::Service>,
+) {
+    let (p, e) = ping_services(node, k);
+    (
+        p.publisher_builder().create().expect("publisher"),
+        e.notifier_builder().create().expect("notifier"),
+    )
+}
+
+/// Stamps `ping` now, sends it and wakes the stream's readers; returns the stamp.
+fn send_ping(
+    out: &(
+        iceoryx2::port::publisher::Publisher<ipc::Service, Ping, ()>,
+        iceoryx2::port::notifier::Notifier<ipc::Service>,
+    ),
+    mut ping: Ping,
+) -> u64 {
+    ping.sent_ns = wall_ns();
+    out.0.send_copy(ping).expect("send");
+    out.1.notify().expect("notify");
+    ping.sent_ns
+}
+
+/// The decoupler's place: one WaitSet on `ping/0` and `ping/2`, each ping forwarded at once on
+/// `ping/1` and `ping/3`. Prints the two hops (forward stamp minus incoming stamp, ns) as JSON
+/// once the last ping has passed both.
+fn relay(prefix: &str) {
+    let node = NodeBuilder::new()
+        .config(&ping_config(prefix))
+        .create::<ipc::Service>()
+        .expect("node");
+    // Publishers first, as the decoupler opens them before it subscribes.
+    let outs = [ping_writer(&node, 1), ping_writer(&node, 3)];
+    let ins = [ping_reader(&node, 0), ping_reader(&node, 2)];
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .expect("waitset");
-    let guard = waitset.attach_notification(&listener).expect("attach");
-    let mut seen = Seen::default();
-    while !seen.done {
+    let guards: Vec<_> = ins
+        .iter()
+        .map(|(_, l)| waitset.attach_notification(l).expect("attach"))
+        .collect();
+    let mut seen = [Seen::default(), Seen::default()];
+    while !seen.iter().all(|s| s.done) {
         let r = waitset.wait_and_process_once_with_timeout(
             |id| {
-                if id.has_event_from(&guard) {
-                    let _ = listener.try_wait(|_| {});
-                    while let Ok(Some(s)) = sub.receive() {
-                        let now = wall_ns();
-                        let ping = *s.payload();
-                        drop(s);
-                        seen.add(&ping, now);
-                        if let Some((publisher, notifier)) = &out {
-                            let mut fwd = ping;
-                            fwd.sent_ns = wall_ns();
-                            publisher.send_copy(fwd).expect("send");
-                            notifier.notify().expect("notify");
+                for (i, g) in guards.iter().enumerate() {
+                    if id.has_event_from(g) {
+                        let (sub, listener) = &ins[i];
+                        let _ = listener.try_wait(|_| {});
+                        while let Ok(Some(s)) = sub.receive() {
+                            let ping = *s.payload();
+                            drop(s);
+                            let sent = send_ping(&outs[i], ping);
+                            seen[i].add(&ping, sent);
                         }
                     }
                 }
@@ -236,32 +297,77 @@ fn relay(hop: usize, prefix: &str) {
         );
         check(r, "relay");
     }
-    // A publisher that goes away takes its unread samples with it: stay until the watchers
+    // A publisher that goes away takes its unread samples with it: stay until the readers
     // have surely taken the last ping.
-    if out.is_some() {
-        std::thread::sleep(Duration::from_millis(500));
+    std::thread::sleep(Duration::from_millis(500));
+    let all: Vec<_> = seen.iter().map(Seen::json).collect();
+    println!("{}", serde_json::json!(all));
+}
+
+/// The drives' place: reads `ping/1` without being woken by it, on the drives' clock locked to
+/// the default shift after it (`driver_sim::clock::StepClock`), and sends `ping/2` at every
+/// step. Prints the age of each fresh ping at its step's send (ns) as JSON after the last one.
+fn drive(prefix: &str) {
+    let node = NodeBuilder::new()
+        .config(&ping_config(prefix))
+        .create::<ipc::Service>()
+        .expect("node");
+    let out = ping_writer(&node, 2);
+    let (sub, listener) = ping_reader(&node, 1);
+    bus::tight_timer_slack();
+    let dt = PERIOD.as_secs_f64();
+    let shift = scenario::DriveConfig::default().sync_shift_ms * 1e-3;
+    let mut clock = driver_sim::clock::StepClock::new(0.0, dt, shift);
+    let started = Instant::now();
+    let mut seen = Seen::default();
+    let mut step = 0u64;
+    let mut ping = Ping {
+        seq: 0,
+        sent_ns: 0,
+        pad: [0; PING_WORDS - 2],
+    };
+    while !seen.done {
+        let due = started + Duration::from_secs_f64(clock.next_step());
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            node.wait(wait).expect("drive sleep");
+            continue;
+        }
+        let now = started.elapsed().as_secs_f64();
+        let wall = wall_ns();
+        let _ = listener.try_wait(|_| {});
+        let mut fresh = None;
+        while let Ok(Some(s)) = sub.receive() {
+            let p = *s.payload();
+            if p.seq == LAST {
+                seen.done = true;
+            } else {
+                fresh = Some(p);
+            }
+        }
+        let age = fresh.map(|p| (wall as i64 - p.sent_ns as i64) as f64 * 1e-9);
+        for i in 0..clock.stepped(now, age) {
+            ping.seq = step;
+            let sent = send_ping(&out, ping);
+            if let Some(p) = fresh.filter(|_| i == 0) {
+                seen.lat.push(sent as i64 - p.sent_ns as i64);
+            }
+            step += 1;
+        }
     }
+    ping.seq = LAST;
+    send_ping(&out, ping);
+    std::thread::sleep(Duration::from_millis(500));
     println!("{}", serde_json::json!([seen.json()]));
 }
 
-/// A bare reader of every hop, as a monitor reads every stream: one WaitSet over the four
-/// listeners; prints each hop's latencies and gaps as JSON when the last ping has passed all.
+/// A bare reader of every stream, as a monitor reads every stream: one WaitSet over the four
+/// listeners; prints each stream's latencies and gaps as JSON when the last ping has passed all.
 fn watcher(prefix: &str) {
     let node = NodeBuilder::new()
         .config(&ping_config(prefix))
         .create::<ipc::Service>()
         .expect("node");
-    let ports: Vec<_> = (0..HOPS)
-        .map(|k| {
-            let (p, e) = ping_services(&node, k);
-            let sub = p
-                .subscriber_builder()
-                .buffer_size(bus::MAX_BUFFER)
-                .create()
-                .expect("subscriber");
-            (sub, e.listener_builder().create().expect("listener"))
-        })
-        .collect();
+    let ports: Vec<_> = (0..HOPS).map(|k| ping_reader(&node, k)).collect();
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .expect("waitset");
@@ -325,9 +431,14 @@ impl Seen {
     }
 }
 
-/// Per-hop latency of the bare ping: the relays' (one hop each) and every watcher's, pooled.
+/// One floor measurement, in µs.
 struct Floor {
-    relays: Vec<(Pct, u64)>,
+    /// The relay's hops `ping/0 → ping/1` (as target → command) and `ping/2 → ping/3` (as
+    /// state → estimate), with the gaps it saw.
+    relay: [(Pct, u64); 2],
+    /// A fresh `ping/1` to the `ping/2` of its step (as command → state).
+    drive: Pct,
+    /// Per stream, every reader's latency pooled (none without readers).
     watchers: Vec<(Pct, u64)>,
 }
 
@@ -351,19 +462,21 @@ fn ping_output(child: Child) -> Vec<(Vec<i64>, u64)> {
         .collect()
 }
 
-/// Pings through the relay chain at 1 kHz with `watchers` extra readers of every hop.
+/// Pings through the pipeline's shape at 1 kHz with `watchers` extra readers of every stream.
 fn floor(when: &str, watchers: usize) -> Floor {
-    let prefix = format!("pingbench_{}_{when}_{watchers}_", std::process::id());
+    let prefix = format!(
+        "pingbench_{}_{}_{watchers}_",
+        std::process::id(),
+        when.replace(' ', "_")
+    );
     let node = NodeBuilder::new()
         .config(&ping_config(&prefix))
         .create::<ipc::Service>()
         .expect("node");
-    let (p0, e0) = ping_services(&node, 0);
-    let publisher = p0.publisher_builder().create().expect("publisher");
-    let notifier = e0.notifier_builder().create().expect("notifier");
+    let origin = ping_writer(&node, 0);
     let services: Vec<_> = (0..HOPS).map(|k| ping_services(&node, k).0).collect();
     let exe = std::env::current_exe().expect("exe");
-    let spawn = |role: String| {
+    let spawn = |role: &str| {
         Command::new(&exe)
             .env("CABLEARM_PING_ROLE", role)
             .env("CABLEARM_PING_PREFIX", &prefix)
@@ -371,16 +484,18 @@ fn floor(when: &str, watchers: usize) -> Floor {
             .spawn()
             .expect("ping process")
     };
-    let relays: Vec<Child> = (1..=HOPS)
-        .map(|hop| spawn(format!("relay:{hop}")))
-        .collect();
-    let watching: Vec<Child> = (0..watchers).map(|_| spawn("watch".into())).collect();
-    // Every reader subscribed (each relay creates its publisher before its subscriber).
+    let relay = spawn("relay");
+    let drive = spawn("drive");
+    let watching: Vec<Child> = (0..watchers).map(|_| spawn("watch")).collect();
+    // Every reader subscribed: the relay reads ping/0 and ping/2, the drive ping/1, and the
+    // watchers all four.
     use iceoryx2::service::port_factory::PortFactory as _;
+    let readers = [1, 1, 1, 0].map(|r| r + watchers);
     let t0 = Instant::now();
     while services
         .iter()
-        .any(|s| s.dynamic_config().number_of_subscribers() < 1 + watchers)
+        .zip(readers)
+        .any(|(s, r)| s.dynamic_config().number_of_subscribers() < r)
     {
         assert!(
             t0.elapsed() < Duration::from_secs(30),
@@ -389,6 +504,8 @@ fn floor(when: &str, watchers: usize) -> Floor {
         std::thread::sleep(Duration::from_millis(5));
     }
     std::thread::sleep(Duration::from_millis(200));
+    // Timed as the planner's ticks.
+    bus::tight_timer_slack();
     let start = Instant::now();
     let mut ping = Ping {
         seq: 0,
@@ -399,20 +516,18 @@ fn floor(when: &str, watchers: usize) -> Floor {
     for seq in 0..=pings {
         let due = start + PERIOD * seq as u32;
         if let Some(wait) = due.checked_duration_since(Instant::now()) {
-            std::thread::sleep(wait);
+            node.wait(wait).expect("origin sleep");
         }
         ping.seq = if seq == pings { LAST } else { seq };
-        ping.sent_ns = wall_ns();
-        publisher.send_copy(ping).expect("send");
-        notifier.notify().expect("notify");
+        send_ping(&origin, ping);
     }
-    let relays: Vec<(Pct, u64)> = relays
-        .into_iter()
-        .map(|r| {
-            let (mut lat, gaps) = ping_output(r).remove(0);
-            (pct(&mut lat), gaps)
-        })
-        .collect();
+    let stats = |(mut lat, gaps): (Vec<i64>, u64)| (pct(&mut lat), gaps);
+    let mut relayed = ping_output(relay).into_iter().map(stats);
+    let relay = [
+        relayed.next().expect("hop A"),
+        relayed.next().expect("hop C"),
+    ];
+    let drive = stats(ping_output(drive).remove(0)).0;
     let mut pooled: Vec<(Vec<i64>, u64)> = (0..HOPS).map(|_| (Vec::new(), 0)).collect();
     for w in watching {
         for (k, (lat, gaps)) in ping_output(w).into_iter().enumerate() {
@@ -423,37 +538,41 @@ fn floor(when: &str, watchers: usize) -> Floor {
     let watchers_pct: Vec<(Pct, u64)> = pooled
         .into_iter()
         .filter(|(lat, _)| !lat.is_empty())
-        .map(|(mut lat, gaps)| (pct(&mut lat), gaps))
+        .map(stats)
         .collect();
     println!(
-        "\n## Floor ({when}): bare iceoryx2 ping, {} at 1 kHz through {HOPS} hops, \
-         {watchers} extra readers of every hop\n",
-        pings
+        "\n## Floor ({when}): bare iceoryx2 in the pipeline's shape, {pings} pings at 1 kHz, \
+         {watchers} extra readers of every stream\n"
     );
-    println!("| hop | reader | pings | gaps | p50 µs | p99 µs | max µs |");
-    println!("|---|---|---|---|---|---|---|");
-    for (k, (p, gaps)) in relays.iter().enumerate() {
+    println!("| hop | samples | gaps | p50 µs | p99 µs | max µs |");
+    println!("|---|---|---|---|---|---|");
+    let row = |name: &str, p: &Pct, gaps: u64| {
         println!(
-            "| {} | relay | {} | {gaps} | {:.1} | {:.1} | {:.1} |",
-            k + 1,
-            p.n,
-            p.p50,
-            p.p99,
-            p.max
-        );
-        if let Some((p, gaps)) = watchers_pct.get(k) {
-            println!(
-                "| {} | {watchers} watchers | {} | {gaps} | {:.1} | {:.1} | {:.1} |",
-                k + 1,
-                p.n,
-                p.p50,
-                p.p99,
-                p.max
-            );
-        }
+            "| {name} | {} | {gaps} | {:.1} | {:.1} | {:.1} |",
+            p.n, p.p50, p.p99, p.max
+        )
+    };
+    row(
+        "ping/0 → ping/1 (relay, as target → command)",
+        &relay[0].0,
+        relay[0].1,
+    );
+    row(
+        "ping/1 → ping/2 (drive step, as command → state)",
+        &drive,
+        0,
+    );
+    row(
+        "ping/2 → ping/3 (relay, as state → estimate)",
+        &relay[1].0,
+        relay[1].1,
+    );
+    for (k, (p, gaps)) in watchers_pct.iter().enumerate() {
+        row(&format!("ping/{k} → {watchers} readers"), p, *gaps);
     }
     Floor {
-        relays,
+        relay,
+        drive,
         watchers: watchers_pct,
     }
 }
@@ -468,8 +587,12 @@ struct Ours {
     /// Per-stream p50/p99 of every monitor (recorder included), data streams only.
     hop_p50: Vec<f64>,
     hop_p99: Vec<f64>,
-    /// The decoupler's hop: a target's publish to its cable command's.
+    /// The decoupler's hops: a target's publish to its cable command's, and a cable state's
+    /// to its joint estimate's.
     decoupler: Pct,
+    estimate: Pct,
+    /// A cable command's publish to that of the first cable state that answers it.
+    drive: Pct,
 }
 
 fn temp_dir(tag: &str) -> PathBuf {
@@ -479,7 +602,7 @@ fn temp_dir(tag: &str) -> PathBuf {
     d
 }
 
-fn realtime() -> Ours {
+fn realtime(round: usize) -> Ours {
     let dir = temp_dir("realtime");
     let record = dir.join("run.mcap");
     let run = format!("bench-{}", std::process::id());
@@ -532,7 +655,9 @@ fn realtime() -> Ours {
     let rec = Recording::read(&bytes);
     let _ = std::fs::remove_dir_all(&dir);
 
-    println!("\n## Real time: the whole mission at 1 kHz, recorded, 3 extra monitors\n");
+    println!(
+        "\n## Real time, round {round}: the whole mission at 1 kHz, recorded, {MONITORS} extra monitors\n"
+    );
     println!("| stream | reader | samples | gaps | p50 µs | p99 µs | max µs |");
     println!("|---|---|---|---|---|---|---|");
     let mut hop_p50 = Vec::new();
@@ -593,7 +718,7 @@ fn realtime() -> Ours {
             rec.decoupler_hop.clone(),
         ),
         (
-            "cable command → cable state (drives: waits for the next 1 ms step)",
+            "cable command → cable state (drives: the step at the sync shift)",
             rec.drive_hop.clone(),
         ),
         (
@@ -641,10 +766,14 @@ fn realtime() -> Ours {
         String::from_utf8_lossy(&out.stdout)
     );
     let mut hop = rec.decoupler_hop.clone();
+    let mut estimate = rec.estimate_hop.clone();
+    let mut drive = rec.drive_hop.clone();
     Ours {
+        drive: pct(&mut drive),
         hop_p50,
         hop_p99,
         decoupler: pct(&mut hop),
+        estimate: pct(&mut estimate),
     }
 }
 
@@ -723,52 +852,101 @@ impl Recording {
     }
 }
 
-fn ratio(ours: &Ours, floors: &[Vec<Floor>]) {
-    // floors[run][0]: the chain alone; floors[run][1]: with a reader per monitor.
-    let pooled = |i: usize, f: &dyn Fn(&Floor) -> Vec<f64>| {
-        median(floors.iter().flat_map(|run| f(&run[i])).collect())
-    };
-    let relay50 = |fl: &Floor| fl.relays.iter().map(|h| h.0.p50).collect::<Vec<_>>();
-    let relay99 = |fl: &Floor| fl.relays.iter().map(|h| h.0.p99).collect::<Vec<_>>();
-    let watch50 = |fl: &Floor| fl.watchers.iter().map(|h| h.0.p50).collect::<Vec<_>>();
-    let watch99 = |fl: &Floor| fl.watchers.iter().map(|h| h.0.p99).collect::<Vec<_>>();
-    let rows = [
+/// The ratio rows of one round: (name, ours, floor alone, floor with readers), µs.
+fn ratio_rows(ours: &Ours, around: &[&Vec<Floor>]) -> Vec<(&'static str, f64, f64, f64)> {
+    // around[..][0]: the shape alone; [..][1]: with a reader per monitor. The floors before
+    // and after the round pooled: their median.
+    let floor =
+        |i: usize, f: &dyn Fn(&Floor) -> f64| median(around.iter().map(|r| f(&r[i])).collect());
+    let watchers =
+        |fl: &Floor, q: fn(&Pct) -> f64| median(fl.watchers.iter().map(|w| q(&w.0)).collect());
+    let p50 = |p: &Pct| p.p50;
+    let p99 = |p: &Pct| p.p99;
+    vec![
         (
-            "pipeline hop p50 (target → command vs relay)",
+            "target → command p50 (vs relay ping/0 → ping/1)",
             ours.decoupler.p50,
-            pooled(0, &relay50),
-            pooled(1, &relay50),
+            floor(0, &|f| f.relay[0].0.p50),
+            floor(1, &|f| f.relay[0].0.p50),
         ),
         (
-            "pipeline hop p99",
+            "target → command p99",
             ours.decoupler.p99,
-            pooled(0, &relay99),
-            pooled(1, &relay99),
+            floor(0, &|f| f.relay[0].0.p99),
+            floor(1, &|f| f.relay[0].0.p99),
         ),
         (
-            "monitor hop p50 (publish → monitor vs watcher)",
+            "command → state p50 (the sync shift; vs drive ping/1 → ping/2)",
+            ours.drive.p50,
+            floor(0, &|f| f.drive.p50),
+            floor(1, &|f| f.drive.p50),
+        ),
+        (
+            "command → state p99",
+            ours.drive.p99,
+            floor(0, &|f| f.drive.p99),
+            floor(1, &|f| f.drive.p99),
+        ),
+        (
+            "state → estimate p50 (vs relay ping/2 → ping/3)",
+            ours.estimate.p50,
+            floor(0, &|f| f.relay[1].0.p50),
+            floor(1, &|f| f.relay[1].0.p50),
+        ),
+        (
+            "state → estimate p99",
+            ours.estimate.p99,
+            floor(0, &|f| f.relay[1].0.p99),
+            floor(1, &|f| f.relay[1].0.p99),
+        ),
+        (
+            "monitor hop p50 (publish → monitor vs reader)",
             median(ours.hop_p50.clone()),
-            pooled(0, &relay50),
-            pooled(1, &watch50),
+            f64::NAN,
+            floor(1, &|f| watchers(f, p50)),
         ),
         (
             "monitor hop p99",
             median(ours.hop_p99.clone()),
-            pooled(0, &relay99),
-            pooled(1, &watch99),
+            f64::NAN,
+            floor(1, &|f| watchers(f, p99)),
         ),
-    ];
-    println!("\n## Per-hop latency against the floor (floors before and after pooled)\n");
-    println!(
-        "| | ours µs | chain alone µs | ratio | chain + {} readers µs | ratio |",
-        MONITORS + 1
-    );
-    println!("|---|---|---|---|---|---|");
-    for (name, o, f0, f1) in rows {
+    ]
+}
+
+fn ratio(ours: &[Ours], floors: &[Vec<Floor>]) {
+    let rounds: Vec<_> = ours
+        .iter()
+        .enumerate()
+        .map(|(k, o)| ratio_rows(o, &[&floors[k], &floors[k + 1]]))
+        .collect();
+    let with = MONITORS + 1;
+    for (k, rows) in rounds.iter().enumerate() {
         println!(
-            "| {name} | {o:.1} | {f0:.1} | {:.2}× | {f1:.1} | {:.2}× |",
-            o / f0,
-            o / f1
+            "\n## Round {}: per-hop latency against the floors before and after it\n",
+            k + 1
+        );
+        println!("| | ours µs | shape alone µs | ratio | shape + {with} readers µs | ratio |");
+        println!("|---|---|---|---|---|---|");
+        for (name, o, f0, f1) in rows {
+            println!(
+                "| {name} | {o:.1} | {f0:.1} | {:.2}× | {f1:.1} | {:.2}× |",
+                o / f0,
+                o / f1
+            );
+        }
+    }
+    println!("\n## Ratios against the shape with {with} readers, every round and their median\n");
+    let heads: Vec<String> = (1..=rounds.len()).map(|k| format!("round {k}")).collect();
+    println!("| | {} | median |", heads.join(" | "));
+    println!("|---|{}---|", "---|".repeat(rounds.len()));
+    for (i, (name, ..)) in rounds[0].iter().enumerate() {
+        let each: Vec<f64> = rounds.iter().map(|r| r[i].1 / r[i].3).collect();
+        let cells: Vec<String> = each.iter().map(|x| format!("{x:.2}×")).collect();
+        println!(
+            "| {name} | {} | **{:.2}×** |",
+            cells.join(" | "),
+            median(each)
         );
     }
 }

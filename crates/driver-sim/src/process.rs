@@ -5,9 +5,9 @@
 //! `sync_shift_ms` after each command's publish ([`crate::clock`]). Lockstep: one step per command, as fast as commands
 //! come, so a run is deterministic.
 
+use crate::clock::StepClock;
 use crate::model::{DriveConfig, Drives};
 use bus::report::Reporter;
-use crate::clock::StepClock;
 use bus::{
     fault, Bus, CableCommand, CableState, Process, ProcessState, Sample, Stream, Time, Waiter,
 };
@@ -37,7 +37,9 @@ pub enum ProcessError {
     Config(#[from] crate::model::DriveConfigError),
     #[error(transparent)]
     Scenario(#[from] scenario::ScenarioError),
-    #[error("drives: sync_shift_ms = {shift_ms} must be below the control period ({period_ms} ms)")]
+    #[error(
+        "drives: sync_shift_ms = {shift_ms} must be below the control period ({period_ms} ms)"
+    )]
     Shift { shift_ms: f64, period_ms: f64 },
 }
 
