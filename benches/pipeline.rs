@@ -11,7 +11,8 @@
 //!   (`ping/1`); a drive process, as the drives, is not woken by it but steps on the same
 //!   phase-locked clock (`driver_sim::clock`) and sends `ping/2` at each step; the relay
 //!   forwards that too (`ping/3`). Once alone and once with four extra reader processes of
-//!   every stream, as the real-time run has four monitors. A relay's hop is its forward's
+//!   every stream, as the real-time run has four monitors; they are woken after the relay and
+//!   the drive, as the bus wakes observers after the control path. A relay's hop is its forward's
 //!   stamp minus the stamp of what it forwards (publish to publish, as the decoupler's hop is
 //!   taken from the recording); a reader's is its receive time minus the stamp.
 //! - `realtime`: `cablearm launch` with recording, the whole mission at 1 kHz, and three extra
@@ -186,11 +187,12 @@ type PingService =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, Ping, ()>;
 type EventService = iceoryx2::service::port_factory::event::PortFactory<ipc::Service>;
 
-/// The services of hop `k` (`ping/k`), configured as the bus configures its streams.
-fn ping_services(node: &Node<ipc::Service>, k: usize) -> (PingService, EventService) {
-    let name = ServiceName::new(&format!("ping/{k}")).expect("name");
+/// The services of stream `k` (`ping/k`), configured as the bus configures its streams: the
+/// publish-subscribe service, and the events of its control-path readers and of its observers.
+fn ping_services(node: &Node<ipc::Service>, k: usize) -> (PingService, EventService, EventService) {
+    let name = format!("ping/{k}");
     let pubsub = node
-        .service_builder(&name)
+        .service_builder(&ServiceName::new(&name).expect("name"))
         .publish_subscribe::<Ping>()
         .history_size(bus::HISTORY)
         .subscriber_max_buffer_size(bus::MAX_BUFFER)
@@ -200,60 +202,60 @@ fn ping_services(node: &Node<ipc::Service>, k: usize) -> (PingService, EventServ
         .enable_safe_overflow(true)
         .open_or_create()
         .expect("ping service");
-    let event = node
-        .service_builder(&name)
-        .event()
-        .max_listeners(bus::MAX_SUBSCRIBERS)
-        .max_notifiers(bus::MAX_PUBLISHERS)
-        .max_nodes(bus::MAX_NODES)
-        .open_or_create()
-        .expect("ping event");
-    (pubsub, event)
+    let event = |name: &str| {
+        node.service_builder(&ServiceName::new(name).expect("name"))
+            .event()
+            .max_listeners(bus::MAX_SUBSCRIBERS)
+            .max_notifiers(bus::MAX_PUBLISHERS)
+            .max_nodes(bus::MAX_NODES)
+            .open_or_create()
+            .expect("ping event")
+    };
+    let control = event(&name);
+    let observers = event(&format!("{name}/observers"));
+    (pubsub, control, observers)
 }
 
-/// A subscriber of `ping/k` with the bus's reader buffer, and its listener.
-fn ping_reader(
-    node: &Node<ipc::Service>,
-    k: usize,
-) -> (
+type PingReader = (
     iceoryx2::port::subscriber::Subscriber<ipc::Service, Ping, ()>,
     iceoryx2::port::listener::Listener<ipc::Service>,
-) {
-    let (p, e) = ping_services(node, k);
+);
+
+/// A subscriber of `ping/k` with the bus's reader buffer, and its listener: in the control
+/// path's group, or the observers'.
+fn ping_reader(node: &Node<ipc::Service>, k: usize, observer: bool) -> PingReader {
+    let (p, control, observers) = ping_services(node, k);
     let sub = p
         .subscriber_builder()
         .buffer_size(bus::MAX_BUFFER)
         .create()
         .expect("subscriber");
-    (sub, e.listener_builder().create().expect("listener"))
+    let event = if observer { observers } else { control };
+    (sub, event.listener_builder().create().expect("listener"))
 }
 
-/// A publisher of `ping/k` and its notifier.
-fn ping_writer(
-    node: &Node<ipc::Service>,
-    k: usize,
-) -> (
-    iceoryx2::port::publisher::Publisher<ipc::Service, Ping, ()>,
-    iceoryx2::port::notifier::Notifier<ipc::Service>,
-) {
-    let (p, e) = ping_services(node, k);
-    (
-        p.publisher_builder().create().expect("publisher"),
-        e.notifier_builder().create().expect("notifier"),
-    )
+/// A publisher of `ping/k` and its two notifiers, control path first, as the bus publishes.
+struct PingWriter {
+    publisher: iceoryx2::port::publisher::Publisher<ipc::Service, Ping, ()>,
+    control: iceoryx2::port::notifier::Notifier<ipc::Service>,
+    observers: iceoryx2::port::notifier::Notifier<ipc::Service>,
+}
+
+fn ping_writer(node: &Node<ipc::Service>, k: usize) -> PingWriter {
+    let (p, control, observers) = ping_services(node, k);
+    PingWriter {
+        publisher: p.publisher_builder().create().expect("publisher"),
+        control: control.notifier_builder().create().expect("notifier"),
+        observers: observers.notifier_builder().create().expect("notifier"),
+    }
 }
 
 /// Stamps `ping` now, sends it and wakes the stream's readers; returns the stamp.
-fn send_ping(
-    out: &(
-        iceoryx2::port::publisher::Publisher<ipc::Service, Ping, ()>,
-        iceoryx2::port::notifier::Notifier<ipc::Service>,
-    ),
-    mut ping: Ping,
-) -> u64 {
+fn send_ping(out: &PingWriter, mut ping: Ping) -> u64 {
     ping.sent_ns = wall_ns();
-    out.0.send_copy(ping).expect("send");
-    out.1.notify().expect("notify");
+    out.publisher.send_copy(ping).expect("send");
+    out.control.notify().expect("notify");
+    out.observers.notify().expect("notify");
     ping.sent_ns
 }
 
@@ -267,7 +269,7 @@ fn relay(prefix: &str) {
         .expect("node");
     // Publishers first, as the decoupler opens them before it subscribes.
     let outs = [ping_writer(&node, 1), ping_writer(&node, 3)];
-    let ins = [ping_reader(&node, 0), ping_reader(&node, 2)];
+    let ins = [ping_reader(&node, 0, false), ping_reader(&node, 2, false)];
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .expect("waitset");
@@ -313,7 +315,7 @@ fn drive(prefix: &str) {
         .create::<ipc::Service>()
         .expect("node");
     let out = ping_writer(&node, 2);
-    let (sub, listener) = ping_reader(&node, 1);
+    let (sub, listener) = ping_reader(&node, 1, false);
     bus::tight_timer_slack();
     let dt = PERIOD.as_secs_f64();
     let shift = scenario::DriveConfig::default().sync_shift_ms * 1e-3;
@@ -367,7 +369,7 @@ fn watcher(prefix: &str) {
         .config(&ping_config(prefix))
         .create::<ipc::Service>()
         .expect("node");
-    let ports: Vec<_> = (0..HOPS).map(|k| ping_reader(&node, k)).collect();
+    let ports: Vec<_> = (0..HOPS).map(|k| ping_reader(&node, k, true)).collect();
     let waitset = WaitSetBuilder::new()
         .create::<ipc::Service>()
         .expect("waitset");
@@ -929,11 +931,12 @@ fn ratio(ours: &[Ours], floors: &[Vec<Floor>]) {
         println!("| | ours µs | shape alone µs | ratio | shape + {with} readers µs | ratio |");
         println!("|---|---|---|---|---|---|");
         for (name, o, f0, f1) in rows {
-            println!(
-                "| {name} | {o:.1} | {f0:.1} | {:.2}× | {f1:.1} | {:.2}× |",
-                o / f0,
-                o / f1
-            );
+            let alone = if f0.is_nan() {
+                "– | –".to_string()
+            } else {
+                format!("{f0:.1} | {:.2}×", o / f0)
+            };
+            println!("| {name} | {o:.1} | {alone} | {f1:.1} | {:.2}× |", o / f1);
         }
     }
     println!("\n## Ratios against the shape with {with} readers, every round and their median\n");

@@ -116,7 +116,7 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     let stop = StopSignal::register()?;
     // Open the bus and listen for the recorder's announcement before anything starts.
     let bus = Bus::open(&id, "launcher")?;
-    let statuses = bus.subscriber_with_buffer::<bus::Status>(Stream::Status, bus::MAX_BUFFER)?;
+    let statuses = bus.observer_with_buffer::<bus::Status>(Stream::Status, bus::MAX_BUFFER)?;
     let mut sup = Supervisor::start(&[spec("driver-sim", &common), spec("decoupler", &common)])?;
     wait_until_ready(&bus, &mut sup, &stop, &statuses, &CONTROL_READERS, false)?;
     sup.spawn(&spec("monitor", &monitor_args))?;
@@ -145,7 +145,7 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
         )
         .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
     );
-    let estimates = bus.subscriber_with_buffer::<JointEstimate>(Stream::JointEstimate, 1)?;
+    let estimates = bus.observer_with_buffer::<JointEstimate>(Stream::JointEstimate, 1)?;
     let started = Instant::now();
     let ending = loop {
         match sup.watch(&stop, Some(Duration::from_millis(100))) {

@@ -269,6 +269,13 @@ impl Bus {
     /// other non-fatal signals too: SIGQUIT, SIGTSTP, SIGUSR1, SIGABRT, SIGCONT, … are then only
     /// recorded, not acted on.)
     pub fn open(run_id: &str, node_name: &str) -> Result<Bus, BusError> {
+        // iceoryx2 prints its own warnings to stderr, over a terminal view too, and warns of
+        // passing states (a reader that meets a writer still setting up retries by itself):
+        // errors only, unless `IOX2_LOG_LEVEL` asks for more.
+        static LOG_LEVEL: std::sync::Once = std::sync::Once::new();
+        LOG_LEVEL.call_once(|| {
+            iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error)
+        });
         if run_id.is_empty() {
             return Err(BusError::InvalidName {
                 what: "run id",
@@ -368,10 +375,16 @@ impl Bus {
             .notifier_builder()
             .create()
             .map_err(|e| port_err("notifier", stream, e))?;
+        let observer_notifier = self
+            .event_service(stream, Readers::Observers)?
+            .notifier_builder()
+            .create()
+            .map_err(|e| port_err("notifier", stream, e))?;
         Ok(Publisher {
             service: pubsub,
             port,
             notifier,
+            observer_notifier,
             stream,
             next_seq: 0,
         })
@@ -382,15 +395,40 @@ impl Bus {
         self.subscriber_with_buffer(stream, DEFAULT_BUFFER)
     }
 
-    /// A subscriber of `T` on `stream` with a buffer of `buffer` samples (1..=[`MAX_BUFFER`]).
-    /// When the buffer is full the oldest unread sample is overwritten (counted by
+    /// A subscriber of `T` on `stream` with a buffer of `buffer` samples (1..=[`MAX_BUFFER`]),
+    /// for the control path: a publish wakes these readers before any observer. When the
+    /// buffer is full the oldest unread sample is overwritten (counted by
     /// [`Subscriber::gaps`]); the publisher never blocks.
     pub fn subscriber_with_buffer<T: Sample>(
         &self,
         stream: Stream,
         buffer: usize,
     ) -> Result<Subscriber<T>, BusError> {
-        let (pubsub, event) = self.services::<T>(stream)?;
+        self.reader(stream, buffer, Readers::Control)
+    }
+
+    /// Like [`Bus::subscriber_with_buffer`], for a reader that only watches (monitors, the
+    /// recorder, the launcher's progress): a publish wakes it after every control-path reader,
+    /// whenever either subscribed, so attaching one never delays the control path's wake-up.
+    pub fn observer_with_buffer<T: Sample>(
+        &self,
+        stream: Stream,
+        buffer: usize,
+    ) -> Result<Subscriber<T>, BusError> {
+        self.reader(stream, buffer, Readers::Observers)
+    }
+
+    fn reader<T: Sample>(
+        &self,
+        stream: Stream,
+        buffer: usize,
+        readers: Readers,
+    ) -> Result<Subscriber<T>, BusError> {
+        let (pubsub, control) = self.services::<T>(stream)?;
+        let event = match readers {
+            Readers::Control => control,
+            Readers::Observers => self.event_service(stream, readers)?,
+        };
         let port = pubsub
             .subscriber_builder()
             .buffer_size(buffer.clamp(1, MAX_BUFFER))
@@ -450,15 +488,21 @@ impl Bus {
                 stream,
                 reason: e.to_string(),
             })?;
-        Ok((pubsub, self.event_service(stream)?))
+        Ok((pubsub, self.event_service(stream, Readers::Control)?))
     }
 
-    /// The event service (notifiers and listeners) of `stream`.
+    /// The event service (notifiers and listeners) of `stream`'s control-path readers, or of
+    /// its observers.
     fn event_service(
         &self,
         stream: Stream,
+        readers: Readers,
     ) -> Result<iceoryx2::service::port_factory::event::PortFactory<ipc::Service>, BusError> {
-        let name = ServiceName::new(stream.topic()).map_err(|e| BusError::Service {
+        let name = match readers {
+            Readers::Control => stream.topic().to_string(),
+            Readers::Observers => format!("{}/observers", stream.topic()),
+        };
+        let name = ServiceName::new(&name).map_err(|e| BusError::Service {
             stream,
             reason: e.to_string(),
         })?;
@@ -475,18 +519,22 @@ impl Bus {
             })
     }
 
-    /// The node names of `stream`'s readers in the order a publish wakes them: the order in
-    /// which they subscribed (a slot freed by a reader that left is taken by the next one).
-    /// `?` stands for a node whose details cannot be read.
+    /// The node names of `stream`'s readers in the order a publish wakes them: the control
+    /// path's, then the observers', each group in the order it subscribed (a slot freed by a
+    /// reader that left is taken by the next one). `?` stands for a node whose details cannot
+    /// be read.
     pub fn wake_order(&self, stream: Stream) -> Result<Vec<String>, BusError> {
         use iceoryx2::node::{NodeState, NodeView};
         use iceoryx2::service::port_factory::PortFactory as _;
-        let event = self.event_service(stream)?;
         let mut ids = Vec::new();
-        event.dynamic_config().list_listeners(|l| {
-            ids.push(l.node_id);
-            CallbackProgression::Continue
-        });
+        for readers in [Readers::Control, Readers::Observers] {
+            self.event_service(stream, readers)?
+                .dynamic_config()
+                .list_listeners(|l| {
+                    ids.push(l.node_id);
+                    CallbackProgression::Continue
+                });
+        }
         let mut names = std::collections::HashMap::new();
         let listed = Node::<ipc::Service>::list(self.node.config(), |state| {
             if let NodeState::Alive(view) = &state {
@@ -533,8 +581,16 @@ pub struct Publisher<T: Sample> {
     service: iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>,
     port: iceoryx2::port::publisher::Publisher<ipc::Service, T, ()>,
     notifier: Notifier<ipc::Service>,
+    observer_notifier: Notifier<ipc::Service>,
     stream: Stream,
     next_seq: u64,
+}
+
+/// Which of a stream's two wake-up groups a reader is in.
+#[derive(Debug, Clone, Copy)]
+enum Readers {
+    Control,
+    Observers,
 }
 
 impl<T: Sample> core::fmt::Debug for Publisher<T> {
@@ -564,6 +620,9 @@ impl<T: Sample> Publisher<T> {
         sample.send().map_err(|e| io_err("send", stream, e))?;
         self.next_seq += 1;
         self.notifier
+            .notify()
+            .map_err(|e| io_err("notify", stream, e))?;
+        self.observer_notifier
             .notify()
             .map_err(|e| io_err("notify", stream, e))?;
         Ok(seq)

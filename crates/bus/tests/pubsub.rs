@@ -297,3 +297,34 @@ fn ports_outlive_their_bus() {
     publisher.publish(|s| s.detail = 9).unwrap();
     assert_eq!(sub.try_recv().map(|s| s.detail), Some(9));
 }
+
+#[test]
+fn an_observer_is_woken_after_the_control_path_even_when_it_subscribed_first() {
+    let run = run_id("observers-last");
+    let early = Bus::open(&run, "early-monitor").unwrap();
+    let _early = early
+        .observer_with_buffer::<JointTarget>(Stream::JointTarget, 4)
+        .unwrap();
+    let control = Bus::open(&run, "decoupler").unwrap();
+    let reader = control
+        .subscriber_with_buffer::<JointTarget>(Stream::JointTarget, 4)
+        .unwrap();
+    let late = Bus::open(&run, "late-monitor").unwrap();
+    let watcher = late
+        .observer_with_buffer::<JointTarget>(Stream::JointTarget, 4)
+        .unwrap();
+    assert_eq!(
+        early.wake_order(Stream::JointTarget).unwrap(),
+        ["decoupler", "early-monitor", "late-monitor"]
+    );
+    // Both groups are woken by a publish, and both read the same sample.
+    let mut publisher = early.publisher::<JointTarget>(Stream::JointTarget).unwrap();
+    publisher.publish(|t| t.stamp_ns = 7).unwrap();
+    for sub in [&reader, &watcher] {
+        assert_eq!(
+            wait_any(&[sub], PATIENCE).unwrap(),
+            WaitOutcome::Woke(vec![Wake::Data(0)])
+        );
+        assert_eq!(sub.try_recv().map(|t| t.stamp_ns), Some(7));
+    }
+}

@@ -292,11 +292,11 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
     };
     let bus = bus::Bus::open(&run_id, &opts.node_name)?;
     let subs = Subscribers {
-        joint_target: bus.subscriber_with_buffer(Stream::JointTarget, MAX_BUFFER)?,
-        cable_command: bus.subscriber_with_buffer(Stream::CableCommand, MAX_BUFFER)?,
-        cable_state: bus.subscriber_with_buffer(Stream::CableState, MAX_BUFFER)?,
-        joint_estimate: bus.subscriber_with_buffer(Stream::JointEstimate, MAX_BUFFER)?,
-        status: bus.subscriber_with_buffer(Stream::Status, MAX_BUFFER)?,
+        joint_target: bus.observer_with_buffer(Stream::JointTarget, MAX_BUFFER)?,
+        cable_command: bus.observer_with_buffer(Stream::CableCommand, MAX_BUFFER)?,
+        cable_state: bus.observer_with_buffer(Stream::CableState, MAX_BUFFER)?,
+        joint_estimate: bus.observer_with_buffer(Stream::JointEstimate, MAX_BUFFER)?,
+        status: bus.observer_with_buffer(Stream::Status, MAX_BUFFER)?,
     };
     let mut status = match opts.ack || opts.announce {
         true => Some(bus.publisher::<Status>(Stream::Status)?),
