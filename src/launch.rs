@@ -113,9 +113,11 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     // The recorder announces that it has subscribed to every stream; in lockstep it also
     // acknowledges each estimate, which the planner waits for.
     monitor_args.push(if args.lockstep { "--ack" } else { "--announce" }.into());
-    let stop = StopSignal::register()?;
     // Open the bus and listen for the recorder's announcement before anything starts.
     let bus = Bus::open(&id, "launcher")?;
+    // After the bus: opening it installs iceoryx2's own SIGINT/SIGTERM handlers, which would
+    // replace ours; registered after them, ours runs first and then hands the signal on.
+    let stop = StopSignal::register()?;
     let statuses = bus.observer_with_buffer::<bus::Status>(Stream::Status, bus::MAX_BUFFER)?;
     let mut sup = Supervisor::start(&[spec("driver-sim", &common), spec("decoupler", &common)])?;
     wait_until_ready(&bus, &mut sup, &stop, &statuses, &CONTROL_READERS, false)?;

@@ -240,6 +240,53 @@ fn a_killed_process_is_named_and_nothing_is_left_behind() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// SIGTERM to the launcher alone (as a service manager sends it, not Ctrl-C to the whole group):
+/// it stops the set in order, says so, leaves no process behind and a complete recording.
+#[test]
+fn a_launcher_asked_to_stop_stops_the_set_in_order() {
+    let dir = temp_dir("sigterm-launcher");
+    let record = dir.join("run.mcap");
+    let launch = std::process::Command::new(env!("CARGO_BIN_EXE_cablearm"))
+        .args(["launch", "--record", record.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = launch.id();
+    let mut all = Vec::new();
+    for _ in 0..3000 {
+        all = ["planner", "decoupler", "driver-sim", "monitor"]
+            .iter()
+            .flat_map(|n| children_named(pid, n))
+            .collect();
+        if all.len() == 4 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert_eq!(all.len(), 4, "the set did not start");
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(pid as i32),
+        nix::sys::signal::Signal::SIGTERM,
+    )
+    .unwrap();
+    // Ignored, the signal would leave the 80 s mission to run to its end, without this line.
+    let out = launch.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("stopped by signal"), "{stderr}");
+    for p in &all {
+        assert!(
+            !std::path::Path::new(&format!("/proc/{p}")).exists(),
+            "process {p} is still there"
+        );
+    }
+    // Closed in order: the whole file reads, summary and all.
+    let bytes = std::fs::read(&record).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap();
+    assert!(summary.is_some_and(|s| s.stats.is_some()), "no summary");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// Extra monitors attach to a running set: one sees live data and detaches, one is frozen with
 /// SIGSTOP; neither disturbs the run, which records every sample of the whole mission with no gap.
 #[test]
