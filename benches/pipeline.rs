@@ -5,7 +5,7 @@
 //! Markdown tables for BENCHMARKS.md:
 //!
 //! - `floor`: bare iceoryx2 in the pipeline's own shape, with the bus's service settings
-//!   (publish-subscribe plus a paired event, history 1, safe overflow, 32-sample reader
+//!   (publish-subscribe plus a paired event, history 1, safe overflow, 128-sample reader
 //!   buffers) and its waits: this process sends a ping at the control rate as the planner
 //!   sends targets (`ping/0`); a relay process, as the decoupler, forwards it at once
 //!   (`ping/1`); a drive process, as the drives, is not woken by it but steps on the same

@@ -34,8 +34,9 @@ pub const MAX_SUBSCRIBERS: usize = 16;
 pub const MAX_PUBLISHERS: usize = 16;
 /// Nodes (processes, or buses in one process) that may open a stream at once.
 pub const MAX_NODES: usize = 32;
-/// Largest subscriber buffer a stream offers (samples); a recorder asks for this.
-pub const MAX_BUFFER: usize = 32;
+/// Largest subscriber buffer a stream offers (samples): at 1 kHz, 128 ms of a stalled reader
+/// or of a late writer catching up. The control path and the monitors ask for this.
+pub const MAX_BUFFER: usize = 128;
 /// Buffer of a [`Bus::subscriber`] (samples); when full the oldest sample is overwritten.
 pub const DEFAULT_BUFFER: usize = 4;
 

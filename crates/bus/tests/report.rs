@@ -15,7 +15,7 @@ fn heartbeats_follow_mission_time() {
     r.state(ProcessState::Running, 0).unwrap();
     let mut got: Vec<Status> = Vec::new();
     let mut beats = 0;
-    // One second of mission time at 1 kHz; drained as it goes (the buffer holds 32).
+    // One second of mission time at 1 kHz; drained as it goes (the buffer holds `MAX_BUFFER`).
     for k in 0..=1000u64 {
         if r.beat_due(k * 1_000_000).unwrap() {
             beats += 1;
