@@ -154,6 +154,31 @@ fn children_named(parent: u32, what: &str) -> Vec<u32> {
         .collect()
 }
 
+/// A real-time `cablearm launch` recording to `record` (stderr piped), once all four of its
+/// children run (waited for, bounded only against hanging); with their pids.
+fn launch_running(record: &Path) -> (std::process::Child, Vec<u32>) {
+    let launch = std::process::Command::new(env!("CARGO_BIN_EXE_cablearm"))
+        .args(["launch", "--record", record.to_str().unwrap()])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let pid = launch.id();
+    let mut all = Vec::new();
+    for _ in 0..3000 {
+        all = ["planner", "decoupler", "driver-sim", "monitor"]
+            .iter()
+            .flat_map(|n| children_named(pid, n))
+            .collect();
+        if all.len() == 4 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    assert_eq!(all.len(), 4, "the set did not start");
+    (launch, all)
+}
+
 /// How many messages of a recording read back, reading linearly up to any damage (a recorder
 /// killed mid-chunk leaves its last chunk open).
 fn readable(bytes: &[u8]) -> usize {
@@ -176,26 +201,8 @@ fn a_killed_process_is_named_and_nothing_is_left_behind() {
     for victim in ["planner", "decoupler", "driver-sim", "monitor"] {
         let dir = temp_dir(&format!("kill-{victim}"));
         let record = dir.join("run.mcap");
-        let launch = std::process::Command::new(env!("CARGO_BIN_EXE_cablearm"))
-            .args(["launch", "--record", record.to_str().unwrap()])
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
+        let (launch, all) = launch_running(&record);
         let pid = launch.id();
-        // Wait (bounded only against hanging) until the whole set runs.
-        let mut all = Vec::new();
-        for _ in 0..3000 {
-            all = ["planner", "decoupler", "driver-sim", "monitor"]
-                .iter()
-                .flat_map(|n| children_named(pid, n))
-                .collect();
-            if all.len() == 4 {
-                break;
-            }
-            std::thread::sleep(std::time::Duration::from_millis(10));
-        }
-        assert_eq!(all.len(), 4, "the set did not start");
         // And until the recorder has flushed messages to the file (it does once a second).
         let mut before = 0;
         for _ in 0..3000 {
@@ -246,25 +253,8 @@ fn a_killed_process_is_named_and_nothing_is_left_behind() {
 fn a_launcher_asked_to_stop_stops_the_set_in_order() {
     let dir = temp_dir("sigterm-launcher");
     let record = dir.join("run.mcap");
-    let launch = std::process::Command::new(env!("CARGO_BIN_EXE_cablearm"))
-        .args(["launch", "--record", record.to_str().unwrap()])
-        .stdout(std::process::Stdio::null())
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
+    let (launch, all) = launch_running(&record);
     let pid = launch.id();
-    let mut all = Vec::new();
-    for _ in 0..3000 {
-        all = ["planner", "decoupler", "driver-sim", "monitor"]
-            .iter()
-            .flat_map(|n| children_named(pid, n))
-            .collect();
-        if all.len() == 4 {
-            break;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(10));
-    }
-    assert_eq!(all.len(), 4, "the set did not start");
     nix::sys::signal::kill(
         nix::unistd::Pid::from_raw(pid as i32),
         nix::sys::signal::Signal::SIGTERM,
