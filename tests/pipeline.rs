@@ -464,3 +464,40 @@ fn a_launch_wakes_the_control_path_before_the_recorder() {
     assert!(launch.wait().unwrap().success());
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// A drive sync shift the control period cannot hold is refused before anything starts, naming
+/// the key; a negative one by the scenario's own check. Lockstep has no shift to refuse.
+#[test]
+fn a_sync_shift_beyond_the_period_is_refused() {
+    let dir = temp_dir("bad-shift");
+    for (name, text, args, needles) in [
+        (
+            "long.toml",
+            "[drives]\nsync_shift_ms = 1.5\n",
+            &[][..],
+            &["sync_shift_ms", "control period"][..],
+        ),
+        (
+            "fast.toml",
+            "[drives]\nsync_shift_ms = 0.4\n",
+            &["--rate", "4000"][..],
+            &["sync_shift_ms", "0.25 ms"][..],
+        ),
+        (
+            "negative.toml",
+            "[drives]\nsync_shift_ms = -0.1\n",
+            &[][..],
+            &["sync_shift_ms"][..],
+        ),
+    ] {
+        let file = dir.join(name);
+        std::fs::write(&file, text).unwrap();
+        let record = dir.join("never.mcap");
+        let mut all = vec!["launch", "--scenario", file.to_str().unwrap()];
+        all.extend(["--record", record.to_str().unwrap()]);
+        all.extend(args);
+        common::refused(&all, needles);
+        assert!(!record.exists(), "{name}: a recording was started");
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
