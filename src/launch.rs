@@ -123,6 +123,9 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     wait_until_ready(&bus, &mut sup, &stop, &statuses, &CONTROL_READERS, false)?;
     sup.spawn(&spec("monitor", &monitor_args))?;
     wait_until_ready(&bus, &mut sup, &stop, &statuses, &RUN_READERS, true)?;
+    // Unread from here on, it would still cost every status writer a notification and an
+    // overflow per sample.
+    drop(statuses);
     let mut planner_args = common.clone();
     if args.lockstep {
         planner_args.push("--recorder-ack".into());
