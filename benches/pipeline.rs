@@ -854,66 +854,64 @@ impl Recording {
     }
 }
 
+/// Picks a quantile of a [`Pct`] (µs).
+type Quantile = fn(&Pct) -> f64;
+/// Picks the floor's hop that matches one of ours.
+type FloorHop = fn(&Floor) -> Pct;
+
 /// The ratio rows of one round: (name, ours, floor alone, floor with readers), µs.
-fn ratio_rows(ours: &Ours, around: &[&Vec<Floor>]) -> Vec<(&'static str, f64, f64, f64)> {
+fn ratio_rows(ours: &Ours, around: &[&Vec<Floor>]) -> Vec<(String, f64, f64, f64)> {
     // around[..][0]: the shape alone; [..][1]: with a reader per monitor. The floors before
     // and after the round pooled: their median.
     let floor =
         |i: usize, f: &dyn Fn(&Floor) -> f64| median(around.iter().map(|r| f(&r[i])).collect());
-    let watchers =
-        |fl: &Floor, q: fn(&Pct) -> f64| median(fl.watchers.iter().map(|w| q(&w.0)).collect());
-    let p50 = |p: &Pct| p.p50;
-    let p99 = |p: &Pct| p.p99;
-    vec![
+    let quantiles: [(&str, Quantile); 2] = [("p50", |p| p.p50), ("p99", |p| p.p99)];
+    // A hop's p50 and p99 rows, the p50 one saying what it is compared with.
+    let name = |hop: &str, q: &str, against: &str| match q {
+        "p50" => format!("{hop} p50 ({against})"),
+        _ => format!("{hop} {q}"),
+    };
+    let mut rows = Vec::new();
+    let hops: [(&str, &str, &Pct, FloorHop); 3] = [
         (
-            "target → command p50 (vs relay ping/0 → ping/1)",
-            ours.decoupler.p50,
-            floor(0, &|f| f.relay[0].0.p50),
-            floor(1, &|f| f.relay[0].0.p50),
+            "target → command",
+            "vs relay ping/0 → ping/1",
+            &ours.decoupler,
+            |f| f.relay[0].0,
         ),
         (
-            "target → command p99",
-            ours.decoupler.p99,
-            floor(0, &|f| f.relay[0].0.p99),
-            floor(1, &|f| f.relay[0].0.p99),
+            "command → state",
+            "the sync shift; vs drive ping/1 → ping/2",
+            &ours.drive,
+            |f| f.drive,
         ),
         (
-            "command → state p50 (the sync shift; vs drive ping/1 → ping/2)",
-            ours.drive.p50,
-            floor(0, &|f| f.drive.p50),
-            floor(1, &|f| f.drive.p50),
+            "state → estimate",
+            "vs relay ping/2 → ping/3",
+            &ours.estimate,
+            |f| f.relay[1].0,
         ),
-        (
-            "command → state p99",
-            ours.drive.p99,
-            floor(0, &|f| f.drive.p99),
-            floor(1, &|f| f.drive.p99),
-        ),
-        (
-            "state → estimate p50 (vs relay ping/2 → ping/3)",
-            ours.estimate.p50,
-            floor(0, &|f| f.relay[1].0.p50),
-            floor(1, &|f| f.relay[1].0.p50),
-        ),
-        (
-            "state → estimate p99",
-            ours.estimate.p99,
-            floor(0, &|f| f.relay[1].0.p99),
-            floor(1, &|f| f.relay[1].0.p99),
-        ),
-        (
-            "monitor hop p50 (publish → monitor vs reader)",
-            median(ours.hop_p50.clone()),
+    ];
+    for (hop, against, mine, of) in hops {
+        for (q, at) in quantiles {
+            rows.push((
+                name(hop, q, against),
+                at(mine),
+                floor(0, &|f| at(&of(f))),
+                floor(1, &|f| at(&of(f))),
+            ));
+        }
+    }
+    for ((q, at), mine) in quantiles.into_iter().zip([&ours.hop_p50, &ours.hop_p99]) {
+        let watchers = |f: &Floor| median(f.watchers.iter().map(|w| at(&w.0)).collect());
+        rows.push((
+            name("monitor hop", q, "publish → monitor vs reader"),
+            median(mine.clone()),
             f64::NAN,
-            floor(1, &|f| watchers(f, p50)),
-        ),
-        (
-            "monitor hop p99",
-            median(ours.hop_p99.clone()),
-            f64::NAN,
-            floor(1, &|f| watchers(f, p99)),
-        ),
-    ]
+            floor(1, &watchers),
+        ));
+    }
+    rows
 }
 
 fn ratio(ours: &[Ours], floors: &[Vec<Floor>]) {

@@ -2,8 +2,10 @@
 //! steps on its own clock and takes the freshest command at each step, and once the commands
 //! stop its watchdog holds the cables where they are and says so on `/arm/status`.
 
+mod common;
+
 use bus::{cable_fault, fault, Bus, CableCommand, CableState, Listens, Process, Status, Stream};
-use launcher::{ChildSpec, StopSignal, Supervisor};
+use launcher::{ChildSpec, Supervisor};
 use std::time::Duration;
 
 #[test]
@@ -24,14 +26,7 @@ fn the_drives_take_each_command_on_their_clock_and_hold_when_commands_stop() {
     let statuses = bus
         .subscriber_with_buffer::<Status>(Stream::Status, bus::MAX_BUFFER)
         .unwrap();
-    // Wait (bounded only against hanging) for the drives to read commands.
-    for _ in 0..3000 {
-        if commands.subscribers() >= 1 {
-            break;
-        }
-        let _ = sup.watch(&StopSignal::manual(), Some(Duration::from_millis(10)));
-    }
-    assert!(commands.subscribers() >= 1, "the drives never subscribed");
+    common::until_read(&commands, &mut sup, "drives");
 
     // 200 commands about a millisecond apart, cable 1 to 2 mm, cable 30 to -1 mm.
     let mut last_seq = 0;

@@ -2,8 +2,10 @@
 //! follow) never reach `/arm/cable_command`: the real decoupler process holds the last good
 //! command and reports each on `/arm/status`.
 
+mod common;
+
 use bus::{fault, Bus, CableCommand, JointTarget, Listens, Process, Status, Stream};
-use launcher::{ChildSpec, StopSignal, Supervisor};
+use launcher::{ChildSpec, Supervisor};
 use std::time::Duration;
 
 fn child(name: &str, run: &str) -> ChildSpec {
@@ -28,14 +30,7 @@ fn bad_targets_never_reach_the_drives() {
     let statuses = bus
         .subscriber_with_buffer::<Status>(Stream::Status, bus::MAX_BUFFER)
         .unwrap();
-    // Wait (bounded only against hanging) for the decoupler to read targets.
-    for _ in 0..3000 {
-        if targets.subscribers() >= 1 {
-            break;
-        }
-        let _ = sup.watch(&StopSignal::manual(), Some(Duration::from_millis(10)));
-    }
-    assert!(targets.subscribers() >= 1, "the decoupler never subscribed");
+    common::until_read(&targets, &mut sup, "decoupler");
 
     let robot = kinematics::RobotParams::default();
     let mut small = [0.0; 20];

@@ -179,6 +179,16 @@ fn launch_running(record: &Path) -> (std::process::Child, Vec<u32>) {
     (launch, all)
 }
 
+/// Fails naming `what` if any of `pids` is still there.
+fn all_gone(pids: &[u32], what: &str) {
+    for p in pids {
+        assert!(
+            !Path::new(&format!("/proc/{p}")).exists(),
+            "{what}: process {p} is still there"
+        );
+    }
+}
+
 /// How many messages of a recording read back, reading linearly up to any damage (a recorder
 /// killed mid-chunk leaves its last chunk open).
 fn readable(bytes: &[u8]) -> usize {
@@ -226,12 +236,7 @@ fn a_killed_process_is_named_and_nothing_is_left_behind() {
             stderr.contains(&format!("the {victim} was killed by SIGKILL")),
             "{victim}: {stderr}"
         );
-        for p in &all {
-            assert!(
-                !std::path::Path::new(&format!("/proc/{p}")).exists(),
-                "{victim}: process {p} is still there"
-            );
-        }
+        all_gone(&all, victim);
         // The recording reads back up to its last flush (all of it when the monitor survived).
         let bytes = std::fs::read(&record).unwrap();
         let after = readable(&bytes);
@@ -264,12 +269,7 @@ fn a_launcher_asked_to_stop_stops_the_set_in_order() {
     let out = launch.wait_with_output().unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(stderr.contains("stopped by signal"), "{stderr}");
-    for p in &all {
-        assert!(
-            !std::path::Path::new(&format!("/proc/{p}")).exists(),
-            "process {p} is still there"
-        );
-    }
+    all_gone(&all, "SIGTERM");
     // Closed in order: the whole file reads, summary and all.
     let bytes = std::fs::read(&record).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap();

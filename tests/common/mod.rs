@@ -85,3 +85,22 @@ pub fn record_short(dir: &Path, tag: &str) -> PathBuf {
     );
     path
 }
+
+/// Waits (bounded only against hanging) until `writer` has a reader, watching `sup`'s children
+/// meanwhile; fails naming `who` if none subscribes.
+pub fn until_read<T: bus::Sample>(
+    writer: &bus::Publisher<T>,
+    sup: &mut launcher::Supervisor,
+    who: &str,
+) {
+    for _ in 0..3000 {
+        if writer.subscribers() >= 1 {
+            return;
+        }
+        let _ = sup.watch(
+            &launcher::StopSignal::manual(),
+            Some(std::time::Duration::from_millis(10)),
+        );
+    }
+    panic!("the {who} never subscribed");
+}
