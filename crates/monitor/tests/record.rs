@@ -631,7 +631,16 @@ fn the_file_writer_yields_the_cpu_to_the_run() {
     );
     monitor.until("attached", |_| true);
     let ours = nice_of(&std::fs::read_to_string("/proc/self/stat").unwrap()).unwrap();
-    let threads = thread_nice(monitor.child.id());
+    // The writer thread lowers its own priority as it starts, which may come just after the
+    // monitor says it attached: look again until it has (bounded only against hanging).
+    let mut threads = thread_nice(monitor.child.id());
+    for _ in 0..500 {
+        if threads.get("mcap-writer") == Some(&19) {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+        threads = thread_nice(monitor.child.id());
+    }
     assert_eq!(threads.get("mcap-writer"), Some(&19), "{threads:?}");
     assert_eq!(threads.get("monitor"), Some(&ours), "{threads:?}");
     monitor.signal(Signal::SIGTERM);
