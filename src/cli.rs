@@ -14,6 +14,20 @@ pub fn input_error(msg: impl Into<String>) -> anyhow::Error {
     InputError(msg.into()).into()
 }
 
+/// A protective stop ended the run: the command exits with code 3. `quiet` when a launcher
+/// reports it itself.
+#[derive(Debug, thiserror::Error)]
+#[error("{line}")]
+pub struct StopError {
+    /// What stopped the arm, when, in one line.
+    pub line: String,
+    /// Print nothing.
+    pub quiet: bool,
+}
+
+/// The exit code of a run that a protective stop ended.
+pub const STOP_EXIT_CODE: u8 = 3;
+
 /// Renders an error chain on one line.
 pub fn one_line(e: &anyhow::Error) -> String {
     format!("{e:#}").replace('\n', " ")
@@ -73,6 +87,9 @@ struct PlannerArgs {
     /// In lockstep, also wait for the recorder's acknowledgement of every tick.
     #[arg(long)]
     recorder_ack: bool,
+    /// Started by `cablearm launch`, which reports a protective stop itself.
+    #[arg(long, hide = true)]
+    launched: bool,
 }
 
 /// Where a robot parameter file is named on the command line.
@@ -146,7 +163,14 @@ pub fn run() -> Result<()> {
         Some(Command::Plan(args)) => crate::plan_cmd::run(&args),
         Some(Command::Launch(args)) => crate::launch::run(&args),
         None => crate::launch::run(&crate::launch::LaunchArgs::default()),
-        Some(Command::Planner(a)) => Ok(planner::run_args(&a.args, a.recorder_ack)?),
+        Some(Command::Planner(a)) => match planner::run_args(&a.args, a.recorder_ack) {
+            Err(planner::ProcessError::ProtectiveStop(stop)) => Err(StopError {
+                line: stop.to_string(),
+                quiet: a.launched,
+            }
+            .into()),
+            other => Ok(other?),
+        },
         Some(Command::Decoupler(args)) => Ok(decoupler::run_args(&args)?),
         Some(Command::DriverSim(args)) => Ok(driver_sim::run_args(&args)?),
         Some(Command::Monitor(m)) => {

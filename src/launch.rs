@@ -7,7 +7,7 @@
 //! own, the others are stopped and the launcher fails naming it and how it ended. Ctrl-C stops
 //! everything in order. Every child is reaped, whatever happens.
 
-use crate::cli::input_error;
+use crate::cli::{input_error, StopError, STOP_EXIT_CODE};
 use anyhow::{bail, Context, Result};
 use bus::{Bus, JointEstimate, Stream};
 use launcher::{describe, ChildSpec, Ending, StopSignal, Supervisor};
@@ -113,6 +113,14 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     // The recorder announces that it has subscribed to every stream; in lockstep it also
     // acknowledges each estimate, which the planner waits for.
     monitor_args.push(if args.lockstep { "--ack" } else { "--announce" }.into());
+    // The mission's segments by name, in the order of `JointTarget::segment`.
+    let mission = planner::mission::Mission::new(&sc)?;
+    let names: Vec<&str> = mission.segments.iter().map(|s| s.name.as_str()).collect();
+    monitor_args.push("--meta".into());
+    monitor_args.push(format!(
+        "segments={}",
+        serde_json::to_string(&names).unwrap_or_default()
+    ));
     // Open the bus and listen for the recorder's announcement before anything starts.
     let bus = Bus::open(&id, "launcher")?;
     // After the bus: opening it installs iceoryx2's own SIGINT/SIGTERM handlers, which would
@@ -127,11 +135,12 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     // overflow per sample.
     drop(statuses);
     let mut planner_args = common.clone();
+    planner_args.push("--launched".into());
     if args.lockstep {
         planner_args.push("--recorder-ack".into());
     }
     sup.spawn(&spec("planner", &planner_args))?;
-    let duration = planner::mission::Mission::new(&sc)?.duration();
+    let duration = mission.duration();
     eprintln!(
         "cablearm: run {id}, {} mission of {duration:.0} s at {:.0} Hz, recording to {}",
         if args.lockstep {
@@ -164,9 +173,17 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     };
     progress.finish_and_clear();
     let grace = Duration::from_secs(5);
+    let mut stopped = false;
     match ending {
         Ending::Exited { name, status } if name == "planner" && status.success() => {
             sup.shutdown(&["decoupler", "driver-sim", "monitor"], grace);
+        }
+        // The supervisor stopped the arm, and the planner ended the mission.
+        Ending::Exited { name, status }
+            if name == "planner" && status.code() == Some(STOP_EXIT_CODE.into()) =>
+        {
+            sup.shutdown(&["decoupler", "driver-sim", "monitor"], grace);
+            stopped = true;
         }
         Ending::Exited { name, status } => {
             sup.shutdown(&["planner", "decoupler", "driver-sim", "monitor"], grace);
@@ -177,8 +194,17 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
             eprintln!("cablearm: stopped by signal; the recording is closed");
         }
     }
-    print_summary(&summary_file, started.elapsed())?;
+    let summary = print_summary(&summary_file, started.elapsed());
     let _ = std::fs::remove_file(&summary_file);
+    let summary = summary?;
+    if stopped {
+        let stop = &summary["protective_stop"];
+        let line = match (stop["t_s"].as_f64(), stop["reason"].as_str()) {
+            (Some(t), Some(reason)) => format!("protective stop at {t:.3} s: {reason}"),
+            _ => "protective stop (the recording holds no reason)".into(),
+        };
+        return Err(StopError { line, quiet: false }.into());
+    }
     Ok(())
 }
 
@@ -253,8 +279,8 @@ fn wait_until_ready(
     }
 }
 
-/// Prints the recorder's summary in millimetres and microseconds.
-fn print_summary(path: &std::path::Path, wall: Duration) -> Result<()> {
+/// Prints the recorder's summary in millimetres and microseconds; returns it.
+fn print_summary(path: &std::path::Path, wall: Duration) -> Result<serde_json::Value> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("the monitor left no summary at {}", path.display()))?;
     let s: serde_json::Value = serde_json::from_str(&text)?;
@@ -283,16 +309,24 @@ fn print_summary(path: &std::path::Path, wall: Duration) -> Result<()> {
     }
     if let Some(e) = s["tip_error_max_m"].as_f64() {
         println!(
-            "  largest tracking error of the reconstructed tip {:.4} mm",
-            e * 1e3
+            "  tip tracking, reconstructed from the measured cables, against the plan: max {:.4} mm, RMS {:.4} mm",
+            e * 1e3,
+            s["tip_error_rms_m"].as_f64().unwrap_or(f64::NAN) * 1e3
         );
     }
     if let Some(c) = s["clearance_min_m"].as_f64() {
         println!("  least body clearance (reconstructed) {:.3} mm", c * 1e3);
     }
     println!("  faults: {}", s["faults"]);
+    let stop = &s["protective_stop"];
+    if let (Some(t), Some(reason)) = (stop["t_s"].as_f64(), stop["reason"].as_str()) {
+        let rest = stop["to_rest_s"].as_f64().map_or_else(String::new, |r| {
+            format!("; at rest {:.0} ms later", r * 1e3)
+        });
+        println!("  protective stop at {t:.3} s: {reason}{rest}");
+    }
     if let Some(m) = s["mcap"].as_str() {
         println!("  recording: {m}");
     }
-    Ok(())
+    Ok(s)
 }

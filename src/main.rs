@@ -16,6 +16,12 @@ fn main() -> ExitCode {
     match cli::run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            if let Some(stop) = e.downcast_ref::<cli::StopError>() {
+                if !stop.quiet {
+                    eprintln!("error: {}", stop.line);
+                }
+                return ExitCode::from(cli::STOP_EXIT_CODE);
+            }
             // One line that names the problem; usage and input errors exit with 2.
             eprintln!("error: {}", cli::one_line(&e));
             if e.downcast_ref::<cli::InputError>().is_some() {

@@ -91,6 +91,20 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     if let Some(path) = &args.svg {
         crate::plot::mission_svg(path, &sc, &plan)?;
     }
-    println!("{}", serde_json::to_string(&plan.summary)?);
+    // The floor of any tracking error measured through the encoders, on this plan's poses.
+    let floor =
+        planner::plan::encoder_floor(&sc.robot, &plan, sc.config.drives.encoder_um * 1e-6, 1)
+            .context("the encoder floor")?;
+    #[derive(serde::Serialize)]
+    struct Out<'a> {
+        #[serde(flatten)]
+        summary: &'a planner::plan::Summary,
+        encoder_floor: planner::plan::EncoderFloor,
+    }
+    let out = Out {
+        summary: &plan.summary,
+        encoder_floor: floor,
+    };
+    println!("{}", serde_json::to_string(&out)?);
     Ok(())
 }

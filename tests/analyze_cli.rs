@@ -1,11 +1,13 @@
-//! `cablearm analyze` and `cablearm recover` on recordings of real lockstep runs: the ranges
-//! equal a direct computation over the recorded samples, a killed writer's file is analysed
-//! with a warning and recovered into a valid file, damaged or foreign input is refused on one
-//! line, and a channel of an unknown schema is listed and skipped.
+//! `cablearm analyze` and `cablearm recover` on recordings of real lockstep runs: the ranges,
+//! the tracking against the plan at the same mission time (whole and per segment), a
+//! protective stop with what the arm did after it and the injected fault behind it equal a
+//! direct computation over the recorded samples; a killed writer's file is analysed with a
+//! warning and recovered into a valid file, damaged or foreign input is refused on one line,
+//! and a channel of an unknown schema is listed and skipped.
 
 mod common;
 
-use bus::{CableCommand, JointTarget};
+use bus::{CableCommand, CableState, JointEstimate, JointTarget, Status};
 use common::{cablearm, refused};
 use serde_json::Value;
 use std::collections::BTreeMap;
@@ -414,5 +416,416 @@ fn a_channel_of_an_unknown_schema_is_listed_and_skipped() {
         line.contains("sensor_msgs/msg/Image") && line.contains("skipped"),
         "{line}"
     );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// Every sample of a recording, decoded here, each with its publish time (ns), in file order.
+#[derive(Default)]
+struct Samples {
+    targets: Vec<(u64, JointTarget)>,
+    states: Vec<(u64, CableState)>,
+    estimates: Vec<(u64, JointEstimate)>,
+    statuses: Vec<(u64, Status)>,
+    segments: Vec<String>,
+}
+
+fn samples(bytes: &[u8]) -> Samples {
+    let mut out = Samples::default();
+    for m in mcap::MessageStream::new(bytes).unwrap() {
+        let m = m.unwrap();
+        let t = m.publish_time;
+        match m.channel.topic.as_str() {
+            "/arm/joint_target" => out.targets.push((t, bus::decode(&m.data).unwrap())),
+            "/arm/cable_state" => out.states.push((t, bus::decode(&m.data).unwrap())),
+            "/arm/joint_estimate" => out.estimates.push((t, bus::decode(&m.data).unwrap())),
+            "/arm/status" => out.statuses.push((t, bus::decode(&m.data).unwrap())),
+            _ => {}
+        }
+    }
+    let summary = mcap::Summary::read(bytes).unwrap().expect("a summary");
+    for idx in &summary.metadata_indexes {
+        let meta = mcap::read::metadata(bytes, idx).unwrap();
+        if meta.name == "run" {
+            out.segments = serde_json::from_str(&meta.metadata["segments"]).unwrap();
+        }
+    }
+    out
+}
+
+fn secs(ns: u64) -> f64 {
+    ns as f64 / 1e9
+}
+
+/// Each estimate against the target of the same stamp: (|tip − tip_target| mm, t_s, segment);
+/// and how many estimates have no such target.
+fn direct_tracking(s: &Samples) -> (Vec<(f64, f64, u32)>, u64) {
+    let targets: BTreeMap<u64, &JointTarget> =
+        s.targets.iter().map(|(_, t)| (t.stamp_ns, t)).collect();
+    let mut errors = Vec::new();
+    let mut unmatched = 0;
+    for (t, e) in &s.estimates {
+        match targets.get(&e.stamp_ns) {
+            Some(p) => {
+                let d = (0..3)
+                    .map(|i| (e.tip[i] - p.tip_target[i]).powi(2))
+                    .sum::<f64>();
+                errors.push((d.sqrt() * 1e3, secs(*t), p.segment));
+            }
+            None => unmatched += 1,
+        }
+    }
+    (errors, unmatched)
+}
+
+fn close(a: f64, b: f64, what: &str) {
+    assert!(
+        (a - b).abs() <= 1e-9 * b.abs().max(1e-3),
+        "{what}: {a} vs {b}"
+    );
+}
+
+/// A tracking figure of the JSON (`max`, `rms`, `p99`, `samples`) against the direct errors.
+fn assert_tracking(v: &Value, errors: &[(f64, f64, u32)], what: &str) {
+    let max = errors.iter().fold(
+        (f64::MIN, 0.0),
+        |a, e| if e.0 > a.0 { (e.0, e.1) } else { a },
+    );
+    close(v["max"]["value"].as_f64().unwrap(), max.0, what);
+    close(v["max"]["t_s"].as_f64().unwrap(), max.1, what);
+    let rms = (errors.iter().map(|e| e.0 * e.0).sum::<f64>() / errors.len() as f64).sqrt();
+    close(v["rms"].as_f64().unwrap(), rms, what);
+    let mut sorted: Vec<f64> = errors.iter().map(|e| e.0).collect();
+    sorted.sort_by(f64::total_cmp);
+    let p99 = sorted[(0.99 * sorted.len() as f64).ceil() as usize - 1];
+    let got = v["p99"].as_f64().unwrap();
+    assert!(
+        (got - p99).abs() <= p99 / 256.0 + 1e-6,
+        "{what}: p99 {got} vs {p99}"
+    );
+    assert_eq!(v["samples"], errors.len() as u64, "{what}");
+}
+
+/// The JSON's tracking, whole and per segment, against the direct pairing of the samples.
+fn assert_tracking_of(v: &Value, s: &Samples) -> (Vec<(f64, f64, u32)>, u64) {
+    let (errors, unmatched) = direct_tracking(s);
+    assert!(!errors.is_empty());
+    let t = &v["tracking_error_mm"];
+    assert_tracking(t, &errors, "mission");
+    assert_eq!(t["unmatched"], unmatched);
+    let by_segment = v["tracking_by_segment"].as_array().unwrap();
+    let present: std::collections::BTreeSet<u32> = errors.iter().map(|e| e.2).collect();
+    assert_eq!(by_segment.len(), present.len());
+    for (seg, index) in by_segment.iter().zip(present) {
+        assert_eq!(seg["segment"], index);
+        assert_eq!(seg["name"], s.segments[index as usize].as_str());
+        let part: Vec<_> = errors.iter().copied().filter(|e| e.2 == index).collect();
+        assert_tracking(seg, &part, &s.segments[index as usize]);
+    }
+    let cable_error = s.estimates.iter().fold((f64::MIN, 0), |a, (t, e)| {
+        if e.cable_error * 1e3 > a.0 {
+            (e.cable_error * 1e3, *t)
+        } else {
+            a
+        }
+    });
+    let ce = &v["max_cable_error_mm"];
+    close(ce["value"].as_f64().unwrap(), cable_error.0, "cable error");
+    close(
+        ce["t_s"].as_f64().unwrap(),
+        secs(cable_error.1),
+        "cable error t",
+    );
+    (errors, unmatched)
+}
+
+#[test]
+fn tracking_is_against_the_plan_at_the_same_mission_time() {
+    let dir = temp_dir("tracking");
+    let (path, bytes) = record(&dir, "tracking");
+    let s = samples(&bytes);
+    let (v, _) = analyze_json(&path);
+    let (errors, unmatched) = assert_tracking_of(&v, &s);
+    assert_eq!((errors.len(), unmatched), (2001, 0));
+    // The tip follows its plan to within a fraction of a millimetre.
+    let max = v["tracking_error_mm"]["max"]["value"].as_f64().unwrap();
+    assert!(max > 0.0 && max < 0.5, "{max} mm");
+    assert!(v["protective_stop"].is_null());
+    assert_eq!(v["injected_faults"].as_array().unwrap().len(), 0);
+
+    let out = cablearm(&["analyze", path.to_str().unwrap()]);
+    let text = stdout(&out);
+    let t = &v["tracking_error_mm"];
+    let f = |x: &Value| x.as_f64().unwrap();
+    for line in [
+        format!(
+            "  tip tracking     max {:.4} mm at {:.3} s, RMS {:.4} mm, p99 {:.4} mm (2001 \
+             estimates against the target of their mission time)\n",
+            f(&t["max"]["value"]),
+            f(&t["max"]["t_s"]),
+            f(&t["rms"]),
+            f(&t["p99"])
+        ),
+        format!(
+            "    {:<14} max {:.4} mm",
+            s.segments[0],
+            f(&t["max"]["value"])
+        ),
+        format!(
+            "  cable error      max {:.4} mm at {:.3} s",
+            f(&v["max_cable_error_mm"]["value"]),
+            f(&v["max_cable_error_mm"]["t_s"])
+        ),
+        "  protective stop  none\n".into(),
+    ] {
+        assert!(text.contains(&line), "{line:?} not in\n{text}");
+    }
+    assert!(!text.contains("injected faults"), "{text}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_protective_stop_is_reported_with_its_cause_and_what_the_arm_did_after_it() {
+    let dir = temp_dir("stop");
+    // The short mission, with DeltaL14's axis stuck from 1 s on: the decoupler stops the arm.
+    let scenario = dir.join("stuck.toml");
+    std::fs::write(
+        &scenario,
+        format!(
+            "{}\n[[plant.faults]]\nkind = \"stick\"\ncable = 14\nat_s = 1\n",
+            common::SHORT
+        ),
+    )
+    .unwrap();
+    let path = dir.join("stuck.mcap");
+    let run = format!("rec-{}-stop", std::process::id());
+    let out = cablearm(&[
+        "launch",
+        "--lockstep",
+        "--run",
+        &run,
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--record",
+        path.to_str().unwrap(),
+    ]);
+    let err = stderr(&out);
+    assert_eq!(out.status.code(), Some(3), "{err}");
+    assert!(
+        err.lines()
+            .last()
+            .is_some_and(|l| l.starts_with("error: protective stop at ")),
+        "{err}"
+    );
+    let bytes = std::fs::read(&path).unwrap();
+    let s = samples(&bytes);
+
+    // The stop's status and the `arm held` one, as recorded.
+    let stop_state = bus::ProcessState::ProtectiveStop.code();
+    let (stop_t, stop) = *s
+        .statuses
+        .iter()
+        .find(|(_, st)| st.state == stop_state && st.fault != bus::fault::ARM_HELD)
+        .expect("the recording holds the stop");
+    let held = s
+        .statuses
+        .iter()
+        .find(|(_, st)| st.state == stop_state && st.fault == bus::fault::ARM_HELD)
+        .expect("and the arm held afterwards")
+        .1;
+
+    let (v, _) = analyze_json(&path);
+    let p = &v["protective_stop"];
+    close(p["t_s"].as_f64().unwrap(), secs(stop_t), "stop t");
+    assert!(secs(stop_t) > 1.0, "after the fault was injected");
+    assert_eq!(p["process"], "decoupler");
+    assert_eq!(p["fault"], bus::fault::name(stop.fault));
+    assert_eq!(p["code"], stop.fault);
+    assert_eq!(p["detail"], stop.detail);
+    assert_eq!(
+        p["reason"],
+        bus::fault::describe(stop.fault, stop.detail, stop.value)
+    );
+    close(p["rest_s"].as_f64().unwrap(), held.value, "rest");
+
+    // After the stop: what was measured at or after its mission time.
+    let after_e: Vec<_> = s
+        .estimates
+        .iter()
+        .filter(|(_, e)| e.stamp_ns >= stop.stamp_ns)
+        .collect();
+    let after_s: Vec<_> = s
+        .states
+        .iter()
+        .filter(|(_, c)| c.stamp_ns >= stop.stamp_ns)
+        .collect();
+    assert!(after_e.len() > 1 && after_s.len() > 1);
+    let held_at = after_s
+        .iter()
+        .find(|(_, c)| c.mode == bus::drive_mode::HELD)
+        .expect("the drives report being held")
+        .1
+        .stamp_ns;
+    close(
+        p["held_after_s"].as_f64().unwrap(),
+        secs(held_at - stop.stamp_ns),
+        "held after",
+    );
+    let last = after_e
+        .iter()
+        .map(|(_, e)| e.stamp_ns)
+        .chain(after_s.iter().map(|(_, c)| c.stamp_ns))
+        .max()
+        .unwrap();
+    close(
+        p["recorded_after_s"].as_f64().unwrap(),
+        secs(last - stop.stamp_ns),
+        "recorded after",
+    );
+    let at_stop = after_e[0].1.tip;
+    let got: Vec<f64> = p["tip_at_stop_mm"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
+    for (g, w) in got.iter().zip(at_stop) {
+        close(*g, w * 1e3, "tip at the stop");
+    }
+    let dist = |tip: [f64; 3]| {
+        (0..3)
+            .map(|i| (tip[i] - at_stop[i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+            * 1e3
+    };
+    let moved = after_e.iter().fold((f64::MIN, 0), |a, (t, e)| {
+        let d = dist(e.tip);
+        if d > a.0 {
+            (d, *t)
+        } else {
+            a
+        }
+    });
+    close(
+        p["tip_max_move_mm"]["value"].as_f64().unwrap(),
+        moved.0,
+        "tip moved",
+    );
+    close(
+        p["tip_max_move_mm"]["t_s"].as_f64().unwrap(),
+        secs(moved.1),
+        "tip moved t",
+    );
+    let (end_t, end) = after_e.last().unwrap();
+    close(
+        p["tip_end_move_mm"]["value"].as_f64().unwrap(),
+        dist(end.tip),
+        "tip end",
+    );
+    close(
+        p["tip_end_move_mm"]["t_s"].as_f64().unwrap(),
+        secs(*end_t),
+        "tip end t",
+    );
+    let dl0 = after_s[0].1.dl;
+    let mut travel = (f64::MIN, 0, 0);
+    for (t, c) in &after_s {
+        for (i, (dl, at)) in c.dl.iter().zip(&dl0).enumerate() {
+            let d = (dl - at).abs() * 1e3;
+            if d > travel.0 {
+                travel = (d, i + 1, *t);
+            }
+        }
+    }
+    let ct = &p["cable_travel_mm"];
+    close(ct["value"].as_f64().unwrap(), travel.0, "cable travel");
+    assert_eq!(ct["cable"], format!("DeltaL{}", travel.1));
+    close(
+        ct["t_s"].as_f64().unwrap(),
+        secs(travel.2),
+        "cable travel t",
+    );
+    let least = after_e.iter().fold((f64::MAX, 0), |a, (t, e)| {
+        if e.clearance * 1e3 < a.0 {
+            (e.clearance * 1e3, *t)
+        } else {
+            a
+        }
+    });
+    close(
+        p["min_clearance_mm"]["value"].as_f64().unwrap(),
+        least.0,
+        "clearance after",
+    );
+    close(
+        p["min_clearance_mm"]["t_s"].as_f64().unwrap(),
+        secs(least.1),
+        "clearance after t",
+    );
+
+    // The injected fault behind it, from the drives' simulation truth.
+    let (stuck_t, _) = s
+        .states
+        .iter()
+        .find(|(_, c)| c.injected & bus::injected::STUCK != 0 && c.injected_cables & 1 << 13 != 0)
+        .expect("the stuck axis is marked");
+    let injected = v["injected_faults"].as_array().unwrap();
+    assert_eq!(injected.len(), 1, "{injected:?}");
+    assert_eq!(injected[0]["kind"], "stuck");
+    assert_eq!(injected[0]["cable"], "DeltaL14");
+    close(
+        injected[0]["t_s"].as_f64().unwrap(),
+        secs(*stuck_t),
+        "stuck from",
+    );
+    assert!(secs(*stuck_t) >= 1.0 && *stuck_t <= stop_t);
+
+    // The tracking still pairs what it can: the estimates after the plan ended have no target.
+    let (_, unmatched) = assert_tracking_of(&v, &s);
+    assert!(unmatched > 0);
+
+    let out = cablearm(&["analyze", path.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let text = stdout(&out);
+    let f = |x: &Value| x.as_f64().unwrap();
+    for line in [
+        format!(
+            "  protective stop  at {:.3} s by the decoupler: {} ({}); {:.3} s recorded after it\n",
+            secs(stop_t),
+            bus::fault::name(stop.fault),
+            bus::fault::describe(stop.fault, stop.detail, stop.value),
+            f(&p["recorded_after_s"])
+        ),
+        format!(
+            "    at rest        {:.3} s after it (arm held), the drives held {:.3} s after it\n",
+            held.value,
+            f(&p["held_after_s"])
+        ),
+        format!(
+            "    tip            at most {:.4} mm from where it stopped (at {:.3} s), ended {:.4} \
+             mm from it (at {:.3} s)\n",
+            moved.0,
+            secs(moved.1),
+            dist(end.tip),
+            secs(*end_t)
+        ),
+        format!(
+            "    cables         travelled at most {:.4} mm (DeltaL{} at {:.3} s)\n",
+            travel.0,
+            travel.1,
+            secs(travel.2)
+        ),
+        format!(
+            "    clearance      least {:.3} mm after the stop (at {:.3} s)\n",
+            least.0,
+            secs(least.1)
+        ),
+        format!(
+            "  injected faults  DeltaL14 stuck from {:.3} s (simulation truth)\n",
+            secs(*stuck_t)
+        ),
+    ] {
+        assert!(text.contains(&line), "{line:?} not in\n{text}");
+    }
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -111,7 +111,7 @@ fn element(name: &str, n: usize, i: usize) -> String {
 }
 
 /// The tables decoded here from the recording, by topic: log time and mission time (publish
-/// time / 1e9), then every field of the schema in its order (the `padding` left out).
+/// time / 1e9), then every field of the schema in its order.
 fn direct(bytes: &[u8]) -> BTreeMap<String, Table> {
     let mut tables: BTreeMap<String, Table> = BTreeMap::new();
     for m in mcap::MessageStream::new(bytes).unwrap() {
@@ -140,11 +140,8 @@ fn direct(bytes: &[u8]) -> BTreeMap<String, Table> {
                     row.push(cdr.cell(elem));
                 }
             } else {
-                let c = cdr.cell(ty);
-                if name != "padding" {
-                    names.push(name.clone());
-                    row.push(c);
-                }
+                names.push(name.clone());
+                row.push(cdr.cell(ty));
             }
         }
         assert_eq!(cdr.at, cdr.body.len(), "{}", m.channel.topic);

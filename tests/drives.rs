@@ -1,6 +1,7 @@
 //! The real driver-sim process in real time, alone on a run, fed cable commands by the test: it
-//! steps on its own clock and takes the freshest command at each step, and once the commands
-//! stop its watchdog holds the cables where they are and says so on `/arm/status`.
+//! steps on its own clock and takes the freshest command at each step, keeps its own mission
+//! time, and once the commands stop its watchdog brakes the cables to rest, holds them there
+//! and says so on `/arm/status`.
 
 mod common;
 
@@ -43,12 +44,14 @@ fn the_drives_take_each_command_on_their_clock_and_hold_when_commands_stop() {
         while states.try_recv().is_some() {}
     }
     // Then silence: the drives step on without commands, answer the last one, and trip.
-    let mut answered_last = false;
+    let mut answered_last = None;
     let mut tripped_at = None;
     let mut held = Vec::new();
     for _ in 0..3000 {
         while let Some(s) = states.try_recv() {
-            answered_last |= s.command_seq == last_seq;
+            if s.command_seq == last_seq && answered_last.is_none() {
+                answered_last = Some(s.stamp_ns);
+            }
             if tripped_at.is_some() {
                 held.push(s);
             }
@@ -66,11 +69,16 @@ fn the_drives_take_each_command_on_their_clock_and_hold_when_commands_stop() {
         let subs: [&dyn Listens; 2] = [&states, &statuses];
         bus::wait_any(&subs, Duration::from_millis(20)).unwrap();
     }
-    assert!(answered_last, "no cable state answered the last command");
-    assert_eq!(
-        tripped_at,
-        Some(199 * 1_000_000),
-        "the watchdog reports, stamped with the last command's time"
+    let answered = answered_last.expect("no cable state answered the last command");
+    // The drives keep their own mission time, a tick per step of their own clock (here ahead of
+    // the stamps of commands that came a little slower than 1 kHz): the watchdog trips 50 ms
+    // after the step that took the last command.
+    let tripped_at = tripped_at.expect("the watchdog reported");
+    assert!(answered >= 199 * 1_000_000, "answered at {answered} ns");
+    assert!(
+        (49_000_000..=51_000_000).contains(&(tripped_at - answered)),
+        "the watchdog reported {} ns after the last command was taken",
+        tripped_at - answered
     );
     assert!(
         held.len() >= 400,
@@ -79,8 +87,12 @@ fn the_drives_take_each_command_on_their_clock_and_hold_when_commands_stop() {
     // Held: the last hundred states (300 ms after the trip and more) are one position, at rest,
     // flagged by the watchdog.
     let rest = &held[held.len() - 100..];
+    for (s, next) in rest.iter().zip(&rest[1..]) {
+        assert_eq!(next.stamp_ns, s.stamp_ns + 1_000_000, "one tick a step");
+    }
     for s in rest {
         assert_ne!(s.faults & cable_fault::WATCHDOG, 0, "watchdog bit");
+        assert_eq!(s.mode, bus::drive_mode::HELD);
         assert_eq!(s.dl, rest[0].dl, "the cables moved while held");
         assert!(
             s.rate.iter().all(|r| r.abs() < 1e-6),

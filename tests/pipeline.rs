@@ -91,28 +91,47 @@ fn a_lockstep_run_records_every_stream_without_gaps_and_the_maps_hold() {
         .collect();
     // No gaps: every stream's seq runs 0, 1, 2, … and each answers the one before it.
     let robot = kinematics::RobotParams::default();
+    let dist = |a: &[f64; 3], b: &[f64; 3]| {
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    let mut worst_correction = 0.0f64;
     for k in 0..ticks {
         assert_eq!(targets[k].seq, k as u64);
         assert_eq!(commands[k].seq, k as u64);
         assert_eq!(commands[k].target_seq, k as u64);
         assert_eq!(states[k].command_seq, k as u64);
         assert_eq!(estimates[k].state_seq, states[k].seq);
-        // The command is Eq. 13 of the target.
+        // In lockstep the drives step at each command's own mission time.
+        assert_eq!(states[k].stamp_ns, commands[k].stamp_ns, "tick {k}");
+        // Nothing reached a drive limit.
+        assert_eq!(states[k].faults, 0, "tick {k}");
+        // The command is Eq. 13 of the target, its rates the cable Jacobian's of the target's
+        // joint rates, and its offset the feedback's correction.
         let q = kinematics::Angles::from_column_slice(&targets[k].q);
-        let dl = kinematics::cables::joints_to_cables(&robot, &q);
+        let qd = kinematics::Angles::from_column_slice(&targets[k].qd);
+        let (dl, jacobian) = kinematics::cables::joints_to_cables_with_jacobian(&robot, &q);
+        let rate = jacobian * qd;
         for c in 0..30 {
             assert_eq!(commands[k].dl[c], dl[c], "tick {k}, ΔL{}", c + 1);
+            worst_correction = worst_correction.max(commands[k].offset[c].abs());
+            assert!(
+                (commands[k].rate[c] - rate[c]).abs() <= 1e-12,
+                "tick {k}, ΔL{} rate",
+                c + 1
+            );
         }
+        // The estimate is scored against the target of its own tick.
+        let err = dist(&estimates[k].tip, &targets[k].tip_target);
+        assert!((estimates[k].tip_error - err).abs() < 1e-12, "tick {k}");
     }
-    // The drives follow: at the end, at rest, the measured cables are the last command to the
-    // encoder's grid, and the estimate's tip is on the target's.
-    let last = ticks - 1;
-    let tip = estimates[last].tip;
-    let want = targets[last].tip_target;
-    let err =
-        ((tip[0] - want[0]).powi(2) + (tip[1] - want[1]).powi(2) + (tip[2] - want[2]).powi(2))
-            .sqrt();
-    assert!(err < 0.5e-3, "final tip error {} mm", err * 1e3);
+    // The correction is the size of what it corrects: the encoder's micrometre, not more.
+    assert!(
+        worst_correction > 0.0 && worst_correction < 5e-6,
+        "largest correction {worst_correction} m"
+    );
+    // The measured tip follows the plan all along, to the encoder's resolution at the tip.
+    let worst = estimates.iter().map(|e| e.tip_error).fold(0.0, f64::max);
+    assert!(worst < 0.1e-3, "largest tip error {} mm", worst * 1e3);
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
@@ -249,6 +268,49 @@ fn a_killed_process_is_named_and_nothing_is_left_behind() {
     // And the next launch starts without any manual cleanup.
     let dir = temp_dir("after-kills");
     launch(&dir, Some(SHORT));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A planner held off the processor (SIGSTOP) for longer than `limits.stale_ms` (50 ms): the
+/// supervisor sees the targets go silent and stops the arm, and the run ends with exit code 3
+/// naming the silent stream, the recording closed.
+#[test]
+fn a_planner_that_goes_silent_stops_the_arm() {
+    let dir = temp_dir("silent-planner");
+    let record = dir.join("run.mcap");
+    let (launch, all) = launch_running(&record);
+    let planner = children_named(launch.id(), "planner")[0];
+    let pid = nix::unistd::Pid::from_raw(planner as i32);
+    // Once it has sent targets (the recording has some), for a third of a second.
+    let targets = |bytes: &[u8]| {
+        mcap::io::MessageReader::new_with_options(
+            bytes,
+            mcap::sans_io::LinearReaderOptions::default().with_skip_end_magic(true),
+        )
+        .map_while(Result::ok)
+        .filter(|m| m.channel.topic == Stream::JointTarget.topic())
+        .count()
+    };
+    for _ in 0..6000 {
+        if targets(&std::fs::read(&record).unwrap_or_default()) > 0 {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGSTOP).unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGCONT).unwrap();
+    let out = launch.wait_with_output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(3), "{stderr}");
+    let last = stderr.trim_end().lines().last().unwrap_or_default();
+    assert!(
+        last.starts_with("error: protective stop at ") && last.contains("/arm/joint_target silent"),
+        "{last}"
+    );
+    all_gone(&all, "silent planner");
+    let bytes = std::fs::read(&record).unwrap();
+    assert!(mcap::Summary::read(&bytes).unwrap().is_some(), "not closed");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

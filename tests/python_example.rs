@@ -2,12 +2,11 @@
 //! `mcap-ros2-support` packages) reads a recorded run to the same values as a direct decoding
 //! of the same file here. Skipped, with a note, where Python or those packages are missing.
 
-use bus::{JointEstimate, JointTarget, Stream};
-use std::process::Command;
+mod common;
 
-/// A 2 s mission: quick to record.
-const SHORT: &str =
-    "[[mission.segments]]\nkind = \"line\"\nto_mm = [1995, 20, 20]\nduration_s = 2\n";
+use bus::{JointEstimate, JointTarget, Stream};
+use common::SHORT;
+use std::process::Command;
 
 fn python_with_mcap() -> bool {
     Command::new("python3")

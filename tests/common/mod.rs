@@ -57,9 +57,11 @@ pub fn refused(args: &[&str], needles: &[&str]) {
     }
 }
 
-/// A short mission (2 s, 2001 ticks): the tip moves 30 mm sideways.
-pub const SHORT: &str =
-    "[[mission.segments]]\nkind = \"line\"\nto_mm = [1995, 20, 20]\nduration_s = 2\n";
+/// A short mission (2 s, 2001 ticks): the tip leaves the straight arm sideways along 42 mm of
+/// an 800 mm arc (3°), as the default mission's lift-off does. A straight line from the straight
+/// arm would ask for motion it does not have there, and the cables' acceleration would go beyond
+/// what the drives may be asked for.
+pub const SHORT: &str = "[[mission.segments]]\nkind = \"arc\"\nvia_mm = [1999.726, 14.808, 14.808]\nto_mm = [1998.904, 29.606, 29.606]\nduration_s = 2\n";
 
 /// Records a lockstep run of [`SHORT`] to `dir/run.mcap` (run id unique to this test process
 /// and `tag`); the file's path.

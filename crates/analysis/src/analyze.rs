@@ -1,6 +1,7 @@
 //! The analysis of one run in one pass: [`Analyzer`] takes every [`Event`] of a file and sums it
-//! up as a [`Report`] in fixed memory (histograms for the percentiles, a bounded window for
-//! matching commands to their targets).
+//! up as a [`Report`] in fixed memory (histograms for the percentiles, bounded windows for
+//! matching commands to their targets and estimates to the targets of their mission time, a
+//! fixed lookback of estimates and cable states for the protective stop).
 
 use std::collections::BTreeMap;
 use std::io::Read;
@@ -11,9 +12,12 @@ use crate::histogram::Histogram;
 use crate::read::{Completeness, Event, McapReader, MessageRef};
 use crate::report::{
     CableExtreme, ChannelSummary, Clearance, FaultCount, FileSummary, Gaps, HopLatency,
-    JointExtreme, Latency, Range, Report, StreamReport, TimedValue, TrackingError,
+    InjectedFault, JointExtreme, Latency, ProtectiveStop, Range, Report, SegmentTracking,
+    StreamReport, TimedValue, TrackingError,
 };
 use crate::sample::{cable_name, joint_name, Decoded};
+use crate::stop::{CableSample, Injected, StopWatch, TipSample};
+use crate::tracking::{ErrorAcc, Tracking};
 use crate::AnalysisError;
 
 /// Something that takes the events of a file as they are read: the [`Analyzer`], the
@@ -239,10 +243,11 @@ pub struct Analyzer {
     mission: Option<(u64, u64)>,
     joints: Extremes,
     cables: Extremes,
-    tracking_max: Option<(f64, u64)>,
-    tracking_sum_sq: f64,
-    tracking_n: u64,
+    tracking: Tracking,
+    cable_error: Option<(f64, u64)>,
     clearance: Option<(f64, u64, [f64; 3])>,
+    stop: StopWatch,
+    injected: Injected,
     streams: [StreamAcc; 5],
     hop: Hop,
     attachments: u64,
@@ -270,10 +275,11 @@ impl Analyzer {
             mission: None,
             joints: Extremes::default(),
             cables: Extremes::default(),
-            tracking_max: None,
-            tracking_sum_sq: 0.0,
-            tracking_n: 0,
+            tracking: Tracking::new(),
+            cable_error: None,
             clearance: None,
+            stop: StopWatch::new(),
+            injected: Injected::new(),
             streams: std::array::from_fn(|_| StreamAcc::new()),
             hop: Hop::new(),
             attachments: 0,
@@ -335,10 +341,12 @@ impl Analyzer {
         let t = m.publish_time;
         match sample {
             Decoded::JointTarget(s) => {
-                if !self.joints.take(&s.q, f64::to_degrees, t) {
+                let finite = self.joints.take(&s.q, f64::to_degrees, t);
+                if !finite || s.tip_target.iter().any(|x| !x.is_finite()) {
                     acc.non_finite += 1;
                 }
                 self.hop.target(s.seq, sent_ns);
+                self.tracking.target(s.stamp_ns, s.tip_target, s.segment);
             }
             Decoded::CableCommand(s) => {
                 if !self.cables.take(&s.dl, |m| m * 1e3, t) {
@@ -350,17 +358,20 @@ impl Analyzer {
                 for name in cable_fault::names(s.faults) {
                     acc.fault(None, name.into_owned(), t);
                 }
+                self.stop.cable_state(&CableSample {
+                    stamp: s.stamp_ns,
+                    t,
+                    dl: s.dl,
+                    mode: s.mode,
+                });
+                self.injected.take(s.injected, s.injected_cables, t);
             }
             Decoded::JointEstimate(s) => {
-                let e = s.tip_error * 1e3;
+                let e = s.cable_error * 1e3;
                 let c = s.clearance * 1e3;
                 let tip = s.tip.map(|x| x * 1e3);
-                if e.is_finite() {
-                    if self.tracking_max.is_none_or(|(m, _)| e > m) {
-                        self.tracking_max = Some((e, t));
-                    }
-                    self.tracking_sum_sq += e * e;
-                    self.tracking_n += 1;
+                if e.is_finite() && self.cable_error.is_none_or(|(m, _)| e > m) {
+                    self.cable_error = Some((e, t));
                 }
                 if c.is_finite() && self.clearance.is_none_or(|(m, _, _)| c < m) {
                     self.clearance = Some((c, t, tip));
@@ -368,8 +379,16 @@ impl Analyzer {
                 if !e.is_finite() || !c.is_finite() || tip.iter().any(|x| !x.is_finite()) {
                     acc.non_finite += 1;
                 }
+                self.tracking.estimate(s.stamp_ns, s.tip, t);
+                self.stop.estimate(TipSample {
+                    stamp: s.stamp_ns,
+                    t,
+                    tip: s.tip,
+                    clearance: s.clearance,
+                });
             }
             Decoded::Status(s) => {
+                self.stop.status(&s, t);
                 if s.fault != fault::NONE {
                     let process = Process::from_code(s.process)
                         .map_or_else(|| format!("process {}", s.process), |p| p.name().into());
@@ -482,6 +501,27 @@ impl Analyzer {
             t_s: seconds(e.2),
         };
         let has = |s: Stream| self.streams[s.index()].topic.is_some();
+        let names = self.segment_names(&mut warnings);
+        let tracking_by_segment = self
+            .tracking
+            .segments
+            .iter()
+            .enumerate()
+            .filter_map(|(i, acc)| {
+                let (max, rms, p99, samples) = figures(acc.as_ref()?)?;
+                Some(SegmentTracking {
+                    segment: i as u32,
+                    name: names
+                        .get(i)
+                        .cloned()
+                        .unwrap_or_else(|| format!("segment {i}")),
+                    max,
+                    rms,
+                    p99,
+                    samples,
+                })
+            })
+            .collect();
         Report {
             complete: incomplete.is_none(),
             incomplete,
@@ -518,14 +558,17 @@ impl Analyzer {
                 }),
                 _ => None,
             },
-            tracking_error_mm: self.tracking_max.map(|(value, t)| TrackingError {
-                max: TimedValue {
-                    value,
-                    t_s: seconds(t),
-                },
-                rms: (self.tracking_sum_sq / self.tracking_n as f64).sqrt(),
-                samples: self.tracking_n,
+            tracking_error_mm: figures(&self.tracking.all).map(|(max, rms, p99, samples)| {
+                TrackingError {
+                    max,
+                    rms,
+                    p99,
+                    samples,
+                    unmatched: self.tracking.unmatched(),
+                }
             }),
+            tracking_by_segment,
+            max_cable_error_mm: self.cable_error.map(timed),
             min_clearance_mm: self.clearance.map(|(value, t, tip_mm)| Clearance {
                 value,
                 t_s: seconds(t),
@@ -534,12 +577,98 @@ impl Analyzer {
             streams,
             decoupler_latency_us: (has(Stream::JointTarget) && has(Stream::CableCommand))
                 .then(|| self.hop.report()),
+            protective_stop: self.protective_stop(),
+            injected_faults: self.injected_faults(),
             recording_ended: self
                 .recording
                 .as_ref()
                 .and_then(|r| r.get("ended"))
                 .cloned(),
         }
+    }
+}
+
+/// The largest (and when), the RMS, the p99 and the count of some tracking errors; `None`
+/// without any.
+fn figures(acc: &ErrorAcc) -> Option<(TimedValue, f64, f64, u64)> {
+    let max = acc.max.map(timed)?;
+    Some((max, acc.rms(), acc.p99()?, acc.n))
+}
+
+/// A value and its publish time (ns) as a [`TimedValue`].
+fn timed((value, t): (f64, u64)) -> TimedValue {
+    TimedValue {
+        value,
+        t_s: seconds(t),
+    }
+}
+
+impl Analyzer {
+    /// The mission's segment names from the `run` metadata's `segments` (a JSON list of
+    /// strings); none, with a warning when the entry is there but is not such a list.
+    fn segment_names(&self, warnings: &mut Vec<String>) -> Vec<String> {
+        let Some(text) = self.run.as_ref().and_then(|r| r.get("segments")) else {
+            return Vec::new();
+        };
+        serde_json::from_str(text).unwrap_or_else(|_| {
+            warnings.push(
+                "the run metadata's segments is not a JSON list of names: segments are numbered"
+                    .into(),
+            );
+            Vec::new()
+        })
+    }
+
+    fn protective_stop(&self) -> Option<ProtectiveStop> {
+        let a = &self.stop.after;
+        let stop = a.stop?;
+        let since = |stamp: u64| seconds(stamp.saturating_sub(stop.stamp));
+        Some(ProtectiveStop {
+            t_s: seconds(stop.t),
+            process: StopWatch::process_name(stop.process),
+            fault: fault::name(stop.fault).to_string(),
+            code: stop.fault,
+            detail: stop.detail,
+            value: stop.value,
+            reason: fault::describe(stop.fault, stop.detail, stop.value),
+            rest_s: a.rest_s,
+            held_after_s: a.held_stamp.map(since),
+            recorded_after_s: a.last_stamp.map_or(0.0, since),
+            tip_at_stop_mm: a.tip_ref.map(|p| p.map(|x| x * 1e3)),
+            tip_max_move_mm: a.tip_max.map(timed),
+            tip_end_move_mm: a.tip_last.map(timed),
+            cable_travel_mm: a.travel_max.map(|(value, i, t)| CableExtreme {
+                value,
+                cable: cable_name(i),
+                t_s: seconds(t),
+            }),
+            min_clearance_mm: a.clearance_min.map(timed),
+        })
+    }
+
+    fn injected_faults(&self) -> Vec<InjectedFault> {
+        let inj = &self.injected;
+        let mut list: Vec<(u64, usize, Option<usize>)> = Vec::new();
+        for (k, first) in inj.kind_first.iter().enumerate() {
+            let Some(t) = *first else { continue };
+            let cables: Vec<(u64, usize, Option<usize>)> = inj.first[k]
+                .iter()
+                .enumerate()
+                .filter_map(|(c, at)| at.map(|at| (at, k, Some(c))))
+                .collect();
+            if cables.is_empty() {
+                list.push((t, k, None));
+            }
+            list.extend(cables);
+        }
+        list.sort_unstable();
+        list.into_iter()
+            .map(|(t, k, c)| InjectedFault {
+                kind: Injected::kind_name(k),
+                cable: c.map(cable_name),
+                t_s: seconds(t),
+            })
+            .collect()
     }
 }
 

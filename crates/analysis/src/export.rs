@@ -39,10 +39,10 @@
 //!
 //! | table | columns |
 //! | --- | --- |
-//! | `joint_target` | `q_Theta1` … `q_Theta20` (rad), `qd_Theta1` … `qd_Theta20` (rad/s), `tip_target_x`, `tip_target_y`, `tip_target_z` (m) |
-//! | `cable_command` | `target_seq` (u64), `dl_DeltaL1` … `dl_DeltaL30` (m, positive = longer) |
-//! | `cable_state` | `command_seq` (u64), `dl_DeltaL1` … `dl_DeltaL30` (m), `rate_DeltaL1` … `rate_DeltaL30` (m/s), `tension_DeltaL1` … `tension_DeltaL30` (N), `faults` (u32, `bus::cable_fault` bits) |
-//! | `joint_estimate` | `state_seq` (u64), `q_Theta1` … `q_Theta20` (rad), `tip_x`, `tip_y`, `tip_z` (m), `tip_error` (m), `clearance` (m) |
+//! | `joint_target` | `q_Theta1` … `q_Theta20` (rad), `qd_Theta1` … `qd_Theta20` (rad/s), `tip_target_x`, `tip_target_y`, `tip_target_z` (m), `segment` (u32, the mission segment from 0; names in the `run` metadata's `segments`), `flags` (u32, `bus::target_flag` bits) |
+//! | `cable_command` | `target_seq` (u64), `dl_DeltaL1` … `dl_DeltaL30` (m, positive = longer), `rate_DeltaL1` … `rate_DeltaL30` (m/s, the velocity feed-forward), `offset_DeltaL1` … `offset_DeltaL30` (m, the feedback's correction), `mode` (u32, `bus::command_mode`), `fault` (u32, the `bus::fault` code behind a hold) |
+//! | `cable_state` | `command_seq` (u64), `dl_DeltaL1` … `dl_DeltaL30` (m), `rate_DeltaL1` … `rate_DeltaL30` (m/s), `tension_DeltaL1` … `tension_DeltaL30` (N), `faults` (u32, `bus::cable_fault` bits), `fault_cables` (u32, the cables those faults are on, bit k for `DeltaL{k+1}`), `mode` (u32, `bus::drive_mode`), `silent_steps` (u32, steps since a command last arrived), `injected` (u32, `bus::injected` bits: simulation truth), `injected_cables` (u32, bit k for `DeltaL{k+1}`) |
+//! | `joint_estimate` | `state_seq` (u64), `q_Theta1` … `q_Theta20` (rad), `tip_x`, `tip_y`, `tip_z` (m), `tip_error` (m), `clearance` (m), `cable_error` (m) |
 //! | `status` | `process`, `state`, `fault`, `detail` (u32 codes: `bus::Process`, `bus::ProcessState`, `bus::fault`), `value` (f64, the SI unit of the faulty quantity), `heartbeat` (u64) |
 //!
 //! Columns whose type is not given are f64. In Parquet the types are the Arrow types of the
@@ -262,11 +262,17 @@ fn fields(m: (u64, u64), d: &Decoded, f: &mut impl Fields) {
             f.joints("q", "rad", &s.q);
             f.joints("qd", "rad/s", &s.qd);
             f.vector("tip_target", "m", &s.tip_target);
+            f.put(Name::Plain("segment"), "", Value::U32(s.segment));
+            f.put(Name::Plain("flags"), "", Value::U32(s.flags));
         }
         Decoded::CableCommand(s) => {
             header(m, s, f);
             f.put(Name::Plain("target_seq"), "", Value::U64(s.target_seq));
             f.cables("dl", "m", &s.dl);
+            f.cables("rate", "m/s", &s.rate);
+            f.cables("offset", "m", &s.offset);
+            f.put(Name::Plain("mode"), "", Value::U32(s.mode));
+            f.put(Name::Plain("fault"), "", Value::U32(s.fault));
         }
         Decoded::CableState(s) => {
             header(m, s, f);
@@ -275,6 +281,15 @@ fn fields(m: (u64, u64), d: &Decoded, f: &mut impl Fields) {
             f.cables("rate", "m/s", &s.rate);
             f.cables("tension", "N", &s.tension);
             f.put(Name::Plain("faults"), "", Value::U32(s.faults));
+            f.put(Name::Plain("fault_cables"), "", Value::U32(s.fault_cables));
+            f.put(Name::Plain("mode"), "", Value::U32(s.mode));
+            f.put(Name::Plain("silent_steps"), "", Value::U32(s.silent_steps));
+            f.put(Name::Plain("injected"), "", Value::U32(s.injected));
+            f.put(
+                Name::Plain("injected_cables"),
+                "",
+                Value::U32(s.injected_cables),
+            );
         }
         Decoded::JointEstimate(s) => {
             header(m, s, f);
@@ -283,6 +298,7 @@ fn fields(m: (u64, u64), d: &Decoded, f: &mut impl Fields) {
             f.vector("tip", "m", &s.tip);
             f.put(Name::Plain("tip_error"), "m", Value::F64(s.tip_error));
             f.put(Name::Plain("clearance"), "m", Value::F64(s.clearance));
+            f.put(Name::Plain("cable_error"), "m", Value::F64(s.cable_error));
         }
         Decoded::Status(s) => {
             header(m, s, f);
@@ -325,8 +341,8 @@ pub fn columns(stream: Stream) -> Vec<Column> {
     names.0
 }
 
-/// The most columns of any table (`cable_state`: 6 + 1 + 3·30 + 1).
-const MAX_COLUMNS: usize = 6 + 1 + 3 * CABLES + 1;
+/// The most columns of any table (`cable_state`: 6 + 1 + 3·30 + 6).
+const MAX_COLUMNS: usize = 6 + 1 + 3 * CABLES + 6;
 
 /// One row's values, on the stack.
 struct Row {
@@ -761,7 +777,7 @@ mod tests {
             .into_iter()
             .map(|c| c.name)
             .collect();
-        assert_eq!(jt.len(), 6 + 2 * ANGLES + 3);
+        assert_eq!(jt.len(), 6 + 2 * ANGLES + 3 + 2);
         assert_eq!(
             jt[..7],
             [
@@ -775,14 +791,52 @@ mod tests {
             ]
         );
         assert_eq!(jt[6 + ANGLES], "qd_Theta1");
-        assert_eq!(jt[jt.len() - 1], "tip_target_z");
+        assert_eq!(jt[jt.len() - 3..], ["tip_target_z", "segment", "flags"]);
+        let cc = columns(Stream::CableCommand);
+        assert_eq!(cc.len(), 6 + 1 + 3 * CABLES + 2);
+        assert_eq!(
+            (cc[7 + 2 * CABLES].name.as_str(), cc[7 + 2 * CABLES].unit),
+            ("offset_DeltaL1", "m")
+        );
+        assert_eq!(
+            (cc[7 + CABLES].name.as_str(), cc[7 + CABLES].unit),
+            ("rate_DeltaL1", "m/s")
+        );
+        let tail: Vec<(&str, ColumnType)> = cc[cc.len() - 2..]
+            .iter()
+            .map(|c| (c.name.as_str(), c.ty))
+            .collect();
+        assert_eq!(
+            tail,
+            [("mode", ColumnType::U32), ("fault", ColumnType::U32)]
+        );
         let cs = columns(Stream::CableState);
         assert_eq!(cs[6].name, "command_seq");
         assert_eq!(cs[7].name, "dl_DeltaL1");
         assert_eq!(cs[7 + CABLES].name, "rate_DeltaL1");
         assert_eq!(cs[7 + 3 * CABLES - 1].name, "tension_DeltaL30");
         assert_eq!(cs[7 + 3 * CABLES - 1].unit, "N");
-        assert_eq!(cs[MAX_COLUMNS - 1].ty, ColumnType::U32);
+        let tail: Vec<(&str, ColumnType, &str)> = cs[7 + 3 * CABLES..]
+            .iter()
+            .map(|c| (c.name.as_str(), c.ty, c.unit))
+            .collect();
+        assert_eq!(
+            tail,
+            [
+                ("faults", ColumnType::U32, ""),
+                ("fault_cables", ColumnType::U32, ""),
+                ("mode", ColumnType::U32, ""),
+                ("silent_steps", ColumnType::U32, ""),
+                ("injected", ColumnType::U32, ""),
+                ("injected_cables", ColumnType::U32, "")
+            ]
+        );
+        let je = columns(Stream::JointEstimate);
+        let last = je.last().unwrap();
+        assert_eq!(
+            (last.name.as_str(), last.ty, last.unit),
+            ("cable_error", ColumnType::F64, "m")
+        );
         let st: Vec<String> = columns(Stream::Status)
             .into_iter()
             .map(|c| c.name)

@@ -10,10 +10,14 @@
 //! - [`Analyzer`]: the run in the paper's terms, in one pass ([`analyze`], [`analyze_bytes`]):
 //!   a summary like `mcap info`, the joint-angle range from `/arm/joint_target` and the
 //!   cable-change range from `/arm/cable_command` with the joint or cable and the time of each
-//!   extreme, the tip's tracking error and the least body clearance from
-//!   `/arm/joint_estimate`, per-stream latency percentiles (histograms: fixed memory) and the
-//!   decoupler hop's, gaps (from `seq`, and the recorder's own counts) and faults per stream.
-//!   Channels whose schema is not one of the five streams are listed and skipped.
+//!   extreme, the tip's tracking error against the plan at the same mission time (each
+//!   `/arm/joint_estimate` paired with the `/arm/joint_target` of its `stamp_ns` in a bounded
+//!   window), for the whole mission and per mission segment, the largest cable error and the
+//!   least body clearance, per-stream latency percentiles (histograms: fixed memory) and the
+//!   decoupler hop's, gaps (from `seq`, and the recorder's own counts) and faults per stream, a
+//!   protective stop with its cause and what the arm did after it, and the drive faults a
+//!   simulation injected. Channels whose schema is not one of the five streams are listed and
+//!   skipped.
 //! - [`recover`]: everything readable in a damaged file, written again as a valid MCAP file.
 //! - [`Sink`]: what takes the events of one pass; the analyzer, the recovery writer and any
 //!   exporter are sinks, so they can share one pass ([`run`]).
@@ -43,7 +47,11 @@
 //!  "joint_range_deg": {"min": {"value": -1.2, "joint": "Theta6", "t_s": 2.0},
 //!                      "max": {"value": 0.9, "joint": "Theta5", "t_s": 2.0}},
 //!  "cable_range_mm": {"min": {"value": -0.7, "cable": "DeltaL14", "t_s": 2.0}, "max": {…}},
-//!  "tracking_error_mm": {"max": {"value": 0.012, "t_s": 0.41}, "rms": 0.004, "samples": 2001},
+//!  "tracking_error_mm": {"max": {"value": 0.012, "t_s": 0.41}, "rms": 0.004, "p99": 0.011,
+//!                        "samples": 2001, "unmatched": 0},
+//!  "tracking_by_segment": [{"segment": 0, "name": "lift off", "max": {"value": 0.012, "t_s": 0.41},
+//!                           "rms": 0.004, "p99": 0.011, "samples": 2001}, …],
+//!  "max_cable_error_mm": {"value": 0.001, "t_s": 1.93},
 //!  "min_clearance_mm": {"value": 512.3, "t_s": 0.0, "tip_mm": [2000.0, 0.0, 0.0]},
 //!  "streams": [{"topic": "/arm/joint_target", "schema": "cablearm/msg/JointTarget",
 //!               "messages": 2001, "decode_errors": 0, "non_finite": 0,
@@ -51,12 +59,23 @@
 //!               "gaps": {"from_seq": 0, "out_of_order": 0, "recorder": 0, "recorder_received": 2001},
 //!               "faults": [{"process": "decoupler", "fault": "watchdog", "count": 1, "first_t_s": 0.05}]}, …],
 //!  "decoupler_latency_us": {"latency_us": {…}, "matched": 2001, "unmatched": 0},
+//!  "protective_stop": {"t_s": 1.034, "process": "decoupler", "fault": "cable stuck", "code": 13,
+//!                      "detail": 14, "value": -5.0e-5,
+//!                      "reason": "DeltaL14 stuck, -0.050 mm from its plan",
+//!                      "rest_s": 0.017, "held_after_s": 0.017, "recorded_after_s": 0.037,
+//!                      "tip_at_stop_mm": [1999.7, 15.7, 15.5],
+//!                      "tip_max_move_mm": {"value": 0.28, "t_s": 1.05},
+//!                      "tip_end_move_mm": {"value": 0.28, "t_s": 1.071},
+//!                      "cable_travel_mm": {"value": 0.012, "cable": "DeltaL15", "t_s": 1.046},
+//!                      "min_clearance_mm": {"value": 707.8, "t_s": 1.071}},
+//!  "injected_faults": [{"kind": "stuck", "cable": "DeltaL14", "t_s": 1.0}],
 //!  "recording_ended": "signal"}
 //! ```
 //!
 //! Each field is documented on its type in [`report`]; a figure whose stream is absent is
-//! `null`. Extremes are the first such sample in file order (lowest index on a tie), compared in
-//! the report's units.
+//! `null`, and so is `protective_stop` for a run without one; `tracking_by_segment` and
+//! `injected_faults` are lists, empty when there is nothing to list. Extremes are the first
+//! such sample in file order (lowest index on a tie), compared in the report's units.
 
 #![warn(missing_docs)]
 
@@ -69,7 +88,9 @@ pub mod read;
 pub mod recover;
 pub mod report;
 pub mod sample;
+mod stop;
 pub mod text;
+mod tracking;
 
 pub use analyze::{analyze, analyze_bytes, run, Analyzer, Sink};
 pub use error::AnalysisError;

@@ -34,9 +34,17 @@ pub struct Report {
     pub joint_range_deg: Option<Range<JointExtreme>>,
     /// Least and greatest cable change over every `/arm/cable_command` sample (mm).
     pub cable_range_mm: Option<Range<CableExtreme>>,
-    /// Tracking error of the tip reconstructed from the measured cables
-    /// (`/arm/joint_estimate` `tip_error`, mm).
+    /// Tracking error of the tip reconstructed from the measured cables against the plan at
+    /// the same mission time: each `/arm/joint_estimate` paired with the `/arm/joint_target` of
+    /// the same `stamp_ns`, |`tip` − `tip_target`| (mm), over the whole mission; `null`
+    /// without a single pair.
     pub tracking_error_mm: Option<TrackingError>,
+    /// The same per mission segment (the paired target's `segment`), in segment order; only
+    /// segments with pairs, at most the first 64.
+    pub tracking_by_segment: Vec<SegmentTracking>,
+    /// The largest `/arm/joint_estimate` `cable_error`: the largest distance of a measured
+    /// cable from the plan's at the same mission time (mm), and when.
+    pub max_cable_error_mm: Option<TimedValue>,
     /// Least body clearance (`/arm/joint_estimate` `clearance`, mm) and where the tip was then.
     pub min_clearance_mm: Option<Clearance>,
     /// Per stream, in pipeline order: messages, latency, gaps and faults.
@@ -44,6 +52,12 @@ pub struct Report {
     /// The decoupler hop: a cable command's publish wall time minus that of the joint target
     /// it answers (matched by `target_seq`), µs.
     pub decoupler_latency_us: Option<HopLatency>,
+    /// The protective stop, if the run had one: when, why, and what the arm did after it.
+    pub protective_stop: Option<ProtectiveStop>,
+    /// Drive faults the simulation injected (`/arm/cable_state` `injected` and
+    /// `injected_cables`, simulation truth), each kind and cable from the mission time it
+    /// first appears, in time order.
+    pub injected_faults: Vec<InjectedFault>,
     /// How the recorder ended (the `ended` entry of the `recording` metadata record), `null`
     /// without that record (e.g. a killed recorder).
     pub recording_ended: Option<String>,
@@ -145,15 +159,97 @@ pub struct TimedValue {
     pub t_s: f64,
 }
 
-/// Tracking error of the reconstructed tip.
+/// Tracking error of the reconstructed tip against the plan at the same mission time.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct TrackingError {
-    /// The largest (mm) and when.
+    /// The largest (mm) and when (the first such estimate in file order).
     pub max: TimedValue,
-    /// Root mean square over every estimate (mm).
+    /// Root mean square over every pair (mm).
     pub rms: f64,
-    /// Estimates counted (non-finite ones are skipped).
+    /// 99th percentile (mm), from a histogram of nanometres: within 0.4 % (exact below
+    /// 256 nm), never above `max`.
+    pub p99: f64,
+    /// Estimates paired with their target (a non-finite tip on either side is skipped).
     pub samples: u64,
+    /// Estimates without a target of the same `stamp_ns` in the file (e.g. those after the
+    /// planner stopped), or too far from it in the file: a target is kept for the next 4096
+    /// targets, an estimate waits for its target over the next 4096 estimates.
+    pub unmatched: u64,
+}
+
+/// Tracking error over one mission segment.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SegmentTracking {
+    /// The segment's index, from 0 (`/arm/joint_target` `segment`).
+    pub segment: u32,
+    /// Its name, from the `run` metadata's `segments` (e.g. `insert`), else `segment N`.
+    pub name: String,
+    /// The largest error (mm) and when.
+    pub max: TimedValue,
+    /// Root mean square (mm).
+    pub rms: f64,
+    /// 99th percentile (mm), as [`TrackingError::p99`].
+    pub p99: f64,
+    /// Pairs counted.
+    pub samples: u64,
+}
+
+/// A protective stop: the first `/arm/status` with state `protective stop` whose fault is not
+/// `arm held`. "After the stop" means samples whose mission time is at or after the stop's;
+/// "at the stop" the first of them (the estimate or cable state of the stop's own tick).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ProtectiveStop {
+    /// When (s of mission time: the measurement that crossed the limit).
+    pub t_s: f64,
+    /// The process that stopped the arm (`decoupler`).
+    pub process: String,
+    /// The fault's name (`bus::fault`), e.g. `cable stuck`.
+    pub fault: String,
+    /// The fault code, with the status's `detail` and `value` (SI, as on the bus).
+    pub code: u32,
+    /// See `code`.
+    pub detail: u32,
+    /// See `code`.
+    pub value: f64,
+    /// Why, in one line in mm (`bus::fault::describe`), e.g. `DeltaL14 stuck, 0.052 mm from
+    /// its plan`.
+    pub reason: String,
+    /// Time from the stop until the arm came to rest, as the `arm held` status reports it (s);
+    /// `null` without that status.
+    pub rest_s: Option<f64>,
+    /// Time from the stop until the first `/arm/cable_state` whose mode is `held` (s); `null`
+    /// if the drives never reported it.
+    pub held_after_s: Option<f64>,
+    /// How long the recording goes on after the stop: the latest mission time of an estimate or
+    /// a cable state after it, minus the stop's (s).
+    pub recorded_after_s: f64,
+    /// The estimated tip at the stop, world frame (mm).
+    pub tip_at_stop_mm: Option<[f64; 3]>,
+    /// The tip's largest distance from `tip_at_stop_mm` after the stop (mm), and when.
+    pub tip_max_move_mm: Option<TimedValue>,
+    /// Where the tip ended: the last estimate's distance from `tip_at_stop_mm` (mm), and when.
+    pub tip_end_move_mm: Option<TimedValue>,
+    /// The largest cable travel after the stop: max over the cables of
+    /// |`dl` − `dl` at the stop| from `/arm/cable_state` (mm), which cable and when.
+    pub cable_travel_mm: Option<CableExtreme>,
+    /// The least measured body clearance after the stop (mm), and when.
+    pub min_clearance_mm: Option<TimedValue>,
+}
+
+/// One injected drive fault (simulation truth).
+///
+/// A cable state says which kinds of fault and which cables, not which kind is on which cable:
+/// at the first cable state where a kind or a cable is new, each new kind is paired with each
+/// new cable, a new kind alone with every cable marked so far, a new cable alone with every
+/// kind marked so far. With one fault injected at a time, that is exact.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct InjectedFault {
+    /// Its kind (`bus::injected` names): `stuck`, `slipped` or `slow`.
+    pub kind: String,
+    /// The cable it acts on, `DeltaL1` … `DeltaL30`; `null` when no cable is marked.
+    pub cable: Option<String>,
+    /// The first mission time it appears (s).
+    pub t_s: f64,
 }
 
 /// The least body clearance.

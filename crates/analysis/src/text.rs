@@ -1,10 +1,11 @@
 //! The human form of a [`Report`]: a summary like `mcap info`, then the run in the paper's
-//! terms (ranges with the joint or cable and the time of each extreme, tracking, clearance,
-//! per-stream latency, gaps and faults).
+//! terms (ranges with the joint or cable and the time of each extreme, tracking against the
+//! plan for the mission and per segment, cable error, clearance, per-stream latency, gaps and
+//! faults, the protective stop and what the arm did after it, injected faults), in mm and s.
 
 use std::fmt::Write;
 
-use crate::report::Report;
+use crate::report::{ProtectiveStop, Report};
 
 /// A size in bytes, in the largest binary unit below it.
 fn size(bytes: u64) -> String {
@@ -161,13 +162,40 @@ pub fn render(report: &Report, name: &str) -> String {
     }
     match &report.tracking_error_mm {
         Some(t) => {
+            let unmatched = if t.unmatched > 0 {
+                format!("; {} without one", t.unmatched)
+            } else {
+                String::new()
+            };
             let _ = writeln!(
                 o,
-                "  tip tracking     max {:.4} mm at {:.3} s, RMS {:.4} mm ({} estimates)",
-                t.max.value, t.max.t_s, t.rms, t.samples
+                "  tip tracking     max {:.4} mm at {:.3} s, RMS {:.4} mm, p99 {:.4} mm ({} \
+                 estimates against the target of their mission time{unmatched})",
+                t.max.value, t.max.t_s, t.rms, t.p99, t.samples
             );
         }
-        None => o.push_str("  tip tracking     no joint estimates\n"),
+        None => o.push_str("  tip tracking     no estimate with a target of its mission time\n"),
+    }
+    let width = report
+        .tracking_by_segment
+        .iter()
+        .map(|s| s.name.chars().count())
+        .chain([14])
+        .max()
+        .unwrap_or(14);
+    for s in &report.tracking_by_segment {
+        let _ = writeln!(
+            o,
+            "    {:<width$} max {:.4} mm at {:.3} s, RMS {:.4} mm, p99 {:.4} mm ({} estimates)",
+            s.name, s.max.value, s.max.t_s, s.rms, s.p99, s.samples
+        );
+    }
+    if let Some(c) = &report.max_cable_error_mm {
+        let _ = writeln!(
+            o,
+            "  cable error      max {:.4} mm at {:.3} s (a measured cable against its plan)",
+            c.value, c.t_s
+        );
     }
     if let Some(c) = &report.min_clearance_mm {
         let _ = writeln!(
@@ -236,6 +264,19 @@ pub fn render(report: &Report, name: &str) -> String {
             let _ = writeln!(o, "  {label:<16} {f}");
         }
     }
+    match &report.protective_stop {
+        Some(p) => stop_lines(&mut o, p),
+        None => o.push_str("  protective stop  none\n"),
+    }
+    for (i, f) in report.injected_faults.iter().enumerate() {
+        let label = if i == 0 { "injected faults" } else { "" };
+        let what = f
+            .cable
+            .as_ref()
+            .map_or_else(|| f.kind.clone(), |c| format!("{c} {}", f.kind));
+        let truth = if i == 0 { " (simulation truth)" } else { "" };
+        let _ = writeln!(o, "  {label:<16} {what} from {:.3} s{truth}", f.t_s);
+    }
     if let Some(ended) = &report.recording_ended {
         let _ = writeln!(o, "  recorder ended   {ended}");
     }
@@ -245,9 +286,85 @@ pub fn render(report: &Report, name: &str) -> String {
     o
 }
 
+/// The protective stop: when and why, the time to rest, and what the arm did after it.
+fn stop_lines(o: &mut String, p: &ProtectiveStop) {
+    let _ = writeln!(
+        o,
+        "  protective stop  at {:.3} s by the {}: {} ({}); {:.3} s recorded after it",
+        p.t_s, p.process, p.fault, p.reason, p.recorded_after_s
+    );
+    let rest = p.rest_s.map_or_else(
+        || "no arm held status".to_string(),
+        |v| format!("{v:.3} s after it (arm held)"),
+    );
+    let held = p.held_after_s.map_or_else(
+        || "the drives never said held".to_string(),
+        |v| format!("the drives held {v:.3} s after it"),
+    );
+    let _ = writeln!(o, "    at rest        {rest}, {held}");
+    match (&p.tip_max_move_mm, &p.tip_end_move_mm) {
+        (Some(max), Some(end)) => {
+            let _ = writeln!(
+                o,
+                "    tip            at most {:.4} mm from where it stopped (at {:.3} s), ended \
+                 {:.4} mm from it (at {:.3} s)",
+                max.value, max.t_s, end.value, end.t_s
+            );
+        }
+        _ => o.push_str("    tip            no estimate after the stop\n"),
+    }
+    match &p.cable_travel_mm {
+        Some(c) => {
+            let _ = writeln!(
+                o,
+                "    cables         travelled at most {:.4} mm ({} at {:.3} s)",
+                c.value, c.cable, c.t_s
+            );
+        }
+        None => o.push_str("    cables         no cable state after the stop\n"),
+    }
+    if let Some(c) = &p.min_clearance_mm {
+        let _ = writeln!(
+            o,
+            "    clearance      least {:.3} mm after the stop (at {:.3} s)",
+            c.value, c.t_s
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_stop_without_anything_after_it_says_so() {
+        let p = ProtectiveStop {
+            t_s: 1.5,
+            process: "decoupler".into(),
+            fault: "clearance".into(),
+            code: bus::fault::CLEARANCE,
+            detail: 7,
+            value: 0.0048,
+            reason: bus::fault::describe(bus::fault::CLEARANCE, 7, 0.0048),
+            rest_s: None,
+            held_after_s: None,
+            recorded_after_s: 0.0,
+            tip_at_stop_mm: None,
+            tip_max_move_mm: None,
+            tip_end_move_mm: None,
+            cable_travel_mm: None,
+            min_clearance_mm: None,
+        };
+        let mut o = String::new();
+        stop_lines(&mut o, &p);
+        assert_eq!(
+            o,
+            "  protective stop  at 1.500 s by the decoupler: clearance (the measured body is \
+             4.800 mm from the tank (link 7)); 0.000 s recorded after it\n    at rest        no \
+             arm held status, the drives never said held\n    tip            no estimate after \
+             the stop\n    cables         no cable state after the stop\n"
+        );
+    }
 
     #[test]
     fn sizes_and_times_read_well() {

@@ -4,8 +4,11 @@
 
 mod common;
 
-use analysis::report::Report;
+use std::collections::HashMap;
+
+use analysis::report::{Report, TimedValue};
 use analysis::{analyze, analyze_bytes};
+use bus::JointTarget;
 use common::{write, Spec};
 
 fn report(spec: &Spec) -> (common::Written, Report) {
@@ -64,22 +67,181 @@ fn joint_and_cable_ranges_name_the_extreme_and_its_time() {
     assert_ne!(cr.min.t_s, cr.max.t_s);
 }
 
-#[test]
-fn tracking_and_clearance_are_those_of_the_estimates() {
-    let (w, r) = report(&Spec::default());
-    let t = r.tracking_error_mm.as_ref().unwrap();
-    let errors: Vec<f64> = w.estimates.iter().map(|(_, e)| e.tip_error * 1e3).collect();
-    let (i_max, max) =
-        errors
-            .iter()
-            .enumerate()
-            .fold((0, f64::MIN), |a, (i, &e)| if e > a.1 { (i, e) } else { a });
-    assert_eq!(t.max.value, max);
-    assert_eq!(t.max.t_s, w.estimates[i_max].0 as f64 / 1e9);
-    let rms = (errors.iter().map(|e| e * e).sum::<f64>() / errors.len() as f64).sqrt();
-    assert!((t.rms - rms).abs() <= 1e-12 * rms, "{} vs {rms}", t.rms);
-    assert_eq!(t.samples, w.estimates.len() as u64);
+/// The tracking errors straight from the samples: each estimate against the target of its
+/// stamp, |tip − tip_target| (mm), with the estimate's time (s) and the target's segment; and
+/// the estimates without a target.
+fn direct_errors(w: &common::Written) -> (Vec<(f64, f64, u32)>, usize) {
+    let targets: HashMap<u64, &JointTarget> =
+        w.targets.iter().map(|(_, t)| (t.stamp_ns, t)).collect();
+    let mut errors = Vec::new();
+    let mut unmatched = 0;
+    for (stamp, e) in &w.estimates {
+        match targets.get(&e.stamp_ns) {
+            Some(t) => {
+                let d: f64 = (0..3).map(|i| (e.tip[i] - t.tip_target[i]).powi(2)).sum();
+                errors.push((d.sqrt() * 1e3, *stamp as f64 / 1e9, t.segment));
+            }
+            None => unmatched += 1,
+        }
+    }
+    (errors, unmatched)
+}
 
+/// The largest (value, t), the RMS and the exact p99 (rank ⌈0.99 n⌉) of some errors.
+fn figures(errors: &[(f64, f64, u32)]) -> ((f64, f64), f64, f64) {
+    let max = errors.iter().fold(
+        (f64::MIN, 0.0),
+        |a, e| if e.0 > a.0 { (e.0, e.1) } else { a },
+    );
+    let rms = (errors.iter().map(|e| e.0 * e.0).sum::<f64>() / errors.len() as f64).sqrt();
+    let mut sorted: Vec<f64> = errors.iter().map(|e| e.0).collect();
+    sorted.sort_by(f64::total_cmp);
+    let rank = ((0.99 * sorted.len() as f64).ceil() as usize).max(1);
+    (max, rms, sorted[rank - 1])
+}
+
+/// `got` against the direct figures: max and its time exactly, RMS to rounding, p99 within the
+/// histogram's resolution (0.4 %, 1 nm).
+fn assert_figures(what: &str, got: (&TimedValue, f64, f64, u64), errors: &[(f64, f64, u32)]) {
+    let ((max, t), rms, p99) = figures(errors);
+    assert_eq!((got.0.value, got.0.t_s), (max, t), "{what}: max");
+    assert!(
+        (got.1 - rms).abs() <= 1e-12 * rms,
+        "{what}: RMS {} vs {rms}",
+        got.1
+    );
+    assert!(
+        (got.2 - p99).abs() <= p99 / 256.0 + 1e-6,
+        "{what}: p99 {} vs {p99}",
+        got.2
+    );
+    assert_eq!(got.3, errors.len() as u64, "{what}: samples");
+}
+
+#[test]
+fn tracking_is_against_the_target_of_the_same_mission_time_whole_and_per_segment() {
+    let (w, r) = report(&Spec::default());
+    let (errors, unmatched) = direct_errors(&w);
+    assert_eq!((errors.len(), unmatched), (400, 0));
+    let t = r.tracking_error_mm.as_ref().unwrap();
+    assert_figures("mission", (&t.max, t.rms, t.p99, t.samples), &errors);
+    assert_eq!(t.unmatched, 0);
+    // Not the recorded tip_error, which the fixture makes differ from the tips' distance.
+    let recorded = w.estimates.iter().map(|(_, e)| e.tip_error * 1e3);
+    assert!(recorded.fold(f64::MIN, f64::max) != t.max.value);
+
+    // Four segments of 100 ticks; the metadata names three of them.
+    let names: Vec<&str> = r
+        .tracking_by_segment
+        .iter()
+        .map(|s| s.name.as_str())
+        .collect();
+    assert_eq!(names, ["first", "second", "third", "segment 3"]);
+    for (i, s) in r.tracking_by_segment.iter().enumerate() {
+        assert_eq!(s.segment, i as u32);
+        let part: Vec<_> = errors
+            .iter()
+            .copied()
+            .filter(|e| e.2 == s.segment)
+            .collect();
+        assert_eq!(part.len(), 100);
+        assert_figures(&s.name, (&s.max, s.rms, s.p99, s.samples), &part);
+    }
+    // The fixture's error grows with the segment, so each segment's figures are its own.
+    let maxima: Vec<f64> = r.tracking_by_segment.iter().map(|s| s.max.value).collect();
+    assert!(maxima.windows(2).all(|w| w[0] < w[1]), "{maxima:?}");
+
+    let ce = r.max_cable_error_mm.as_ref().unwrap();
+    let (i, e) = w
+        .estimates
+        .iter()
+        .enumerate()
+        .fold((0, f64::MIN), |a, (i, (_, e))| {
+            if e.cable_error * 1e3 > a.1 {
+                (i, e.cable_error * 1e3)
+            } else {
+                a
+            }
+        });
+    assert_eq!((ce.value, ce.t_s), (e, w.estimates[i].0 as f64 / 1e9));
+
+    let text = analysis::text::render(&r, "run.mcap");
+    let line = format!(
+        "  tip tracking     max {:.4} mm at {:.3} s, RMS {:.4} mm, p99 {:.4} mm (400 estimates \
+         against the target of their mission time)",
+        t.max.value, t.max.t_s, t.rms, t.p99
+    );
+    assert!(text.contains(&line), "{line:?} not in\n{text}");
+    let s = &r.tracking_by_segment[3];
+    let line = format!(
+        "    segment 3      max {:.4} mm at {:.3} s, RMS {:.4} mm, p99 {:.4} mm (100 estimates)",
+        s.max.value, s.max.t_s, s.rms, s.p99
+    );
+    assert!(text.contains(&line), "{line:?} not in\n{text}");
+    assert!(text.contains(&format!(
+        "  cable error      max {:.4} mm at {:.3} s",
+        ce.value, ce.t_s
+    )));
+}
+
+#[test]
+fn late_targets_still_pair_and_missing_ones_leave_their_estimates_unmatched() {
+    let spec = Spec {
+        targets_late: 7,
+        skip_targets: vec![10, 11, 300],
+        ..Spec::default()
+    };
+    let (w, r) = report(&spec);
+    // The fixture did write estimates before their targets.
+    let first_target = w.targets[0].1.stamp_ns;
+    assert_eq!(first_target, 0);
+    let (errors, unmatched) = direct_errors(&w);
+    assert_eq!((errors.len(), unmatched), (397, 3));
+    let t = r.tracking_error_mm.as_ref().unwrap();
+    assert_figures("mission", (&t.max, t.rms, t.p99, t.samples), &errors);
+    assert_eq!(t.unmatched, 3);
+    // The same figures as in file order where each target comes first, but for the three.
+    let (_, in_order) = report(&Spec {
+        skip_targets: vec![10, 11, 300],
+        ..Spec::default()
+    });
+    assert_eq!(r.tracking_by_segment, in_order.tracking_by_segment);
+    assert_eq!(r.tracking_error_mm, in_order.tracking_error_mm);
+    let text = analysis::text::render(&r, "run.mcap");
+    assert!(
+        text.contains("(397 estimates against the target of their mission time; 3 without one)"),
+        "{text}"
+    );
+}
+
+#[test]
+fn an_estimate_waits_for_its_target_for_4096_estimates() {
+    // Targets 4200 ticks late: each estimate is dropped from the window before its target
+    // comes, but for those of the last 4096 estimates, whose targets come after the last tick.
+    let spec = Spec {
+        ticks: 4500,
+        targets_late: 4200,
+        metadata: false,
+        chunk_size: 1 << 20,
+        ..Spec::default()
+    };
+    let (_, r) = report(&spec);
+    let t = r.tracking_error_mm.as_ref().unwrap();
+    assert_eq!((t.samples, t.unmatched), (4096, 4500 - 4096));
+    // Only segments with pairs are listed; without the run metadata they are numbered.
+    let listed: Vec<(u32, &str, u64)> = r
+        .tracking_by_segment
+        .iter()
+        .take(2)
+        .map(|s| (s.segment, s.name.as_str(), s.samples))
+        .collect();
+    assert_eq!(listed, [(4, "segment 4", 96), (5, "segment 5", 100)]);
+    assert_eq!(r.tracking_by_segment.len(), 45 - 4);
+}
+
+#[test]
+fn the_clearance_is_that_of_the_estimates() {
+    let (w, r) = report(&Spec::default());
     let c = r.min_clearance_mm.as_ref().unwrap();
     let (i_min, _) = w
         .estimates
@@ -302,6 +464,10 @@ fn the_json_form_uses_the_documented_names() {
         "min_clearance_mm",
         "streams",
         "decoupler_latency_us",
+        "tracking_by_segment",
+        "max_cable_error_mm",
+        "protective_stop",
+        "injected_faults",
     ] {
         assert!(v.get(key).is_some(), "{key}");
     }
@@ -312,6 +478,20 @@ fn the_json_form_uses_the_documented_names() {
         let c = &v["cable_range_mm"][side];
         assert!(c["cable"].as_str().unwrap().starts_with("DeltaL"));
     }
+    let t = &v["tracking_error_mm"];
+    for key in ["rms", "p99"] {
+        assert!(t[key].is_f64(), "{key}");
+    }
+    assert!(t["max"]["value"].is_f64() && t["max"]["t_s"].is_f64());
+    assert!(t["samples"].is_u64() && t["unmatched"].is_u64());
+    let s = &v["tracking_by_segment"][0];
+    assert_eq!(s["name"], "first");
+    assert_eq!(s["segment"], 0);
+    assert!(s["max"]["t_s"].is_f64() && s["rms"].is_f64() && s["p99"].is_f64());
+    assert_eq!(s["samples"], 100);
+    assert!(v["protective_stop"].is_null());
+    assert_eq!(v["injected_faults"][0]["kind"], "stuck");
+    assert_eq!(v["injected_faults"][0]["cable"], "DeltaL14");
     let back: Report = serde_json::from_value(v).unwrap();
     assert_eq!(back.joint_range_deg, r.joint_range_deg);
 }
@@ -332,4 +512,165 @@ fn a_file_is_read_through_a_reader_in_pieces() {
     let whole = analyze_bytes(&w.bytes).unwrap();
     let trickled = analyze(Trickle(&w.bytes)).unwrap();
     assert_eq!(whole, trickled);
+}
+
+#[test]
+fn a_protective_stop_is_reported_with_what_the_arm_did_after_it() {
+    let at = 320;
+    let (w, r) = report(&Spec {
+        stop_at: Some(at),
+        ..Spec::default()
+    });
+    assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    let p = r.protective_stop.as_ref().expect("the stop");
+    let stop_ns = at * common::TICK_NS;
+    assert_eq!(p.t_s, stop_ns as f64 / 1e9);
+    assert_eq!(
+        (
+            p.process.as_str(),
+            p.fault.as_str(),
+            p.code,
+            p.detail,
+            p.value
+        ),
+        (
+            "decoupler",
+            "cable stuck",
+            bus::fault::CABLE_STUCK,
+            14,
+            5.2e-5
+        )
+    );
+    assert_eq!(p.reason, "DeltaL14 stuck, 0.052 mm from its plan");
+    assert_eq!(p.rest_s, Some(common::REST_S));
+    assert_eq!(
+        p.held_after_s,
+        Some((common::HELD_AFTER * common::TICK_NS) as f64 / 1e9)
+    );
+    assert_eq!(
+        p.recorded_after_s,
+        ((399 - at) * common::TICK_NS) as f64 / 1e9
+    );
+
+    // Straight from the samples measured at or after the stop (the status was written three
+    // ticks after it, so the first of them came before it in the file).
+    let t_s = |stamp: u64| stamp as f64 / 1e9;
+    let after: Vec<_> = w
+        .estimates
+        .iter()
+        .filter(|(_, e)| e.stamp_ns >= stop_ns)
+        .collect();
+    let at_stop = after[0].1.tip;
+    assert_eq!(p.tip_at_stop_mm, Some(at_stop.map(|x| x * 1e3)));
+    let dist = |tip: [f64; 3]| {
+        (0..3)
+            .map(|i| (tip[i] - at_stop[i]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+            * 1e3
+    };
+    let (max, when) = after.iter().fold((f64::MIN, 0), |a, (stamp, e)| {
+        let d = dist(e.tip);
+        if d > a.0 {
+            (d, *stamp)
+        } else {
+            a
+        }
+    });
+    let moved = p.tip_max_move_mm.as_ref().unwrap();
+    assert_eq!((moved.value, moved.t_s), (max, t_s(when)));
+    let (last_stamp, last) = after.last().unwrap();
+    let end = p.tip_end_move_mm.as_ref().unwrap();
+    assert_eq!((end.value, end.t_s), (dist(last.tip), t_s(*last_stamp)));
+    let least = after.iter().fold((f64::MAX, 0), |a, (stamp, e)| {
+        if e.clearance * 1e3 < a.0 {
+            (e.clearance * 1e3, *stamp)
+        } else {
+            a
+        }
+    });
+    let c = p.min_clearance_mm.as_ref().unwrap();
+    assert_eq!((c.value, c.t_s), (least.0, t_s(least.1)));
+
+    let states: Vec<_> = w
+        .states
+        .iter()
+        .filter(|(_, s)| s.stamp_ns >= stop_ns)
+        .collect();
+    let dl0 = states[0].1.dl;
+    let mut travel = (f64::MIN, 0, 0);
+    for (stamp, s) in &states {
+        for (i, (dl, at)) in s.dl.iter().zip(&dl0).enumerate() {
+            let d = (dl - at).abs() * 1e3;
+            if d > travel.0 {
+                travel = (d, i, *stamp);
+            }
+        }
+    }
+    let ct = p.cable_travel_mm.as_ref().unwrap();
+    assert_eq!(
+        (ct.value, ct.cable.as_str(), ct.t_s),
+        (
+            travel.0,
+            format!("DeltaL{}", travel.1 + 1).as_str(),
+            t_s(travel.2)
+        )
+    );
+    assert!(
+        travel.0 > 0.1,
+        "the cables did move after the stop: {travel:?}"
+    );
+
+    let text = analysis::text::render(&r, "run.mcap");
+    for line in [
+        "  protective stop  at 0.320 s by the decoupler: cable stuck (DeltaL14 stuck, 0.052 mm \
+             from its plan); 0.079 s recorded after it"
+        .to_string(),
+        "    at rest        0.008 s after it (arm held), the drives held 0.008 s after it".into(),
+        format!(
+            "    tip            at most {:.4} mm from where it stopped (at {:.3} s), ended {:.4} mm \
+             from it (at {:.3} s)",
+            moved.value, moved.t_s, end.value, end.t_s
+        ),
+        format!(
+            "    cables         travelled at most {:.4} mm ({} at {:.3} s)",
+            ct.value, ct.cable, ct.t_s
+        ),
+        format!(
+            "    clearance      least {:.3} mm after the stop (at {:.3} s)",
+            c.value, c.t_s
+        ),
+    ] {
+        assert!(text.contains(&line), "{line:?} not in\n{text}");
+    }
+
+    // Without a stop there is none, and the text says so.
+    let (_, plain) = report(&Spec::default());
+    assert!(plain.protective_stop.is_none());
+    assert!(analysis::text::render(&plain, "run.mcap").contains("  protective stop  none\n"));
+}
+
+#[test]
+fn injected_faults_are_listed_by_kind_and_cable_from_when_they_appear() {
+    let (_, r) = report(&Spec::default());
+    let list: Vec<(&str, Option<&str>, f64)> = r
+        .injected_faults
+        .iter()
+        .map(|f| (f.kind.as_str(), f.cable.as_deref(), f.t_s))
+        .collect();
+    assert_eq!(
+        list,
+        [
+            ("stuck", Some("DeltaL14"), common::STUCK_AT as f64 / 1e3),
+            ("slow", Some("DeltaL3"), common::SLOW_AT as f64 / 1e3)
+        ]
+    );
+    let text = analysis::text::render(&r, "run.mcap");
+    assert!(
+        text.contains(
+            "  injected faults  DeltaL14 stuck from 0.250 s (simulation truth)\n                   \
+             DeltaL3 slow from 0.300 s\n"
+        ),
+        "{text}"
+    );
 }

@@ -76,17 +76,32 @@ fn names(stream: Stream) -> Vec<String> {
             n.extend(joints("q"));
             n.extend(joints("qd"));
             n.extend(xyz("tip_target"));
+            n.push("segment".into());
+            n.push("flags".into());
         }
         Stream::CableCommand => {
             n.push("target_seq".into());
             n.extend(cables("dl"));
+            n.extend(cables("rate"));
+            n.extend(cables("offset"));
+            n.push("mode".into());
+            n.push("fault".into());
         }
         Stream::CableState => {
             n.push("command_seq".into());
             n.extend(cables("dl"));
             n.extend(cables("rate"));
             n.extend(cables("tension"));
-            n.push("faults".into());
+            for s in [
+                "faults",
+                "fault_cables",
+                "mode",
+                "silent_steps",
+                "injected",
+                "injected_cables",
+            ] {
+                n.push(s.into());
+            }
         }
         Stream::JointEstimate => {
             n.push("state_seq".into());
@@ -94,6 +109,7 @@ fn names(stream: Stream) -> Vec<String> {
             n.extend(xyz("tip"));
             n.push("tip_error".into());
             n.push("clearance".into());
+            n.push("cable_error".into());
         }
         Stream::Status => {
             for s in ["process", "state", "fault", "detail", "value", "heartbeat"] {
@@ -102,6 +118,22 @@ fn names(stream: Stream) -> Vec<String> {
         }
     }
     n
+}
+
+/// The documented unit of a column, by its name alone.
+fn unit(name: &str) -> Option<&'static str> {
+    let prefix = name.rsplit_once('_').map_or(name, |(p, _)| p);
+    Some(match (name, prefix) {
+        ("log_time_ns" | "stamp_ns" | "publish_time_nanosec", _) => "ns",
+        ("t_s" | "publish_time_sec", _) => "s",
+        ("tip_error" | "clearance" | "cable_error", _) => "m",
+        (_, "q") => "rad",
+        (_, "qd") => "rad/s",
+        (_, "tip" | "tip_target" | "dl" | "offset") => "m",
+        (_, "rate") => "m/s",
+        (_, "tension") => "N",
+        _ => return None,
+    })
 }
 
 fn head(log_time: u64, publish_time: u64, seq: u64, stamp: u64, sent: Time) -> Vec<Cell> {
@@ -135,19 +167,32 @@ fn direct(bytes: &[u8]) -> BTreeMap<Stream, Table> {
             Stream::JointTarget => bus::decode::<JointTarget>(d).ok().map(|s| {
                 let mut r = head(lt, pt, s.seq, s.stamp_ns, s.publish_time);
                 r.extend(s.q.iter().chain(&s.qd).chain(&s.tip_target).map(|&x| f(x)));
+                r.push(Cell::U32(s.segment));
+                r.push(Cell::U32(s.flags));
                 r
             }),
             Stream::CableCommand => bus::decode::<CableCommand>(d).ok().map(|s| {
                 let mut r = head(lt, pt, s.seq, s.stamp_ns, s.publish_time);
                 r.push(Cell::U64(s.target_seq));
-                r.extend(s.dl.iter().map(|&x| f(x)));
+                r.extend(s.dl.iter().chain(&s.rate).chain(&s.offset).map(|&x| f(x)));
+                r.push(Cell::U32(s.mode));
+                r.push(Cell::U32(s.fault));
                 r
             }),
             Stream::CableState => bus::decode::<CableState>(d).ok().map(|s| {
                 let mut r = head(lt, pt, s.seq, s.stamp_ns, s.publish_time);
                 r.push(Cell::U64(s.command_seq));
                 r.extend(s.dl.iter().chain(&s.rate).chain(&s.tension).map(|&x| f(x)));
-                r.push(Cell::U32(s.faults));
+                for c in [
+                    s.faults,
+                    s.fault_cables,
+                    s.mode,
+                    s.silent_steps,
+                    s.injected,
+                    s.injected_cables,
+                ] {
+                    r.push(Cell::U32(c));
+                }
                 r
             }),
             Stream::JointEstimate => bus::decode::<JointEstimate>(d).ok().map(|s| {
@@ -156,6 +201,7 @@ fn direct(bytes: &[u8]) -> BTreeMap<Stream, Table> {
                 r.extend(s.q.iter().chain(&s.tip).map(|&x| f(x)));
                 r.push(f(s.tip_error));
                 r.push(f(s.clearance));
+                r.push(f(s.cable_error));
                 r
             }),
             Stream::Status => bus::decode::<Status>(d).ok().map(|s| {
@@ -367,6 +413,8 @@ fn every_sample_of_every_stream_comes_back_in_both_formats() {
         ticks: 9000,
         unknown_channels: true,
         bad_payloads: true,
+        // Hold commands, braking and held drives, and the stop's statuses in the tables too.
+        stop_at: Some(8000),
         ..Spec::default()
     };
     let w = common::write(&spec);
@@ -410,6 +458,20 @@ fn every_sample_of_every_stream_comes_back_in_both_formats() {
             ]
         );
         if format == ExportFormat::Parquet {
+            // Every field names its unit, as documented; counts and codes have none.
+            for f in &exported.files {
+                let builder =
+                    ParquetRecordBatchReaderBuilder::try_new(File::open(&f.path).unwrap()).unwrap();
+                for field in builder.schema().fields() {
+                    assert_eq!(
+                        field.metadata().get("unit").map(String::as_str),
+                        unit(field.name()),
+                        "{}: {}",
+                        f.path.display(),
+                        field.name()
+                    );
+                }
+            }
             // Row groups are closed as the file is written, not at its end.
             for f in &exported.files {
                 let reader = SerializedFileReader::new(File::open(&f.path).unwrap()).unwrap();

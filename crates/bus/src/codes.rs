@@ -90,6 +90,10 @@ pub enum ProcessState {
     Stopped = 4,
     /// Stopped on a fault ([`crate::Status::fault`] says which).
     Fault = 5,
+    /// A protective stop: the arm is braked and held, and the run ends. The supervisor reports
+    /// it with the fault that triggered it ([`crate::Status::fault`]), then once more with
+    /// [`fault::ARM_HELD`] when the arm has come to rest.
+    ProtectiveStop = 6,
 }
 
 impl ProcessState {
@@ -106,6 +110,7 @@ impl ProcessState {
             3 => Some(ProcessState::Stopping),
             4 => Some(ProcessState::Stopped),
             5 => Some(ProcessState::Fault),
+            6 => Some(ProcessState::ProtectiveStop),
             _ => None,
         }
     }
@@ -118,6 +123,7 @@ impl ProcessState {
             ProcessState::Stopping => "stopping",
             ProcessState::Stopped => "stopped",
             ProcessState::Fault => "fault",
+            ProcessState::ProtectiveStop => "protective stop",
         }
     }
 }
@@ -152,24 +158,27 @@ pub mod fault {
     /// A joint target was rejected: an angle beyond its joint limit. `detail` = 1-based angle
     /// number, `value` = the angle (rad).
     pub const TARGET_BEYOND_LIMIT: u32 = 2;
-    /// A joint target was rejected: its cables would move faster than the drives can follow.
-    /// `detail` = 1-based cable number, `value` = the cable speed asked for (m/s).
+    /// A joint target was rejected: its cables would move faster than the drives can follow, or
+    /// it came out of order. `detail` = 1-based cable number, `value` = the cable speed asked
+    /// for (m/s); for a target out of order `detail` = 0 and `value` = its stamp (s).
     pub const TARGET_TOO_FAST: u32 = 3;
     /// An input went stale: no fresh sample within the watchdog time. `detail` = index of the
     /// silent stream in [`crate::Stream::ALL`], `value` = time since the last one (s).
     pub const WATCHDOG: u32 = 4;
-    /// The decoupling solve failed (cables no pose can produce). `detail` = 1-based joint number,
-    /// `value` = the misfit (m).
+    /// The decoupling solve failed (measured cables no pose can produce). `detail` = 1-based
+    /// joint number, `value` = the misfit (m).
     pub const DECOUPLING_FAILED: u32 = 5;
     /// A child process died. `detail` = its [`crate::Process`] code, `value` = its exit code, or
     /// minus the signal number that killed it.
     pub const CHILD_DIED: u32 = 6;
     /// The drives report a fault. `detail` = the [`crate::CableState::faults`] bits
-    /// ([`crate::cable_fault`]).
+    /// ([`crate::cable_fault`]), `value` = the 1-based number of the first cable they are on
+    /// (0 for none, as the watchdog).
     pub const DRIVE_FAULT: u32 = 7;
-    /// The body came closer to an obstacle than allowed. `value` = the clearance (m).
+    /// The measured body came closer to an obstacle than allowed. `detail` = the body link
+    /// (0 = base to Q1, i = Qi to Qi+1, 10 = Q10 to the tip), `value` = the clearance (m).
     pub const CLEARANCE: u32 = 8;
-    /// The tip strayed too far from its target. `value` = the tip error (m).
+    /// The measured tip strayed too far from the plan. `value` = the tip error (m).
     pub const TRACKING: u32 = 9;
     /// Samples were lost on an input (sequence gaps). `detail` = index of the stream in
     /// [`crate::Stream::ALL`], `value` = samples lost.
@@ -178,9 +187,24 @@ pub mod fault {
     pub const STARTUP_FAILED: u32 = 11;
     /// An internal error (a bug). No detail.
     pub const INTERNAL: u32 = 12;
+    /// A cable does not move although its command does (a stuck axis). `detail` = 1-based cable
+    /// number, `value` = how far it is from the plan (m, plan minus measured).
+    pub const CABLE_STUCK: u32 = 13;
+    /// A cable jumped away from its command within one step (it slipped). `detail` = 1-based
+    /// cable number, `value` = the jump (m).
+    pub const CABLE_SLIPPED: u32 = 14;
+    /// A cable moves, but not as commanded: it is too far from the plan (a slow or failing
+    /// axis). `detail` = 1-based cable number, `value` = how far (m, plan minus measured).
+    pub const CABLE_FOLLOWING: u32 = 15;
+    /// After a protective stop the arm has come to rest and is held. `value` = the time from the
+    /// stop to rest (s).
+    pub const ARM_HELD: u32 = 16;
+    /// A joint target was rejected: its cables would go beyond the drives' stroke. `detail` =
+    /// 1-based cable number, `value` = the cable change asked for (m).
+    pub const TARGET_BEYOND_STROKE: u32 = 17;
 
     /// Every code with its name, in code order.
-    pub const ALL: [(u32, &str); 13] = [
+    pub const ALL: [(u32, &str); 18] = [
         (NONE, "none"),
         (TARGET_NON_FINITE, "target non-finite"),
         (TARGET_BEYOND_LIMIT, "target beyond joint limit"),
@@ -194,6 +218,11 @@ pub mod fault {
         (SAMPLES_LOST, "samples lost"),
         (STARTUP_FAILED, "startup failed"),
         (INTERNAL, "internal error"),
+        (CABLE_STUCK, "cable stuck"),
+        (CABLE_SLIPPED, "cable slipped"),
+        (CABLE_FOLLOWING, "cable not following"),
+        (ARM_HELD, "arm held"),
+        (TARGET_BEYOND_STROKE, "target beyond the stroke"),
     ];
 
     /// The name of a fault code (`"unknown"` for a code not listed).
@@ -202,6 +231,120 @@ pub mod fault {
             .find(|(c, _)| *c == code)
             .map_or("unknown", |(_, n)| n)
     }
+
+    /// One line in the paper's units saying what a status with this fault, `detail` and
+    /// `value` reports, e.g. "DeltaL14 stuck, 0.052 mm from its plan".
+    pub fn describe(code: u32, detail: u32, value: f64) -> String {
+        let cable = |d: u32| format!("DeltaL{d}");
+        let mm = value * 1e3;
+        match code {
+            NONE => "no fault".into(),
+            TARGET_NON_FINITE => format!("a joint target that is not finite (angle {detail})"),
+            TARGET_BEYOND_LIMIT => format!(
+                "a joint target beyond the joint limit (Theta{detail} = {:.3}°)",
+                value.to_degrees()
+            ),
+            TARGET_BEYOND_STROKE => format!(
+                "a joint target beyond the stroke ({} = {mm:.3} mm)",
+                cable(detail)
+            ),
+            TARGET_TOO_FAST if detail == 0 => {
+                format!("a joint target out of order (stamp {value:.3} s)")
+            }
+            TARGET_TOO_FAST => format!(
+                "a joint target too fast for the drives ({} at {:.1} mm/s)",
+                cable(detail),
+                mm
+            ),
+            WATCHDOG => format!(
+                "{} silent for {:.0} ms",
+                crate::Stream::ALL
+                    .get(detail as usize)
+                    .map_or("a stream", |s| s.topic()),
+                value * 1e3
+            ),
+            DECOUPLING_FAILED => {
+                format!("the measured cables fit no pose (joint {detail}, misfit {mm:.3} mm)")
+            }
+            DRIVE_FAULT => {
+                let names: Vec<_> = crate::cable_fault::names(detail).collect();
+                match value {
+                    v if v >= 1.0 => {
+                        format!(
+                            "the drives report {} on {}",
+                            names.join(", "),
+                            cable(v as u32)
+                        )
+                    }
+                    _ => format!("the drives report {}", names.join(", ")),
+                }
+            }
+            CLEARANCE => {
+                format!("the measured body is {mm:.3} mm from the tank (link {detail})")
+            }
+            TRACKING => format!("the measured tip is {mm:.3} mm off the plan"),
+            CABLE_STUCK => format!("{} stuck, {mm:.3} mm from its plan", cable(detail)),
+            CABLE_SLIPPED => format!("{} slipped by {mm:.3} mm", cable(detail)),
+            CABLE_FOLLOWING => format!(
+                "{} does not follow its command, {mm:.3} mm from its plan",
+                cable(detail)
+            ),
+            ARM_HELD => format!("the arm came to rest {:.0} ms after the stop", value * 1e3),
+            other => match name(other) {
+                "unknown" => format!("fault {other} (detail {detail}, value {value})"),
+                n => n.to_string(),
+            },
+        }
+    }
+}
+
+/// What a [`crate::CableCommand`] asks of the drives ([`crate::CableCommand::mode`]).
+pub mod command_mode {
+    /// Follow the commanded positions and rates.
+    pub const TRACK: u32 = 0;
+    /// A protective stop: brake every axis to rest within the acceleration limit, all of them
+    /// together, and hold there, whatever the later commands say.
+    pub const HOLD: u32 = 1;
+}
+
+/// What the drives are doing ([`crate::CableState::mode`]).
+pub mod drive_mode {
+    /// Following the commands.
+    pub const TRACKING: u32 = 0;
+    /// Braking to rest (a hold command, or the watchdog).
+    pub const STOPPING: u32 = 1;
+    /// At rest and held.
+    pub const HELD: u32 = 2;
+
+    /// The name of a mode code.
+    pub fn name(mode: u32) -> &'static str {
+        match mode {
+            TRACKING => "tracking",
+            STOPPING => "stopping",
+            HELD => "held",
+            _ => "unknown",
+        }
+    }
+}
+
+/// Kinds of simulated drive fault ([`crate::CableState::injected`]): simulation truth, for the
+/// analysis; nothing in the control path reads it.
+pub mod injected {
+    /// An axis stuck: it no longer moves.
+    pub const STUCK: u32 = 1 << 0;
+    /// A cable slipped on its drum by a length.
+    pub const SLIPPED: u32 = 1 << 1;
+    /// An axis turned slow: its lag multiplied by a factor.
+    pub const SLOW: u32 = 1 << 2;
+
+    /// Every bit with its name.
+    pub const ALL: [(u32, &str); 3] = [(STUCK, "stuck"), (SLIPPED, "slipped"), (SLOW, "slow")];
+}
+
+/// Bits of [`crate::JointTarget::flags`].
+pub mod target_flag {
+    /// The last target of the mission: no more follow, so silence after it is not a fault.
+    pub const LAST: u32 = 1 << 0;
 }
 
 /// Fault bits of [`crate::CableState::faults`] (0 = none; several may be set).
@@ -250,10 +393,10 @@ mod tests {
             assert_eq!(Process::try_from(u32::from(p)), Ok(p));
         }
         assert_eq!(Process::try_from(0), Err(0));
-        for c in 1..=5 {
+        for c in 1..=6 {
             assert_eq!(ProcessState::from_code(c).map(u32::from), Some(c));
         }
-        assert_eq!(ProcessState::try_from(6), Err(6));
+        assert_eq!(ProcessState::try_from(7), Err(7));
     }
 
     #[test]
@@ -263,6 +406,22 @@ mod tests {
         }
         assert_eq!(fault::name(fault::CHILD_DIED), "child died");
         assert_eq!(fault::name(999), "unknown");
+        assert_eq!(
+            fault::describe(fault::CABLE_STUCK, 14, 0.052e-3),
+            "DeltaL14 stuck, 0.052 mm from its plan"
+        );
+        assert_eq!(
+            fault::describe(fault::CLEARANCE, 7, 0.0048),
+            "the measured body is 4.800 mm from the tank (link 7)"
+        );
+        assert_eq!(
+            fault::describe(fault::WATCHDOG, 0, 0.052),
+            "/arm/joint_target silent for 52 ms"
+        );
+        for (code, name) in fault::ALL {
+            let d = fault::describe(code, 1, 1e-3);
+            assert!(!d.is_empty() && !d.contains('\n'), "{name}: {d}");
+        }
         let names: Vec<_> =
             cable_fault::names(cable_fault::SLACK | cable_fault::STROKE_LIMIT | 1 << 30).collect();
         assert_eq!(names, ["stroke limit", "slack", "bit 30"]);

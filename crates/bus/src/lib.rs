@@ -38,7 +38,9 @@ pub use bus::{
     DEFAULT_BUFFER, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS,
 };
 pub use cdr::{cdr_payload, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
-pub use codes::{cable_fault, fault, Process, ProcessState};
+pub use codes::{
+    cable_fault, command_mode, drive_mode, fault, injected, target_flag, Process, ProcessState,
+};
 pub use samples::{
     CableCommand, CableState, JointEstimate, JointTarget, Sample, Status, Stream, Time, ANGLES,
     CABLES,

@@ -53,6 +53,19 @@ impl Reporter {
         self.report(stamp_ns, fault, detail, value)
     }
 
+    /// A protective stop: moves to [`ProcessState::ProtectiveStop`] and reports the fault that
+    /// caused it (a `crate::fault` code) with its detail and value.
+    pub fn stop(
+        &mut self,
+        stamp_ns: u64,
+        fault: u32,
+        detail: u32,
+        value: f64,
+    ) -> Result<(), BusError> {
+        self.state = ProcessState::ProtectiveStop;
+        self.report(stamp_ns, fault, detail, value)
+    }
+
     /// A heartbeat: the current state, no fault.
     pub fn beat(&mut self, stamp_ns: u64) -> Result<(), BusError> {
         self.report(stamp_ns, 0, 0, 0.0)

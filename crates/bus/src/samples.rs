@@ -79,9 +79,17 @@ pub struct JointTarget {
     pub qd: [f64; ANGLES],
     /// Tip position the target was resolved for, world frame (m).
     pub tip_target: [f64; 3],
+    /// The mission segment this tick belongs to, from 0, in the order of the mission (the
+    /// names are in the recording's `run` metadata, `segments`).
+    pub segment: u32,
+    /// [`crate::target_flag`] bits (0 = none).
+    pub flags: u32,
 }
 
-/// `/arm/cable_command`, from the decoupler: the cable length changes that realise a joint target.
+/// `/arm/cable_command`, from the decoupler: what the drives are to do at mission time
+/// `stamp_ns`, as cyclic-synchronous servo drives take it: the plan's position and rate there
+/// (sent ahead of time, held by the drives until then), the feedback's position offset to apply
+/// from now on, or hold.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable, ZeroCopySend)]
 #[type_name("cablearm/CableCommand")]
@@ -94,8 +102,19 @@ pub struct CableCommand {
     pub publish_time: Time,
     /// `seq` of the [`JointTarget`] this command answers.
     pub target_seq: u64,
-    /// Commanded cable length changes ΔL1…ΔL30, positive = longer (m).
+    /// The plan's cable length changes ΔL1…ΔL30 at `stamp_ns`, positive = longer (m).
     pub dl: [f64; CABLES],
+    /// The plan's cable rates at `stamp_ns`: the velocity feed-forward, and the slope the drives
+    /// extrapolate `dl` along if the next command is late (m/s).
+    pub rate: [f64; CABLES],
+    /// The feedback's correction, added to whatever position the drives are at from the moment
+    /// this command arrives (m).
+    pub offset: [f64; CABLES],
+    /// [`crate::command_mode`]: follow `dl` and `rate`, or stop and hold.
+    pub mode: u32,
+    /// With [`crate::command_mode::HOLD`], the [`crate::fault`] code that stopped the arm
+    /// (0 otherwise).
+    pub fault: u32,
 }
 
 /// `/arm/cable_state`, from the (simulated) drives: what the 30 cable axes measure.
@@ -109,7 +128,8 @@ pub struct CableState {
     pub stamp_ns: u64,
     /// Wall-clock time the sample was sent, for latency (set by [`crate::Publisher`]).
     pub publish_time: Time,
-    /// `seq` of the last [`CableCommand`] the drives had received.
+    /// `seq` of the [`CableCommand`] the drives followed at this step (the latest at or before
+    /// `stamp_ns`, which is the drives' own mission time).
     pub command_seq: u64,
     /// Measured cable length changes ΔL1…ΔL30, positive = longer (m).
     pub dl: [f64; CABLES],
@@ -119,8 +139,18 @@ pub struct CableState {
     pub tension: [f64; CABLES],
     /// Drive fault bits, [`crate::cable_fault`] (0 = none).
     pub faults: u32,
-    /// Padding to keep the size a multiple of 8; always 0. Spelled out in the schema too.
-    pub padding: u32,
+    /// The axes those faults are on, bit k for ΔL(k+1) (the watchdog is on none).
+    pub fault_cables: u32,
+    /// What the drives are doing, a [`crate::drive_mode`] code.
+    pub mode: u32,
+    /// Steps since a command last arrived (0: one came for this step); the drives run on what
+    /// they hold meanwhile.
+    pub silent_steps: u32,
+    /// Simulation only, the truth the controller never reads: the kinds of fault injected so
+    /// far, [`crate::injected`] bits (0 = none).
+    pub injected: u32,
+    /// Simulation only: the cables an injected fault acts on, bit k for ΔL(k+1).
+    pub injected_cables: u32,
 }
 
 /// `/arm/joint_estimate`, from the decoupler: the joint angles solved from the measured cables.
@@ -140,10 +170,12 @@ pub struct JointEstimate {
     pub q: [f64; ANGLES],
     /// Tip position from the estimated angles, world frame (m).
     pub tip: [f64; 3],
-    /// Distance from the estimated tip to the tip target (m).
+    /// Distance from the estimated tip to the planned tip at the same mission time (m).
     pub tip_error: f64,
     /// Least distance from the body to any obstacle surface, minus the body radius (m).
     pub clearance: f64,
+    /// Largest distance of a measured cable from the plan's at the same mission time (m).
+    pub cable_error: f64,
 }
 
 /// `/arm/status`, from every process: its state, its heartbeat and its last fault.
@@ -308,10 +340,10 @@ macro_rules! sample {
     };
 }
 
-sample!(JointTarget, 368);
-sample!(CableCommand, 272);
-sample!(CableState, 760);
-sample!(JointEstimate, 232);
+sample!(JointTarget, 376);
+sample!(CableCommand, 760);
+sample!(CableState, 776);
+sample!(JointEstimate, 240);
 sample!(Status, 56);
 
 const _: () = assert!(size_of::<Time>() == 8 && core::mem::align_of::<Time>() == 4);
@@ -333,6 +365,8 @@ mod tests {
         assert_eq!(offset_of!(JointTarget, publish_time), 16);
         assert_eq!(offset_of!(CableCommand, dl), 32);
         assert_eq!(offset_of!(CableState, faults), 752);
+        assert_eq!(offset_of!(CableCommand, mode), 752);
+        assert_eq!(offset_of!(JointTarget, segment), 368);
         assert_eq!(offset_of!(JointEstimate, clearance), 224);
         assert_eq!(offset_of!(Status, value), 40);
     }

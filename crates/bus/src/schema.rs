@@ -22,6 +22,8 @@ pub const JOINT_TARGET: &str = concat!(
     "float64[20] q\n",
     "float64[20] qd\n",
     "float64[3] tip_target\n",
+    "uint32 segment\n",
+    "uint32 flags\n",
     time_section!()
 );
 
@@ -32,6 +34,10 @@ pub const CABLE_COMMAND: &str = concat!(
     "builtin_interfaces/Time publish_time\n",
     "uint64 target_seq\n",
     "float64[30] dl\n",
+    "float64[30] rate\n",
+    "float64[30] offset\n",
+    "uint32 mode\n",
+    "uint32 fault\n",
     time_section!()
 );
 
@@ -45,7 +51,11 @@ pub const CABLE_STATE: &str = concat!(
     "float64[30] rate\n",
     "float64[30] tension\n",
     "uint32 faults\n",
-    "uint32 padding\n",
+    "uint32 fault_cables\n",
+    "uint32 mode\n",
+    "uint32 silent_steps\n",
+    "uint32 injected\n",
+    "uint32 injected_cables\n",
     time_section!()
 );
 
@@ -59,6 +69,7 @@ pub const JOINT_ESTIMATE: &str = concat!(
     "float64[3] tip\n",
     "float64 tip_error\n",
     "float64 clearance\n",
+    "float64 cable_error\n",
     time_section!()
 );
 
@@ -251,7 +262,7 @@ mod tests {
             cdr_size("uint8 a\nuint8 b\nuint16 c\nuint32 d\nfloat64 e\n"),
             16
         );
-        assert_eq!(cdr_size(JOINT_TARGET), 368);
+        assert_eq!(cdr_size(JOINT_TARGET), 376);
         assert_eq!(cdr_size(STATUS), 56);
         let nested = concat!(
             "uint32 a\n",

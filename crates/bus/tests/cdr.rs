@@ -173,11 +173,15 @@ fn joint_target_cdr_matches_schema() {
         q: ramp(-0.7, 0.071),
         qd: ramp(0.011, -0.0031),
         tip_target: [1.865, -0.363, -0.4344],
+        segment: 0x0a0b_0c0d,
+        flags: bus::target_flag::LAST,
     };
     let mut e = Expect::header(s.seq, s.stamp_ns, s.publish_time);
     e.arr("q", &s.q)
         .arr("qd", &s.qd)
-        .arr("tip_target", &s.tip_target);
+        .arr("tip_target", &s.tip_target)
+        .one("segment", V::U(s.segment.into()))
+        .one("flags", V::U(s.flags.into()));
     check(&s, &e);
 }
 
@@ -189,9 +193,18 @@ fn cable_command_cdr_matches_schema() {
         publish_time: T0,
         target_seq: 0xdead_beef_0000_0001,
         dl: ramp(-0.06, 0.004),
+        rate: ramp(0.009, -0.0007),
+        offset: ramp(-2e-6, 1e-7),
+        mode: bus::command_mode::HOLD,
+        fault: bus::fault::CABLE_STUCK,
     };
     let mut e = Expect::header(s.seq, s.stamp_ns, s.publish_time);
-    e.one("target_seq", V::U(s.target_seq)).arr("dl", &s.dl);
+    e.one("target_seq", V::U(s.target_seq))
+        .arr("dl", &s.dl)
+        .arr("rate", &s.rate)
+        .arr("offset", &s.offset)
+        .one("mode", V::U(s.mode.into()))
+        .one("fault", V::U(s.fault.into()));
     check(&s, &e);
 }
 
@@ -206,7 +219,11 @@ fn cable_state_cdr_matches_schema() {
         rate: ramp(-0.02, 0.0013),
         tension: ramp(5.0, 0.5),
         faults: 0b1_0101,
-        padding: 0,
+        fault_cables: 1 << 29 | 1,
+        mode: bus::drive_mode::HELD,
+        silent_steps: 0x0102_0304,
+        injected: bus::injected::SLIPPED,
+        injected_cables: 1 << 13,
     };
     let mut e = Expect::header(s.seq, s.stamp_ns, s.publish_time);
     e.one("command_seq", V::U(s.command_seq))
@@ -214,7 +231,11 @@ fn cable_state_cdr_matches_schema() {
         .arr("rate", &s.rate)
         .arr("tension", &s.tension)
         .one("faults", V::U(s.faults.into()))
-        .one("padding", V::U(0));
+        .one("fault_cables", V::U(s.fault_cables.into()))
+        .one("mode", V::U(s.mode.into()))
+        .one("silent_steps", V::U(s.silent_steps.into()))
+        .one("injected", V::U(s.injected.into()))
+        .one("injected_cables", V::U(s.injected_cables.into()));
     check(&s, &e);
 }
 
@@ -229,13 +250,15 @@ fn joint_estimate_cdr_matches_schema() {
         tip: [1.4232, -0.8486, 0.0711],
         tip_error: 1.2e-6,
         clearance: 0.0101,
+        cable_error: 3.5e-6,
     };
     let mut e = Expect::header(s.seq, s.stamp_ns, s.publish_time);
     e.one("state_seq", V::U(s.state_seq))
         .arr("q", &s.q)
         .arr("tip", &s.tip)
         .one("tip_error", f(s.tip_error))
-        .one("clearance", f(s.clearance));
+        .one("clearance", f(s.clearance))
+        .one("cable_error", f(s.cable_error));
     check(&s, &e);
 }
 
@@ -271,10 +294,10 @@ fn schema_covers_whole_body() {
         let fields = Reader::read(stream.schema_text(), &payload);
         assert!(fields.len() > 4, "{stream}");
     }
-    assert_eq!(Stream::JointTarget.size(), 368);
-    assert_eq!(Stream::CableCommand.size(), 272);
-    assert_eq!(Stream::CableState.size(), 760);
-    assert_eq!(Stream::JointEstimate.size(), 232);
+    assert_eq!(Stream::JointTarget.size(), 376);
+    assert_eq!(Stream::CableCommand.size(), 760);
+    assert_eq!(Stream::CableState.size(), 776);
+    assert_eq!(Stream::JointEstimate.size(), 240);
     assert_eq!(Stream::Status.size(), 56);
 }
 

@@ -1,7 +1,7 @@
 //! The decoupler's two maps, without the bus: targets to cable commands, guarded, and measured
 //! cables back to the arm's pose.
 
-use kinematics::cables::{cables_to_joints_from, joints_to_cables, DecoupleOptions};
+use kinematics::cables::{cables_to_joints_from, joints_to_cables_with_jacobian, DecoupleOptions};
 use kinematics::fk::forward;
 use kinematics::scene::Tank;
 use kinematics::{angle_name, cable_name, Angles, CableChanges, KinError, RobotParams};
@@ -61,12 +61,18 @@ impl Guard {
             .unwrap_or_else(CableChanges::zeros)
     }
 
-    /// Eq. 13 for the target `q` (rad) stamped `stamp_ns`, if it is finite, within the joint
-    /// limits and the stroke, and no faster than the drives from the last forwarded command.
-    /// A rejected target leaves the last good command in place.
-    pub fn command(&mut self, q: &Angles, stamp_ns: u64) -> Result<CableChanges, Rejection> {
-        if let Some(i) = q.iter().position(|v| !v.is_finite()) {
-            return Err(Rejection::NonFinite(i + 1));
+    /// Eq. 13 for the target `q` (rad) stamped `stamp_ns`, and the cable rates of its joint
+    /// rates `qd` (rad/s), if both are finite, within the joint limits and the stroke, and no
+    /// faster than the drives, in its rates and from the last forwarded target.
+    /// A rejected target leaves the last good one in place.
+    pub fn command(
+        &mut self,
+        q: &Angles,
+        qd: &Angles,
+        stamp_ns: u64,
+    ) -> Result<(CableChanges, CableChanges), Rejection> {
+        if let Some(i) = q.iter().chain(qd.iter()).position(|v| !v.is_finite()) {
+            return Err(Rejection::NonFinite(i % q.len() + 1));
         }
         let limit = self.robot.joint_limit();
         if let Some(i) = q.iter().position(|v| v.abs() > limit) {
@@ -76,7 +82,8 @@ impl Guard {
                 limit_deg: self.robot.config().joint_limit_deg,
             });
         }
-        let dl = joints_to_cables(&self.robot, q);
+        let (dl, jacobian) = joints_to_cables_with_jacobian(&self.robot, q);
+        let rate = jacobian * qd;
         if let Some(c) = dl.iter().position(|v| v.abs() > self.stroke) {
             return Err(Rejection::BeyondStroke {
                 name: cable_name(c),
@@ -89,9 +96,9 @@ impl Guard {
                 return Err(Rejection::Stale { stamp_ns, last_ns });
             }
             let dt = (stamp_ns - last_ns) as f64 * 1e-9;
-            let step = dl - last;
-            let c = step.iamax();
-            let speed = step[c].abs() / dt;
+            let step = (dl - last) / dt;
+            let c = step.abs().zip_map(&rate.abs(), f64::max).imax();
+            let speed = step[c].abs().max(rate[c].abs());
             if speed > self.max_speed {
                 return Err(Rejection::TooFast {
                     name: cable_name(c),
@@ -101,7 +108,60 @@ impl Guard {
             }
         }
         self.last = Some((stamp_ns, dl));
-        Ok(dl)
+        Ok((dl, rate))
+    }
+}
+
+/// Largest surprise of a reading that the filter smooths, m: beyond it (a slipped cable, a
+/// restart) the cable is taken as read.
+const FILTER_SNAP: f64 = 20e-6;
+
+/// Each cable as its encoder and its measured rate say together: the last estimate moved on by
+/// the rate, then a share of the reading's surprise taken (a steady-state Kalman filter of
+/// position and a known velocity). Encoder noise averages out over the time constant, and so
+/// does the grid's rounding while a cable moves; a reading off by more than [`FILTER_SNAP`] is
+/// taken as it is, so the estimate never trails a real jump.
+#[derive(Debug, Clone)]
+pub struct CableFilter {
+    gain: f64,
+    dt: f64,
+    last: Option<(u64, CableChanges)>,
+}
+
+impl CableFilter {
+    /// A filter of time constant `time_constant` (s, 0 for none) for readings every `dt` (s).
+    pub fn new(time_constant: f64, dt: f64) -> Self {
+        let gain = if time_constant > 0.0 {
+            (dt / time_constant).min(1.0)
+        } else {
+            1.0
+        };
+        Self {
+            gain,
+            dt,
+            last: None,
+        }
+    }
+
+    /// The cables at `tick` from the readings `dl` (m) and the rates `rate` (m/s) measured over
+    /// the step that ended there.
+    pub fn update(&mut self, tick: u64, dl: &CableChanges, rate: &CableChanges) -> CableChanges {
+        let x = match self.last {
+            Some((t, last)) if tick > t => {
+                let predicted = last + rate * ((tick - t) as f64 * self.dt);
+                CableChanges::from_fn(|c, _| {
+                    let surprise = dl[c] - predicted[c];
+                    if surprise.abs() > FILTER_SNAP {
+                        dl[c]
+                    } else {
+                        predicted[c] + self.gain * surprise
+                    }
+                })
+            }
+            _ => *dl,
+        };
+        self.last = Some((tick, x));
+        x
     }
 }
 
@@ -114,6 +174,8 @@ pub struct Estimate {
     pub tip: Vector3<f64>,
     /// Body clearance to the tank, m.
     pub clearance: f64,
+    /// The body link nearest the tank: 0 is base to Q1, i is Qi to Qi+1, 10 is Q10 to the tip.
+    pub link: usize,
     /// Misfit of the measured cables, m.
     pub residual: f64,
 }
@@ -151,12 +213,12 @@ impl Estimator {
         let frames = forward(&self.robot, &sol.q);
         let clearance = self
             .tank
-            .clearance(&frames.body_polyline(), self.robot.body_radius())?
-            .value;
+            .clearance(&frames.body_polyline(), self.robot.body_radius())?;
         Ok(Estimate {
             q: sol.q,
             tip: frames.tip.origin,
-            clearance,
+            clearance: clearance.value,
+            link: clearance.segment,
             residual: sol.residual,
         })
     }
@@ -165,6 +227,7 @@ impl Estimator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use kinematics::cables::joints_to_cables;
 
     fn guard() -> Guard {
         Guard::new(RobotParams::default(), 0.020, 0.060)
@@ -177,9 +240,17 @@ mod tests {
         let mut g = guard();
         let mut q = Angles::zeros();
         q[0] = 1e-4;
-        let dl = g.command(&q, MS).unwrap();
-        assert_eq!(dl, joints_to_cables(&RobotParams::default(), &q));
+        let mut qd = Angles::zeros();
+        qd[0] = 0.01;
+        let (dl, rate) = g.command(&q, &qd, MS).unwrap();
+        let robot = RobotParams::default();
+        assert_eq!(dl, joints_to_cables(&robot, &q));
         assert_eq!(g.last_command(), dl);
+        // The rates are the cable Jacobian's: a central difference agrees.
+        let h = 1e-7;
+        let ahead = joints_to_cables(&robot, &(q + qd * h));
+        let behind = joints_to_cables(&robot, &(q - qd * h));
+        assert!(((ahead - behind) / (2.0 * h) - rate).abs().max() < 1e-9);
     }
 
     #[test]
@@ -187,26 +258,46 @@ mod tests {
         let mut g = guard();
         let mut q = Angles::zeros();
         q[0] = 1e-4;
-        let good = g.command(&q, MS).unwrap();
+        let still = Angles::zeros();
+        let (good, _) = g.command(&q, &still, MS).unwrap();
         let mut nan = q;
         nan[5] = f64::NAN;
-        assert_eq!(g.command(&nan, 2 * MS), Err(Rejection::NonFinite(6)));
+        assert_eq!(
+            g.command(&nan, &still, 2 * MS),
+            Err(Rejection::NonFinite(6))
+        );
+        let mut nan_rate = still;
+        nan_rate[2] = f64::INFINITY;
+        assert_eq!(
+            g.command(&q, &nan_rate, 2 * MS),
+            Err(Rejection::NonFinite(3))
+        );
         let mut far = q;
         far[7] = 50f64.to_radians();
         assert!(
-            matches!(g.command(&far, 2 * MS), Err(Rejection::BeyondLimit { name, .. }) if name == "Theta8")
+            matches!(g.command(&far, &still, 2 * MS), Err(Rejection::BeyondLimit { name, .. }) if name == "Theta8")
         );
         // 1° on joint 1 in one millisecond: its cables would move at about 500 mm/s.
         let mut jump = q;
         jump[0] += 1f64.to_radians();
         assert!(matches!(
-            g.command(&jump, 2 * MS),
+            g.command(&jump, &still, 2 * MS),
             Err(Rejection::TooFast { .. })
         ));
-        assert!(matches!(g.command(&q, MS), Err(Rejection::Stale { .. })));
+        // So would a joint rate of 1 rad/s, in place.
+        let mut fast = still;
+        fast[0] = 1.0;
+        assert!(matches!(
+            g.command(&q, &fast, 2 * MS),
+            Err(Rejection::TooFast { .. })
+        ));
+        assert!(matches!(
+            g.command(&q, &still, MS),
+            Err(Rejection::Stale { .. })
+        ));
         assert_eq!(g.last_command(), good);
         // The same jump spread over a second is fine (about 0.5 mm/s).
-        assert!(g.command(&jump, 1000 * MS).is_ok());
+        assert!(g.command(&jump, &still, 1000 * MS).is_ok());
     }
 
     #[test]

@@ -1,29 +1,46 @@
-//! The decoupler process: joint targets → guarded cable commands, measured cable states → joint
-//! estimates (the paper's check, live).
+//! The decoupler process: joint targets → guarded cable commands with feedback on the measured
+//! cables, measured cable states → joint estimates judged by the supervisor, and the protective
+//! stop.
 //!
-//! A target that is not finite, lies beyond the joint limits or the stroke, or jumps faster than
-//! the drives can follow is never forwarded: the last good command is sent again in its place
-//! (answering that target's seq, so a lockstep run keeps going) and a fault goes to `/arm/status`.
+//! Each target becomes the plan at its tick: Eq. 13 of its angles and the cable rates of its
+//! joint rates, remembered by tick. Its command is that plan plus the feedback's correction, so
+//! the measured cables follow the plan at every tick's mission time. Each cable state is solved
+//! back to the pose, scored against the plan at the state's own mission time and shown to the
+//! supervisor, and its error feeds the integral.
+//!
+//! A target that is not finite, lies beyond the joint limits or the stroke, or is faster than
+//! the drives is never forwarded. It stops the arm, as does anything the supervisor finds
+//! (`crate::supervisor`). On a stop every later command is a hold: the drives brake to rest and
+//! hold, the reason goes to `/arm/status` (state `protective stop`), targets are dropped, and once
+//! the drives have held still for [`HELD_TICKS`] ticks a second status says so
+//! ([`bus::fault::ARM_HELD`]), which the planner waits for before it ends the run.
+//!
+//! Lockstep: the command of a target goes out only once the drives have answered the one before
+//! (the feedback then always uses the state of the tick before, as in real time), so a run is
+//! the same every time.
 
-use crate::maps::{Estimator, Guard, Rejection};
+use crate::control::{Controller, DriveLimits, PlanMemory, PlanPoint};
+use crate::maps::{CableFilter, Estimator, Guard, Rejection};
+use crate::supervisor::{Observation, Supervisor, Trip};
 use bus::report::Reporter;
 use bus::{
-    fault, Bus, CableCommand, CableState, JointEstimate, JointTarget, Process, ProcessState,
-    Stream, Waiter, Wake,
+    command_mode, drive_mode, fault, target_flag, Bus, CableCommand, CableState, JointEstimate,
+    JointTarget, Process, ProcessState, Stream, Waiter, Wake,
 };
-use kinematics::{Angles, CableChanges};
+use kinematics::{Angles, CableChanges, KinError};
 use nalgebra::Vector3;
 use std::collections::VecDeque;
 use std::ops::ControlFlow;
-
-/// How many recent commands are remembered to find the target a cable state answers.
-const MEMORY: usize = 256;
+use std::time::{Duration, Instant};
 
 /// Largest misfit of a joint's three measured cables still taken as a pose, m. The encoder's
-/// grid leaves micrometres, but the drives' lag does not move a joint's three cables in step (each
-/// lags by its own speed times τ), which leaves up to about 0.1 mm on the mission; a slipped or
-/// broken cable leaves millimetres.
+/// grid and noise leave micrometres; a slipped or broken cable leaves tenths of a millimetre
+/// and more.
 const TOLERANCE: f64 = 0.3e-3;
+
+/// After a stop: ticks the drives must hold still before the arm is reported held (and, in
+/// lockstep, before the decoupler stops answering the drives).
+pub const HELD_TICKS: u64 = 20;
 
 /// Why the process stopped with an error.
 #[derive(Debug, thiserror::Error)]
@@ -45,7 +62,7 @@ fn fault_of(r: &Rejection) -> (u32, u32, f64) {
             value_deg.to_radians(),
         ),
         Rejection::BeyondStroke { name, value_mm, .. } => {
-            (fault::TARGET_BEYOND_LIMIT, index_of(name), value_mm * 1e-3)
+            (fault::TARGET_BEYOND_STROKE, index_of(name), value_mm * 1e-3)
         }
         Rejection::TooFast {
             name, speed_mm_s, ..
@@ -61,69 +78,229 @@ fn index_of(name: &str) -> u32 {
         .unwrap_or(0)
 }
 
+/// After a protective stop.
+#[derive(Debug, Clone, Copy)]
+struct Stopped {
+    trip: Trip,
+    /// The tick from which the drives have been held still, once they are.
+    held_from: Option<u64>,
+    /// The arm is reported held.
+    reported: bool,
+}
+
 /// The process's working state between wake-ups.
 struct Node {
+    lockstep: bool,
+    rate: f64,
     guard: Guard,
+    filter: CableFilter,
     estimator: Estimator,
+    controller: Controller,
+    supervisor: Supervisor,
+    plan: PlanMemory,
     commands: bus::Publisher<CableCommand>,
     estimates: bus::Publisher<JointEstimate>,
     report: Reporter,
-    /// (command seq, tip target) of recent commands, to score each state against its target.
-    sent: VecDeque<(u64, Vector3<f64>)>,
+    /// Lockstep: targets waiting for the drives to answer the command before.
+    pending: VecDeque<JointTarget>,
+    /// Lockstep: commands sent that the drives have not answered yet.
+    in_flight: u64,
+    last_target: Option<JointTarget>,
+    last_state_tick: Option<u64>,
     last_estimate: Option<JointEstimate>,
+    /// When the last target and the last state arrived (real time, for the stale check).
+    target_seen: Option<Instant>,
+    state_seen: Option<Instant>,
+    /// The mission's last target has come: silence is no fault from then on.
+    finished: bool,
+    stopped: Option<Stopped>,
     /// Counts for the log, which reports every 1000th.
-    refusals: u64,
     failures: u64,
 }
 
 impl Node {
+    fn dt(&self) -> f64 {
+        1.0 / self.rate
+    }
+
     fn on_target(&mut self, t: JointTarget) -> Result<(), ProcessError> {
+        self.target_seen = Some(Instant::now());
+        if self.stopped.is_some() {
+            return Ok(());
+        }
+        if self.lockstep {
+            // Taken in order, one command in flight at a time (`pump`).
+            self.pending.push_back(t);
+            return self.pump();
+        }
+        self.take(t)
+    }
+
+    /// A target's turn: the guard, then its command; or the stop.
+    fn take(&mut self, t: JointTarget) -> Result<(), ProcessError> {
         let q = Angles::from_column_slice(&t.q);
-        let dl = match self.guard.command(&q, t.stamp_ns) {
-            Ok(dl) => dl,
-            Err(r) => {
-                let (code, detail, value) = fault_of(&r);
-                if self.refusals.is_multiple_of(1000) {
-                    tracing::warn!(
-                        "target {} refused ({} so far): {r}",
-                        t.seq,
-                        self.refusals + 1
-                    );
-                }
-                self.refusals += 1;
-                self.report.fault(t.stamp_ns, code, detail, value)?;
-                self.guard.last_command()
+        let qd = Angles::from_column_slice(&t.qd);
+        match self.guard.command(&q, &qd, t.stamp_ns) {
+            Ok((dl, rate)) => {
+                self.plan.insert(PlanPoint {
+                    tick: scenario::stamp_tick(t.stamp_ns, self.rate),
+                    dl,
+                    rate,
+                    tip: Vector3::from_column_slice(&t.tip_target),
+                });
+                self.finished |= t.flags & target_flag::LAST != 0;
+                self.last_target = Some(t);
+                self.send(&t)
             }
+            Err(r) => {
+                tracing::warn!("target {} refused: {r}", t.seq);
+                let (fault, detail, value) = fault_of(&r);
+                let trip = Trip {
+                    fault,
+                    detail,
+                    value,
+                    stamp_ns: t.stamp_ns,
+                };
+                match self.supervisor.trip(trip) {
+                    Some(trip) => self.stop(trip),
+                    None => Ok(()),
+                }
+            }
+        }
+    }
+
+    /// The command of a target: its plan plus the feedback.
+    fn send(&mut self, t: &JointTarget) -> Result<(), ProcessError> {
+        let tick = scenario::stamp_tick(t.stamp_ns, self.rate);
+        let Some(plan) = self.plan.at(tick, self.dt()) else {
+            return Ok(());
         };
-        let seq = self.commands.publish(|c| {
+        let (dl, rate, offset) = self.controller.command(&plan);
+        self.commands.publish(|c| {
             c.stamp_ns = t.stamp_ns;
             c.target_seq = t.seq;
             c.dl.copy_from_slice(dl.as_slice());
+            c.rate.copy_from_slice(rate.as_slice());
+            c.offset.copy_from_slice(offset.as_slice());
+            c.mode = command_mode::TRACK;
         })?;
-        if self.sent.len() == MEMORY {
-            self.sent.pop_front();
-        }
-        self.sent
-            .push_back((seq, Vector3::from_column_slice(&t.tip_target)));
+        self.in_flight += 1;
         self.report.beat_due(t.stamp_ns)?;
         Ok(())
     }
 
+    /// A hold command, for the tick after the last state.
+    fn hold(&mut self) -> Result<(), ProcessError> {
+        let Some(stop) = self.stopped else {
+            return Ok(());
+        };
+        let tick = self.last_state_tick.map_or(0, |t| t + 1);
+        let stamp_ns = scenario::tick_stamp_ns(tick, self.rate);
+        let target_seq = self.last_target.map_or(0, |t| t.seq);
+        let dl = self.guard.last_command();
+        self.commands.publish(|c| {
+            c.stamp_ns = stamp_ns;
+            c.target_seq = target_seq;
+            c.dl.copy_from_slice(dl.as_slice());
+            c.mode = command_mode::HOLD;
+            c.fault = stop.trip.fault;
+        })?;
+        self.in_flight += 1;
+        self.report.beat_due(stamp_ns)?;
+        Ok(())
+    }
+
+    /// Lockstep: sends what may go now, one command in flight at a time.
+    fn pump(&mut self) -> Result<(), ProcessError> {
+        if !self.lockstep {
+            return Ok(());
+        }
+        while self.in_flight == 0 {
+            match self.stopped {
+                Some(s) => {
+                    let done = s.reported;
+                    if !done {
+                        self.hold()?;
+                    }
+                    break;
+                }
+                None => match self.pending.pop_front() {
+                    Some(t) => self.take(t)?,
+                    None => break,
+                },
+            }
+        }
+        Ok(())
+    }
+
+    fn stop(&mut self, trip: Trip) -> Result<(), ProcessError> {
+        tracing::warn!(
+            "protective stop at {:.3} s: {}",
+            trip.stamp_ns as f64 * 1e-9,
+            trip.describe()
+        );
+        self.stopped = Some(Stopped {
+            trip,
+            held_from: None,
+            reported: false,
+        });
+        self.pending.clear();
+        self.report
+            .stop(trip.stamp_ns, trip.fault, trip.detail, trip.value)?;
+        if !self.lockstep {
+            self.hold()?;
+        }
+        Ok(())
+    }
+
     fn on_state(&mut self, s: CableState) -> Result<(), ProcessError> {
+        self.state_seen = Some(Instant::now());
+        self.in_flight = self.in_flight.saturating_sub(1);
+        let tick = scenario::stamp_tick(s.stamp_ns, self.rate);
+        self.last_state_tick = Some(tick);
         let dl = CableChanges::from_column_slice(&s.dl);
-        let target = self
-            .sent
-            .iter()
-            .rev()
-            .find(|(seq, _)| *seq == s.command_seq)
-            .map(|(_, tip)| *tip);
-        let est = match self.estimator.estimate(&dl) {
+        let rate = CableChanges::from_column_slice(&s.rate);
+        // The cables as the readings and the rates say together: the pose, the tip and the
+        // feedback use these; the cable check judges the readings themselves.
+        let cables = self.filter.update(tick, &dl, &rate);
+        let plan = self.plan.at(tick, self.dt());
+        let error = plan.map(|p| p.dl - cables);
+        let estimate = self.estimator.estimate(&cables);
+        let tip_error = match (&estimate, plan) {
+            (Ok(e), Some(p)) => Some((e.tip - p.tip).norm()),
+            _ => None,
+        };
+        let obs = Observation {
+            stamp_ns: s.stamp_ns,
+            drive_faults: s.faults,
+            fault_cables: s.fault_cables,
+            dl,
+            rate,
+            plan: plan.map(|p| (p.dl, p.rate)),
+            pose: match &estimate {
+                Ok(e) => Ok((e.clearance, e.link as u32, tip_error)),
+                Err(KinError::Inconsistent {
+                    joint, residual_mm, ..
+                }) => Err((*joint as u32, residual_mm * 1e-3)),
+                Err(_) => Err((0, f64::NAN)),
+            },
+        };
+        if let Some(trip) = self.supervisor.observe(&obs) {
+            self.stop(trip)?;
+        } else if self.stopped.is_none() {
+            if let Some(e) = &error {
+                self.controller.measured(e);
+            }
+        }
+        let cable_error = plan.map_or(0.0, |p| (p.dl - dl).abs().max());
+        let est = match estimate {
             Ok(e) => {
                 let mut out = JointEstimate {
                     state_seq: s.seq,
                     stamp_ns: s.stamp_ns,
-                    tip_error: target.map(|t| (e.tip - t).norm()).unwrap_or(0.0),
+                    tip_error: tip_error.unwrap_or(0.0),
                     clearance: e.clearance,
+                    cable_error,
                     ..bytemuck::Zeroable::zeroed()
                 };
                 out.q.copy_from_slice(e.q.as_slice());
@@ -139,19 +316,64 @@ impl Node {
                     );
                 }
                 self.failures += 1;
-                self.report
-                    .fault(s.stamp_ns, fault::DECOUPLING_FAILED, s.seq as u32, 0.0)?;
                 // Keep the stream going with the last good pose, marked by this state's seq.
                 let mut out = self
                     .last_estimate
                     .unwrap_or_else(bytemuck::Zeroable::zeroed);
                 out.state_seq = s.seq;
                 out.stamp_ns = s.stamp_ns;
+                out.cable_error = cable_error;
                 out
             }
         };
         self.estimates.send(&est)?;
         self.last_estimate = Some(est);
+        if let Some(mut stop) = self.stopped {
+            if s.mode == drive_mode::HELD {
+                let from = *stop.held_from.get_or_insert(tick);
+                if !stop.reported && tick >= from + HELD_TICKS {
+                    stop.reported = true;
+                    let to_rest = from
+                        .saturating_sub(scenario::stamp_tick(stop.trip.stamp_ns, self.rate))
+                        as f64
+                        * self.dt();
+                    tracing::info!("the arm is held, {:.0} ms after the stop", to_rest * 1e3);
+                    self.report.fault(s.stamp_ns, fault::ARM_HELD, 0, to_rest)?;
+                }
+            } else {
+                stop.held_from = None;
+            }
+            self.stopped = Some(stop);
+            if !self.lockstep {
+                self.hold()?;
+            }
+        }
+        self.pump()
+    }
+
+    /// Real time: a control stream has had nothing for a while.
+    fn on_silence(&mut self, stream: Stream) -> Result<(), ProcessError> {
+        let seen = match stream {
+            Stream::JointTarget => self.target_seen,
+            _ => self.state_seen,
+        };
+        // Only while a mission runs: from its first target to its last.
+        let (Some(seen), Some(_)) = (seen, self.target_seen) else {
+            return Ok(());
+        };
+        if self.finished || self.stopped.is_some() {
+            return Ok(());
+        }
+        let stamp_ns = self
+            .last_state_tick
+            .map_or(0, |t| scenario::tick_stamp_ns(t, self.rate));
+        let silent = seen.elapsed().as_secs_f64();
+        if let Some(trip) = self
+            .supervisor
+            .silent(stream.index() as u32, silent, stamp_ns)
+        {
+            self.stop(trip)?;
+        }
         Ok(())
     }
 }
@@ -166,24 +388,44 @@ pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
         bus.subscriber_with_buffer::<JointTarget>(Stream::JointTarget, bus::MAX_BUFFER)?;
     let states = bus.subscriber_with_buffer::<CableState>(Stream::CableState, bus::MAX_BUFFER)?;
     let drives = &sc.config.drives;
+    let limits = DriveLimits {
+        speed: drives.max_speed_mm_s * 1e-3,
+        accel: drives.max_accel_mm_s2 * 1e-3,
+    };
+    let supervisor = Supervisor::new(&sc.config.limits);
+    let stale = Duration::from_secs_f64(supervisor.stale_after());
     let mut node = Node {
-        guard: Guard::new(
-            sc.robot.clone(),
-            drives.max_speed_mm_s * 1e-3,
-            drives.stroke_mm * 1e-3,
-        ),
+        lockstep: args.lockstep,
+        rate: args.rate,
+        guard: Guard::new(sc.robot.clone(), limits.speed, drives.stroke_mm * 1e-3),
+        filter: CableFilter::new(sc.config.control.cable_filter_ms * 1e-3, 1.0 / args.rate),
         estimator: Estimator::new(sc.robot.clone(), sc.tank.clone(), TOLERANCE),
+        controller: Controller::new(&sc.config.control, limits, 1.0 / args.rate),
+        supervisor,
+        plan: PlanMemory::new(),
         commands: bus.publisher::<CableCommand>(Stream::CableCommand)?,
         estimates: bus.publisher::<JointEstimate>(Stream::JointEstimate)?,
         report: Reporter::new(&bus, Process::Decoupler)?,
-        sent: VecDeque::with_capacity(MEMORY),
+        pending: VecDeque::new(),
+        in_flight: 0,
+        last_target: None,
+        last_state_tick: None,
         last_estimate: None,
-        refusals: 0,
+        target_seen: None,
+        state_seen: None,
+        finished: false,
+        stopped: None,
         failures: 0,
     };
     let mut waiter = Waiter::new()?;
-    let t_idx = waiter.watch(&targets);
-    let s_idx = waiter.watch(&states);
+    let (t_idx, s_idx) = if args.lockstep {
+        (waiter.watch(&targets), waiter.watch(&states))
+    } else {
+        (
+            waiter.watch_with_deadline(&targets, stale),
+            waiter.watch_with_deadline(&states, stale),
+        )
+    };
     node.report.state(ProcessState::Running, 0)?;
     let mut failure: Result<(), ProcessError> = Ok(());
     waiter.run(|wake| {
@@ -199,6 +441,8 @@ pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
                     r = r.and_then(|_| node.on_state(s));
                 }
             }
+            Wake::Missed(i) if i == t_idx => r = node.on_silence(Stream::JointTarget),
+            Wake::Missed(i) if i == s_idx => r = node.on_silence(Stream::CableState),
             _ => {}
         }
         match r {

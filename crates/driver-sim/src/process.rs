@@ -2,18 +2,25 @@
 //!
 //! Real time: the drives step at the control rate (1 ms by default) on their own clock, with the
 //! freshest command, so a silent decoupler trips the watchdog; the clock's phase is locked to
-//! `sync_shift_ms` after each command's publish ([`crate::clock`]). Lockstep: one step per command, as fast as commands
-//! come, so a run is deterministic.
+//! `sync_shift_ms` after each command's publish ([`crate::clock`]). The drives keep their own
+//! mission time, a tick per step, set by the first command and moved forward if a command comes
+//! for a later tick; each state is stamped with it, and a command for an earlier tick (a late
+//! one) is extrapolated to it. Lockstep: one step per command, at the command's own mission
+//! time, as fast as commands come, so a run is deterministic.
 
 use crate::clock::StepClock;
-use crate::model::{DriveConfig, Drives};
+use crate::model::{DriveConfig, Drives, PlantConfig, Setpoint};
 use bus::report::Reporter;
 use bus::{
     fault, Bus, CableCommand, CableState, Process, ProcessState, Sample, Stream, Time, Waiter,
 };
 use kinematics::{CableChanges, RobotParams};
+use std::collections::VecDeque;
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
+
+/// Commands kept until their tick comes (real time): more than the longest lead.
+const QUEUE: usize = 256;
 
 /// How the process runs.
 #[derive(Debug, Clone)]
@@ -25,7 +32,12 @@ pub struct Options {
     /// One step per command instead of a fixed interval.
     pub lockstep: bool,
     pub robot: RobotParams,
+    /// The drives as their data sheet says (their feed-forward is tuned for this).
     pub drives: DriveConfig,
+    /// What they really are, and the faults to inject.
+    pub plant: PlantConfig,
+    /// How long before its mission time each command comes (real time), ms.
+    pub lead_ms: f64,
 }
 
 /// Why the process stopped with an error.
@@ -45,7 +57,7 @@ pub enum ProcessError {
 
 /// Runs until SIGINT or SIGTERM.
 pub fn run(opts: &Options) -> Result<(), ProcessError> {
-    let mut drives = Drives::new(opts.robot.clone(), &opts.drives)?;
+    let mut drives = Drives::new(opts.robot.clone(), &opts.drives, &opts.plant)?;
     let dt = 1.0 / opts.rate_hz;
     let shift = opts.drives.sync_shift_ms * 1e-3;
     if !opts.lockstep && shift >= dt {
@@ -60,19 +72,41 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
     let mut states = bus.publisher::<CableState>(Stream::CableState)?;
     let mut report = Reporter::new(&bus, Process::DriverSim)?;
     report.state(ProcessState::Running, 0)?;
-    let mut latest: Option<CableCommand> = None;
+    let rate = opts.rate_hz;
+    let tick_of = |c: &CableCommand| scenario::stamp_tick(c.stamp_ns, rate);
     let mut tripped = false;
-    let mut step = |cmd: Option<&CableCommand>, latest: Option<&CableCommand>| {
-        let dl = cmd.map(|c| CableChanges::from_column_slice(&c.dl));
-        let m = drives.step(dl.as_ref(), dt);
-        let (stamp_ns, seq) = latest.map(|c| (c.stamp_ns, c.seq)).unwrap_or((0, 0));
+    // One step at `tick`: `cmd` is the command due there (if any), `offset` the newest position
+    // offset the feedback has sent; `followed` is the seq of the command followed; `arrived`,
+    // whether a command came since the last step (for the watchdog).
+    let mut step = |tick: u64,
+                    cmd: Option<&CableCommand>,
+                    offset: &CableChanges,
+                    followed: u64,
+                    arrived: bool| {
+        if arrived {
+            drives.received();
+        }
+        drives.set_offset(offset);
+        let stamp_ns = scenario::tick_stamp_ns(tick, rate);
+        let setpoint = cmd.map(|c| Setpoint {
+            t: c.stamp_ns as f64 * 1e-9,
+            dl: CableChanges::from_column_slice(&c.dl),
+            rate: CableChanges::from_column_slice(&c.rate),
+            hold: c.mode == bus::command_mode::HOLD,
+        });
+        let m = drives.step(stamp_ns as f64 * 1e-9, setpoint.as_ref(), dt);
         states.publish(|s| {
             s.stamp_ns = stamp_ns;
-            s.command_seq = seq;
+            s.command_seq = followed;
             s.dl.copy_from_slice(m.dl.as_slice());
             s.rate.copy_from_slice(m.rate.as_slice());
             s.tension.copy_from_slice(m.tension.as_slice());
             s.faults = m.faults;
+            s.fault_cables = m.fault_cables;
+            s.mode = m.mode;
+            s.silent_steps = m.silent_steps;
+            s.injected = m.injected;
+            s.injected_cables = m.injected_cables;
         })?;
         let watchdog = m.faults & bus::cable_fault::WATCHDOG != 0;
         if watchdog && !tripped {
@@ -85,18 +119,22 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
         }
         tripped = watchdog;
         report.beat_due(stamp_ns)?;
-        Ok::<(), ProcessError>(())
+        Ok::<u64, ProcessError>(stamp_ns)
     };
+    let mut last_stamp = 0;
     if opts.lockstep {
         let mut waiter = Waiter::new()?;
         waiter.watch(&commands);
         let mut result = Ok(());
         waiter.run(|_| {
             while let Some(c) = commands.try_recv() {
-                latest = Some(c);
-                if let Err(e) = step(Some(&c), Some(&c)) {
-                    result = Err(e);
-                    return ControlFlow::Break(());
+                let offset = CableChanges::from_column_slice(&c.offset);
+                match step(tick_of(&c), Some(&c), &offset, c.seq, true) {
+                    Ok(stamp) => last_stamp = stamp,
+                    Err(e) => {
+                        result = Err(e);
+                        return ControlFlow::Break(());
+                    }
                 }
             }
             ControlFlow::Continue(())
@@ -104,10 +142,17 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
         result?;
     } else {
         // The drives keep their own clock and read the commands when they step; they are not
-        // woken by each command (see `clock`).
+        // woken by each command (see `clock`). Commands come `lead` ticks ahead of their time.
         bus::tight_timer_slack();
+        let lead = (opts.lead_ms * 1e-3 * rate).round() as u64;
         let started = Instant::now();
         let mut clock = StepClock::new(0.0, dt, shift);
+        // Commands received and not yet due, in order; the newest offset; the seq of the
+        // command last followed; the tick of the next step, once the first command has set it.
+        let mut queue: VecDeque<CableCommand> = VecDeque::new();
+        let mut offset = CableChanges::zeros();
+        let mut followed = 0;
+        let mut tick: Option<u64> = None;
         loop {
             let due = started + Duration::from_secs_f64(clock.next_step());
             if let Some(wait) = due.checked_duration_since(Instant::now()) {
@@ -119,21 +164,53 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
             let now = started.elapsed().as_secs_f64();
             let wall = Time::now().as_nanos();
             commands.clear_wakeups();
-            let mut fresh = None;
+            let mut newest = None;
             while let Some(c) = commands.try_recv() {
-                fresh = Some(c);
+                newest = Some(c);
+                offset = CableChanges::from_column_slice(&c.offset);
+                if queue.len() == QUEUE {
+                    queue.pop_front();
+                }
+                queue.push_back(c);
             }
-            latest = fresh.or(latest);
-            let age = fresh.map(|c| (wall - c.publish_time().as_nanos()) as f64 * 1e-9);
-            for i in 0..clock.stepped(now, age) {
-                step(fresh.filter(|_| i == 0).as_ref(), latest.as_ref())?;
+            let mut arrived = newest.is_some();
+            // The first command sets the drives' mission time.
+            if let (None, Some(c)) = (tick, queue.front()) {
+                tick = Some(tick_of(c));
+            }
+            let age = newest.map(|c| (wall - c.publish_time().as_nanos()) as f64 * 1e-9);
+            for _ in 0..clock.stepped(now, age) {
+                let Some(t) = tick else {
+                    // Before the first command: at rest, stamped 0.
+                    last_stamp = step(0, None, &offset, 0, false)?;
+                    continue;
+                };
+                // Every command due by this tick (a hold at once); the latest is followed.
+                let mut due = None;
+                while let Some(c) = queue.pop_front() {
+                    if tick_of(&c) > t && c.mode != bus::command_mode::HOLD {
+                        queue.push_front(c);
+                        break;
+                    }
+                    due = Some(c);
+                }
+                if let Some(c) = &due {
+                    followed = c.seq;
+                }
+                last_stamp = step(t, due.as_ref(), &offset, followed, arrived)?;
+                arrived = false;
+                tick = Some(t + 1);
+            }
+            // Commands further ahead than the lead means the drives fell behind (they lost
+            // more than a catch-up's worth of steps): they move on to the oldest one waiting.
+            if let (Some(next), Some(back), Some(front)) = (tick, queue.back(), queue.front()) {
+                if tick_of(back) >= next + lead + 2 {
+                    tick = Some(tick_of(front).max(next));
+                }
             }
         }
     }
-    report.state(
-        ProcessState::Stopped,
-        latest.map(|c| c.stamp_ns).unwrap_or(0),
-    )?;
+    report.state(ProcessState::Stopped, last_stamp)?;
     Ok(())
 }
 
@@ -146,5 +223,7 @@ pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
         lockstep: args.lockstep,
         robot: sc.robot.clone(),
         drives: sc.config.drives.clone(),
+        plant: sc.config.plant.clone(),
+        lead_ms: sc.config.control.lead_ms,
     })
 }

@@ -85,7 +85,7 @@ use bus::{
 use serde::Serialize;
 
 pub use args::MonitorArgs;
-pub use stats::{Faults, Latency, StreamLine, Tracking};
+pub use stats::{Faults, Latency, ProtectiveStop, StreamLine, Tracking};
 pub use view::Limits;
 
 use record::Recorder;
@@ -238,12 +238,17 @@ pub struct MonitorSummary {
     pub duration_s: f64,
     /// Per stream, by topic.
     pub streams: BTreeMap<String, StreamSummary>,
-    /// Largest tip error (m), `None` without joint estimates.
+    /// Largest tip error against the plan at the same mission time (m), `None` without joint
+    /// estimates.
     pub tip_error_max_m: Option<f64>,
+    /// RMS of the tip errors (m), `None` without joint estimates.
+    pub tip_error_rms_m: Option<f64>,
     /// Least clearance (m), `None` without joint estimates.
     pub clearance_min_m: Option<f64>,
     /// Faults seen.
     pub faults: Faults,
+    /// The protective stop the supervisor reported, if one ended the run.
+    pub protective_stop: Option<ProtectiveStop>,
     /// Acknowledgements published (0 without `ack`).
     pub acks: u64,
     /// The MCAP file written, if recording.
@@ -277,6 +282,8 @@ pub struct StatsLine {
     pub tracking: Tracking,
     /// Samples that carried each fault, since attaching.
     pub faults: Faults,
+    /// The protective stop, once the supervisor reported one (`null` before).
+    pub protective_stop: Option<ProtectiveStop>,
     /// Acknowledgements published so far (0 without `--ack`).
     pub acks: u64,
     /// The MCAP file being written (`null` when not recording).
@@ -475,6 +482,7 @@ impl Monitor {
                 streams: self.stats.take_window(&subs.counts(), period.as_secs_f64()),
                 tracking: self.stats.tracking(),
                 faults: self.stats.faults().clone(),
+                protective_stop: self.stats.protective_stop().cloned(),
                 acks: self.acks,
                 recording: self.recorder.as_ref().map(|r| r.path().to_path_buf()),
             };
@@ -605,8 +613,10 @@ impl Monitor {
                 })
                 .collect(),
             tip_error_max_m: tracking.tip_error_max_m,
+            tip_error_rms_m: self.stats.tip_error_rms(),
             clearance_min_m: tracking.clearance_min_m,
             faults: self.stats.faults().clone(),
+            protective_stop: self.stats.protective_stop().cloned(),
             acks: self.acks,
             mcap,
         })
@@ -642,6 +652,7 @@ fn view_model(
             .collect(),
         tracking: stats.tracking(),
         faults: stats.faults().clone(),
+        stop: stats.protective_stop().cloned(),
         joints: stats.joints().copied(),
         cables: stats.cables().copied(),
         limits,

@@ -3,7 +3,8 @@
 use std::collections::BTreeMap;
 
 use bus::{
-    cable_fault, fault, CableState, JointEstimate, Process, Status, Stream, Time, ANGLES, CABLES,
+    cable_fault, fault, CableState, JointEstimate, Process, ProcessState, Status, Stream, Time,
+    ANGLES, CABLES,
 };
 use serde::Serialize;
 
@@ -151,6 +152,23 @@ pub(crate) struct Stats {
     /// Latest measured cable changes (m).
     dl_last: Option<[f64; CABLES]>,
     faults: Faults,
+    /// Sum of the squared tip errors (m²) and their count, for the RMS.
+    tip_error_sq: f64,
+    estimates: u64,
+    stop: Option<ProtectiveStop>,
+}
+
+/// A protective stop, as the supervisor reported it on `/arm/status`.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ProtectiveStop {
+    /// Mission time of the measurement that crossed the limit (s).
+    pub t_s: f64,
+    /// The fault's name (e.g. `cable stuck`).
+    pub fault: String,
+    /// What happened, in the paper's units (e.g. `DeltaL14 stuck, 0.052 mm from its plan`).
+    pub reason: String,
+    /// From the stop until the arm was at rest (s), once the supervisor reported it held.
+    pub to_rest_s: Option<f64>,
 }
 
 /// Per-stream counts the subscribers keep.
@@ -203,6 +221,9 @@ impl Stats {
             q_last: None,
             dl_last: None,
             faults: Faults::default(),
+            tip_error_sq: 0.0,
+            estimates: 0,
+            stop: None,
         }
     }
 
@@ -227,9 +248,37 @@ impl Stats {
             self.clearance_min
                 .map_or(e.clearance, |m| m.min(e.clearance)),
         );
+        if e.tip_error.is_finite() {
+            self.tip_error_sq += e.tip_error * e.tip_error;
+            self.estimates += 1;
+        }
+    }
+
+    /// The RMS of the tip errors so far (m), `None` before the first estimate.
+    pub(crate) fn tip_error_rms(&self) -> Option<f64> {
+        (self.estimates > 0).then(|| (self.tip_error_sq / self.estimates as f64).sqrt())
+    }
+
+    /// The protective stop, once the supervisor reported one.
+    pub(crate) fn protective_stop(&self) -> Option<&ProtectiveStop> {
+        self.stop.as_ref()
     }
 
     pub(crate) fn status(&mut self, s: &Status) {
+        if s.state == ProcessState::ProtectiveStop.code() {
+            match (&mut self.stop, s.fault) {
+                (Some(stop), fault::ARM_HELD) => stop.to_rest_s = Some(s.value),
+                (None, f) if f != fault::NONE && f != fault::ARM_HELD => {
+                    self.stop = Some(ProtectiveStop {
+                        t_s: s.stamp_ns as f64 * 1e-9,
+                        fault: fault::name(f).into(),
+                        reason: fault::describe(f, s.detail, s.value),
+                        to_rest_s: None,
+                    })
+                }
+                _ => {}
+            }
+        }
         if s.fault != fault::NONE {
             let process = Process::from_code(s.process)
                 .map_or_else(|| format!("process {}", s.process), |p| p.name().into());
@@ -355,6 +404,53 @@ mod tests {
         let mut one = Histogram::new();
         one.add(7_000);
         assert_eq!(one.latency().unwrap().p99, 7.0);
+    }
+
+    #[test]
+    fn a_protective_stop_is_kept_with_its_reason_and_the_time_to_rest() {
+        let mut st = Stats::new();
+        let report = |state: ProcessState, fault: u32, detail: u32, value: f64, t: u64| Status {
+            process: Process::Decoupler.code(),
+            state: state.code(),
+            fault,
+            detail,
+            value,
+            stamp_ns: t,
+            ..Zeroable::zeroed()
+        };
+        st.status(&report(ProcessState::Running, fault::NONE, 0, 0.0, 1));
+        assert_eq!(st.protective_stop(), None);
+        st.status(&report(
+            ProcessState::ProtectiveStop,
+            fault::CABLE_STUCK,
+            14,
+            51e-6,
+            25_035_000_000,
+        ));
+        // A later fault of the same stop does not replace the first.
+        st.status(&report(
+            ProcessState::ProtectiveStop,
+            fault::TRACKING,
+            0,
+            2e-3,
+            25_040_000_000,
+        ));
+        st.status(&report(
+            ProcessState::ProtectiveStop,
+            fault::ARM_HELD,
+            0,
+            0.017,
+            25_072_000_000,
+        ));
+        assert_eq!(
+            st.protective_stop(),
+            Some(&ProtectiveStop {
+                t_s: 25.035,
+                fault: "cable stuck".into(),
+                reason: "DeltaL14 stuck, 0.051 mm from its plan".into(),
+                to_rest_s: Some(0.017),
+            })
+        );
     }
 
     #[test]

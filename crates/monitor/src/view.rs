@@ -13,7 +13,7 @@ use ratatui::widgets::{Block, Cell, Padding, Paragraph, Row, Table};
 use ratatui::Frame;
 use scenario::Scenario;
 
-use crate::stats::{Faults, Latency, Tracking};
+use crate::stats::{Faults, Latency, ProtectiveStop, Tracking};
 
 /// A bar is highlighted once its value is at least this fraction of its limit.
 const NEAR_LIMIT: f64 = 0.9;
@@ -92,6 +92,8 @@ pub struct ViewModel {
     pub tracking: Tracking,
     /// Fault counts by name.
     pub faults: Faults,
+    /// The protective stop, once the supervisor reported one.
+    pub stop: Option<ProtectiveStop>,
     /// The latest estimated joint angles α1, ψ1, …, α10, ψ10 (rad), if any arrived.
     pub joints: Option<[f64; ANGLES]>,
     /// The latest measured cable changes ΔL1…ΔL30 (m), if any arrived.
@@ -104,7 +106,8 @@ pub struct ViewModel {
 /// table, tracking and faults side by side, the joint and cable bars (a row per universal joint:
 /// its α and ψ, its three cables), and the footer.
 pub fn render(frame: &mut Frame, vm: &ViewModel) {
-    let faults_shown = (vm.faults.status.len() + vm.faults.cable.len()).clamp(2, FAULT_LINES);
+    let faults_shown = (vm.faults.status.len() + vm.faults.cable.len())
+        .clamp(2 + usize::from(vm.stop.is_some()), FAULT_LINES);
     let [header, streams, middle, bars, _, footer] = Layout::vertical([
         Constraint::Length(1),
         Constraint::Length(vm.streams.len() as u16 + 3),
@@ -120,7 +123,7 @@ pub fn render(frame: &mut Frame, vm: &ViewModel) {
 
     let [tracking, faults] =
         Layout::horizontal([Constraint::Percentage(50), Constraint::Percentage(50)]).areas(middle);
-    frame.render_widget(tracking_panel(&vm.tracking), tracking);
+    frame.render_widget(tracking_panel(&vm.tracking, vm.stop.as_ref()), tracking);
     frame.render_widget(faults_panel(&vm.faults, faults.height), faults);
 
     let [joints, cables] = Layout::horizontal([
@@ -242,7 +245,7 @@ fn stream_table(streams: &[StreamView]) -> Table<'static> {
     )
 }
 
-fn tracking_panel(t: &Tracking) -> Paragraph<'static> {
+fn tracking_panel(t: &Tracking, stop: Option<&ProtectiveStop>) -> Paragraph<'static> {
     let mm = |v: Option<f64>, decimals: usize| {
         v.map_or("–".to_string(), |v| {
             format!("{:.*} mm", decimals, v * 1e3)
@@ -254,7 +257,7 @@ fn tracking_panel(t: &Tracking) -> Paragraph<'static> {
             Span::raw(format!("latest {latest:>12}   {worst_name} {worst:>12}")),
         ])
     };
-    Paragraph::new(vec![
+    let mut lines = vec![
         row(
             "tip error",
             mm(t.tip_error_last_m, 3),
@@ -267,8 +270,14 @@ fn tracking_panel(t: &Tracking) -> Paragraph<'static> {
             "min",
             mm(t.clearance_min_m, 1),
         ),
-    ])
-    .block(Block::bordered().title(" Tracking "))
+    ];
+    if let Some(s) = stop {
+        lines.push(Line::from(Span::styled(
+            format!(" STOPPED at {:.3} s: {}", s.t_s, s.reason),
+            Style::default().fg(Color::Red).add_modifier(Modifier::BOLD),
+        )));
+    }
+    Paragraph::new(lines).block(Block::bordered().title(" Tracking "))
 }
 
 /// The faults, most frequent first, as many as fit in a panel `height` rows high.
@@ -464,6 +473,7 @@ mod tests {
                 clearance_min_m: Some(0.031),
             },
             faults: Faults::default(),
+            stop: None,
             joints: Some([0.0; ANGLES]),
             cables: Some([0.0; CABLES]),
             limits: Limits::default(),
@@ -757,6 +767,25 @@ mod tests {
         vm.tracking = Tracking::default();
         let buf = draw(&vm, 120, 32);
         assert_eq!(words(&buf, "tip error"), "tip error latest – max –");
+    }
+
+    #[test]
+    fn a_protective_stop_is_shown_with_its_reason() {
+        let mut vm = model();
+        vm.stop = Some(ProtectiveStop {
+            t_s: 25.035,
+            fault: "cable stuck".into(),
+            reason: "DeltaL14 stuck, 0.051 mm from its plan".into(),
+            to_rest_s: None,
+        });
+        let buf = draw(&vm, 160, 32);
+        let (_, y) = at(&buf, "STOPPED");
+        assert!(
+            row(&buf, y).contains("STOPPED at 25.035 s: DeltaL14 stuck, 0.051 mm from its plan"),
+            "{}",
+            row(&buf, y)
+        );
+        assert!(!row(&draw(&model(), 160, 32), y).contains("STOPPED"));
     }
 
     #[test]

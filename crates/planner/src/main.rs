@@ -17,6 +17,11 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match planner::run_args(&cli.args, cli.recorder_ack) {
         Ok(()) => ExitCode::SUCCESS,
+        Err(e @ planner::ProcessError::ProtectiveStop(_)) => {
+            // Exit code 3, as `cablearm planner` gives.
+            eprintln!("error: {e}");
+            ExitCode::from(3)
+        }
         Err(e) => {
             eprintln!("error: {e}");
             ExitCode::FAILURE

@@ -2,7 +2,10 @@
 //!
 //! Every tick is checked, and so is the midpoint between every two ticks (joint angles
 //! interpolated linearly, the reference at the mid time): body clearance to the tank and to
-//! itself, tip error, joint limits and cable stroke. A plan that breaks a limit anywhere is refused with the segment and the reason.
+//! itself, tip error, joint limits and cable stroke. The cables' speed and acceleration, from
+//! tick to tick, must stay within the drives' limits less the share `[control] headroom` keeps
+//! for the feedback. A plan that breaks a limit anywhere is refused with the segment and the
+//! reason.
 
 use crate::mission::Mission;
 use crate::resolver::{Resolver, ResolverGains};
@@ -11,7 +14,7 @@ use kinematics::body::self_clearance;
 use kinematics::cables::joints_to_cables;
 use kinematics::fk::forward;
 use kinematics::trajectory::Path3;
-use kinematics::{angle_name, cable_name, Angles, KinError, CABLES};
+use kinematics::{angle_name, cable_name, Angles, CableChanges, KinError, CABLES};
 use nalgebra::Vector3;
 use serde::Serialize;
 use std::time::Instant;
@@ -27,6 +30,8 @@ pub struct PlanTick {
     pub qd: Angles,
     /// Tip position of `q`, m.
     pub tip: Vector3<f64>,
+    /// Index of the mission segment running then.
+    pub segment: usize,
 }
 
 /// A planned mission and what it measured.
@@ -91,6 +96,9 @@ pub struct Summary {
     pub max_joint_speed_deg_s: f64,
     /// Fastest cable change between two ticks, mm/s (the drives' limit is 20 mm/s by default).
     pub max_cable_speed_mm_s: f64,
+    /// Largest cable acceleration, from three ticks in a row, mm/s² (the drives' limit is
+    /// 100 mm/s² by default).
+    pub max_cable_accel_mm_s2: f64,
     pub planning_cost: Cost,
 }
 
@@ -152,10 +160,18 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
         q: mission.start_q,
         qd: Angles::zeros(),
         tip: tip0,
+        segment: 0,
     });
     let mut checker = Checker::new(sc, &mission);
     let mut last_cables = joints_to_cables(robot, &mission.start_q);
+    // The drives' limits, less what the feedback keeps.
+    let share = 1.0 - sc.config.control.headroom;
+    let drives = &sc.config.drives;
+    let speed_limit = drives.max_speed_mm_s * 1e-3 * share;
+    let accel_limit = drives.max_accel_mm_s2 * 1e-3 * share;
+    let mut last_speed = CableChanges::zeros();
     let mut max_cable_speed = 0.0f64;
+    let mut max_cable_accel = 0.0f64;
     checker.check(&ticks[0], 0.0)?;
     for k in 1..=n {
         // Times from the tick count, not accumulated: no drift, exact at whole milliseconds.
@@ -171,6 +187,7 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
             q: tick.q,
             qd: tick.qd,
             tip,
+            segment: mission.segment_at(t),
         };
         // The instant half way to this tick, then the tick itself.
         let prev = ticks[k - 1];
@@ -179,11 +196,44 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
             q: (prev.q + pt.q) * 0.5,
             qd: pt.qd,
             tip: kinematics::fk::tip(robot, &((prev.q + pt.q) * 0.5)).origin,
+            segment: pt.segment,
         };
         checker.check(&mid, limits.max_tip_error_mm)?;
         checker.check(&pt, limits.max_tip_error_mm)?;
         let cables = joints_to_cables(robot, &pt.q);
-        max_cable_speed = max_cable_speed.max((cables - last_cables).abs().max() * rate_hz);
+        let speed = (cables - last_cables) * rate_hz;
+        let accel = (speed - last_speed) * rate_hz;
+        let (fast, hard) = (speed.iamax(), accel.iamax());
+        max_cable_speed = max_cable_speed.max(speed[fast].abs());
+        if speed[fast].abs() > speed_limit {
+            return Err(checker.fail(
+                t,
+                format!(
+                    "{} moves at {:.2} mm/s, beyond {:.0} % of the drives' {} mm/s (the rest is kept for feedback)",
+                    cable_name(fast),
+                    speed[fast].abs() * 1e3,
+                    share * 1e2,
+                    drives.max_speed_mm_s
+                ),
+            ));
+        }
+        // From the second tick on: the first speed starts from rest.
+        if k >= 2 {
+            max_cable_accel = max_cable_accel.max(accel[hard].abs());
+            if accel[hard].abs() > accel_limit {
+                return Err(checker.fail(
+                    t,
+                    format!(
+                        "{} accelerates at {:.1} mm/s², beyond {:.0} % of the drives' {} mm/s² (the rest is kept for feedback)",
+                        cable_name(hard),
+                        accel[hard].abs() * 1e3,
+                        share * 1e2,
+                        drives.max_accel_mm_s2
+                    ),
+                ));
+            }
+        }
+        last_speed = speed;
         last_cables = cables;
         ticks.push(pt);
     }
@@ -202,6 +252,7 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
         cable_range_mm: checker.cables.range(),
         max_joint_speed_deg_s: checker.max_speed.to_degrees(),
         max_cable_speed_mm_s: max_cable_speed * 1e3,
+        max_cable_accel_mm_s2: max_cable_accel * 1e3,
         planning_cost: Cost {
             median_us: pick(0.5),
             p99_us: pick(0.99),
@@ -403,4 +454,54 @@ impl<'a> Checker<'a> {
         }
         Ok(())
     }
+}
+
+/// What the encoder's grid alone leaves of the tip: the plan's cables rounded to the grid and
+/// solved back to a pose, against the plan's own tip, mm.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct EncoderFloor {
+    /// The grid, µm.
+    pub grid_um: f64,
+    /// Largest tip error over the plan's ticks, mm, and when.
+    pub max_mm: f64,
+    pub max_t_s: f64,
+    /// RMS over the plan's ticks, mm.
+    pub rms_mm: f64,
+    /// Ticks looked at.
+    pub ticks: usize,
+}
+
+/// The floor a tracking error measured through the encoders cannot go below: at every
+/// `every`-th tick of `plan`, the cables of its pose read on a grid of `grid` (m) and solved
+/// back, the tip of that pose against the plan's.
+pub fn encoder_floor(
+    robot: &kinematics::RobotParams,
+    plan: &Plan,
+    grid: f64,
+    every: usize,
+) -> Result<EncoderFloor, KinError> {
+    let opts = kinematics::cables::DecoupleOptions {
+        limit_margin: 1e-3,
+        ..kinematics::cables::DecoupleOptions::default()
+    };
+    let (mut max, mut max_t, mut sum, mut n) = (0.0f64, 0.0, 0.0, 0usize);
+    let mut start = plan.ticks.first().map_or(Angles::zeros(), |t| t.q);
+    for tick in plan.ticks.iter().step_by(every.max(1)) {
+        let read = joints_to_cables(robot, &tick.q).map(|v| (v / grid).round() * grid);
+        let solved = kinematics::cables::cables_to_joints_from(robot, &read, &start, &opts)?;
+        start = solved.q;
+        let err = (kinematics::fk::tip(robot, &solved.q).origin - tick.tip).norm();
+        if err > max {
+            (max, max_t) = (err, tick.t);
+        }
+        sum += err * err;
+        n += 1;
+    }
+    Ok(EncoderFloor {
+        grid_um: grid * 1e6,
+        max_mm: max * 1e3,
+        max_t_s: max_t,
+        rms_mm: (sum / n.max(1) as f64).sqrt() * 1e3,
+        ticks: n,
+    })
 }

@@ -226,22 +226,53 @@ fn an_unreachable_point_is_refused_before_anything_moves() {
     }
 }
 
+/// The default mission's lift-off, by hand: 15° of an 800 mm arc from the straight arm, toward
+/// the tank, in 3 s.
+const LIFT_OFF: &str = "[[mission.segments]]\nkind = \"arc\"\nvia_mm = [1993.15, 61.69, 84.25]\nto_mm = [1972.74, 122.33, 167.06]\nduration_s = 3\n";
+
 #[test]
 fn a_path_through_the_wall_is_refused_naming_the_segment() {
-    // Lined up 120 mm off the axis, then straight on: into the near wall's face, off the opening.
-    let sc = Scenario::from_toml_str(
-        "[[mission.segments]]\nkind = \"line\"\nto_mm = [900, 550, 751]\nduration_s = 14\n\
+    // Off the straight arm sideways (as the default mission lifts off), lined up 120 mm off the
+    // axis, then straight on: into the near wall's face, off the opening.
+    let sc = Scenario::from_toml_str(&format!(
+        "{LIFT_OFF}[[mission.segments]]\nkind = \"line\"\nto_mm = [900, 550, 751]\nduration_s = 14\n\
          [[mission.segments]]\nkind = \"line\"\nto_mm = [1150, 550, 871]\nduration_s = 6\n\
          [[mission.segments]]\nkind = \"line\"\nto_mm = [1400, 550, 871]\nduration_s = 10\n",
-    )
+    ))
     .unwrap();
     match plan(&sc, 1000.0) {
         Err(PlanError::Infeasible { segment, reason }) => {
-            assert_eq!(segment, "segment 3", "{reason}");
+            assert_eq!(segment, "segment 4", "{reason}");
             assert!(reason.contains("near wall"), "{reason}");
         }
         other => panic!("expected a refusal, got {:?}", other.map(|p| p.summary)),
     }
+}
+
+#[test]
+fn a_plan_faster_than_the_drives_is_refused_naming_the_cable() {
+    // 30 mm sideways in 2 s straight from the straight arm: the arm cannot move its tip that way
+    // at first, and its cables accelerate at over 90 mm/s² to catch up, beyond the 90 mm/s² the
+    // plan may ask of drives that can do 100 (10 % is kept for the feedback).
+    let line = "[[mission.segments]]\nkind = \"line\"\nto_mm = [1995, 20, 20]\nduration_s = 2\n";
+    let refusal = |text: &str| match plan(&Scenario::from_toml_str(text).unwrap(), 1000.0) {
+        Err(PlanError::Infeasible { segment, reason }) => (segment, reason),
+        other => panic!("expected a refusal, got {:?}", other.map(|p| p.summary)),
+    };
+    let (segment, reason) = refusal(line);
+    assert_eq!(segment, "segment 1");
+    assert!(
+        reason.contains("accelerates at") && reason.contains("DeltaL"),
+        "{reason}"
+    );
+    // Leaving sideways along an arc the same drives can follow (13 mm/s², 5.4 mm/s at most),
+    // unless they are slower than 5 mm/s.
+    assert!(plan(&Scenario::from_toml_str(LIFT_OFF).unwrap(), 1000.0).is_ok());
+    let (_, reason) = refusal(&format!("{LIFT_OFF}[drives]\nmax_speed_mm_s = 5\n"));
+    assert!(
+        reason.contains("moves at") && reason.contains("the drives' 5 mm/s"),
+        "{reason}"
+    );
 }
 
 #[test]

@@ -1,6 +1,6 @@
-//! The scenario of a run, shared by every process: robot, tank, mission, limits and drives, from
-//! TOML (millimetres, degrees, seconds) with built-in defaults: the paper's oil-tank task needs no
-//! file.
+//! The scenario of a run, shared by every process: robot, tank, mission, limits, drives, the
+//! controller, and what the simulated drives really are, from TOML (millimetres, degrees,
+//! seconds) with built-in defaults: the paper's oil-tank task needs no file.
 
 use kinematics::params::toml_error_line;
 use kinematics::scene::{Tank, TankConfig};
@@ -19,8 +19,13 @@ pub struct ScenarioConfig {
     pub mission: MissionConfig,
     /// What the plan must hold at every instant.
     pub limits: LimitsConfig,
-    /// The cable drives.
+    /// The cable drives, as their data sheet gives them: what the controller assumes.
     pub drives: DriveConfig,
+    /// The controller that streams the plan's cables to the drives.
+    pub control: ControlConfig,
+    /// What the simulated drives really are, where they differ from `drives`, and the faults
+    /// the simulation injects.
+    pub plant: PlantConfig,
 }
 
 /// The mission: by default the paper's (approach, insert, go to the circle of P, once around,
@@ -109,6 +114,15 @@ pub struct LimitsConfig {
     pub max_angle_deg: f64,
     /// The cable drives' stroke: every cable change within ±this, mm.
     pub cable_stroke_mm: f64,
+    /// Live: the measured tip farther than this from the plan at the same mission time stops
+    /// the arm, mm.
+    pub max_tracking_error_mm: f64,
+    /// Live: a measured cable farther than this from the plan's stops the arm (a stuck,
+    /// slipped or failing axis), mm.
+    pub max_cable_error_mm: f64,
+    /// Live, in real time: a stream of the control path (targets, cable states) silent this long
+    /// stops the arm, ms.
+    pub stale_ms: f64,
 }
 
 impl Default for LimitsConfig {
@@ -118,8 +132,252 @@ impl Default for LimitsConfig {
             max_tip_error_mm: 0.1,
             max_angle_deg: 45.0,
             cable_stroke_mm: 60.0,
+            max_tracking_error_mm: 1.0,
+            max_cable_error_mm: 0.05,
+            stale_ms: 50.0,
         }
     }
+}
+
+/// The controller between the plan and the drives (`[control]`): the plan's cables and rates
+/// are fed forward, and an integral of the measured cables' error is added.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlConfig {
+    /// Feedback on the measured cables; without it the plan goes out as it is.
+    pub feedback: bool,
+    /// Gain of the measured error in the command (1; the drives' own position loop is the
+    /// proportional part already).
+    pub proportional_gain: f64,
+    /// Gain of the error's integral, 1/s: the loop's bandwidth in rad/s.
+    pub integral_gain_per_s: f64,
+    /// Anti-windup: the integral's correction stays within ±this, mm.
+    pub integral_limit_mm: f64,
+    /// Share of the drives' speed and acceleration the plan may not use: kept for the
+    /// feedback. The planner refuses a plan beyond the rest.
+    pub headroom: f64,
+    /// Time constant of the filter that reads each cable from its encoder and its measured
+    /// rate together, ms (0: the encoder's reading as it is).
+    pub cable_filter_ms: f64,
+    /// Real time: each target goes out this long before its mission time, and the drives hold
+    /// the plan until its time comes, so a planner or decoupler held off the processor for less
+    /// than this changes nothing at the drives, ms. The feedback's correction is not delayed.
+    pub lead_ms: f64,
+}
+
+impl Default for ControlConfig {
+    fn default() -> Self {
+        Self {
+            feedback: true,
+            proportional_gain: 0.0,
+            integral_gain_per_s: 150.0,
+            integral_limit_mm: 2.0,
+            headroom: 0.1,
+            cable_filter_ms: 10.0,
+            lead_ms: 50.0,
+        }
+    }
+}
+
+/// What the simulated drives really are (`[plant]`); every key left out is as `[drives]` says.
+/// The controller never reads this table: it is how a model mismatch is tested.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlantConfig {
+    /// First-order lag of the axes, ms.
+    pub tau_ms: Option<f64>,
+    /// Speed limit, mm/s.
+    pub max_speed_mm_s: Option<f64>,
+    /// Acceleration limit, mm/s².
+    pub max_accel_mm_s2: Option<f64>,
+    /// Encoder resolution, µm.
+    pub encoder_um: Option<f64>,
+    /// Standard deviation of the encoder noise, µm.
+    pub noise_um: Option<f64>,
+    /// Seed of the noise.
+    pub seed: Option<u64>,
+    /// Gain error of the actuators, %: the axis moves this much more than commanded (less when
+    /// negative), and its encoder reads the true position. One number for every axis, or 30,
+    /// ΔL1 first.
+    pub gain_error_pct: Option<GainError>,
+    /// Drive faults to inject, each at a mission time.
+    pub faults: Vec<InjectedFault>,
+}
+
+/// A gain error for every axis alike, or one per axis.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum GainError {
+    /// The same error on every axis, %.
+    All(f64),
+    /// One error per axis, ΔL1 … ΔL30, %.
+    PerAxis(Vec<f64>),
+}
+
+/// A drive fault the simulation injects (`[[plant.faults]]`), from mission time `at_s` on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum InjectedFault {
+    /// The axis of cable `cable` (1…30) sticks: it no longer moves.
+    Stick { cable: u32, at_s: f64 },
+    /// Cable `cable` slips on its drum by `slip_mm` (positive = longer).
+    Slip { cable: u32, at_s: f64, slip_mm: f64 },
+    /// The axis of cable `cable` turns slow: its lag is multiplied by `factor`.
+    Slow { cable: u32, at_s: f64, factor: f64 },
+}
+
+impl InjectedFault {
+    /// The cable it acts on (1…30).
+    pub fn cable(&self) -> u32 {
+        match self {
+            InjectedFault::Stick { cable, .. }
+            | InjectedFault::Slip { cable, .. }
+            | InjectedFault::Slow { cable, .. } => *cable,
+        }
+    }
+
+    /// When it starts, s of mission time.
+    pub fn at_s(&self) -> f64 {
+        match self {
+            InjectedFault::Stick { at_s, .. }
+            | InjectedFault::Slip { at_s, .. }
+            | InjectedFault::Slow { at_s, .. } => *at_s,
+        }
+    }
+}
+
+impl PlantConfig {
+    /// The drives as they really are: `drives` with this table's values where it gives them.
+    pub fn apply(&self, drives: &DriveConfig) -> DriveConfig {
+        DriveConfig {
+            tau_ms: self.tau_ms.unwrap_or(drives.tau_ms),
+            max_speed_mm_s: self.max_speed_mm_s.unwrap_or(drives.max_speed_mm_s),
+            max_accel_mm_s2: self.max_accel_mm_s2.unwrap_or(drives.max_accel_mm_s2),
+            encoder_um: self.encoder_um.unwrap_or(drives.encoder_um),
+            noise_um: self.noise_um.unwrap_or(drives.noise_um),
+            seed: self.seed.unwrap_or(drives.seed),
+            ..drives.clone()
+        }
+    }
+
+    /// The gain error of each axis as a factor (0.02 for 2 %), ΔL1 first.
+    pub fn gains(&self) -> [f64; 30] {
+        match &self.gain_error_pct {
+            None => [0.0; 30],
+            Some(GainError::All(g)) => [g * 1e-2; 30],
+            Some(GainError::PerAxis(v)) => {
+                std::array::from_fn(|i| v.get(i).copied().unwrap_or(0.0) * 1e-2)
+            }
+        }
+    }
+
+    /// Refuses what no drive can be, naming the key.
+    pub fn validate(&self, drives: &DriveConfig) -> Result<(), ScenarioError> {
+        self.apply(drives).validate().map_err(|e| {
+            ScenarioError(format!(
+                "plant: {}",
+                e.to_string().trim_start_matches("drives: ")
+            ))
+        })?;
+        match &self.gain_error_pct {
+            Some(GainError::PerAxis(v)) if v.len() != 30 => {
+                return Err(ScenarioError(format!(
+                    "`plant.gain_error_pct` has {} values, not 1 or 30",
+                    v.len()
+                )))
+            }
+            _ => {}
+        }
+        if let Some(g) = self
+            .gains()
+            .iter()
+            .find(|g| !(g.is_finite() && g.abs() < 0.5))
+        {
+            return Err(ScenarioError(format!(
+                "`plant.gain_error_pct` = {} must be a number within ±50",
+                g * 1e2
+            )));
+        }
+        for (i, f) in self.faults.iter().enumerate() {
+            let key = |k: &str| format!("`plant.faults[{i}].{k}`");
+            if !(1..=30).contains(&f.cable()) {
+                return Err(ScenarioError(format!(
+                    "{} = {} must name a cable, 1 to 30",
+                    key("cable"),
+                    f.cable()
+                )));
+            }
+            if !(f.at_s().is_finite() && f.at_s() >= 0.0) {
+                return Err(ScenarioError(format!(
+                    "{} = {} must be zero or a positive number",
+                    key("at_s"),
+                    f.at_s()
+                )));
+            }
+            match f {
+                InjectedFault::Slip { slip_mm, .. } if !slip_mm.is_finite() => {
+                    return Err(ScenarioError(format!(
+                        "{} = {slip_mm} must be a finite number",
+                        key("slip_mm")
+                    )))
+                }
+                InjectedFault::Slow { factor, .. } if !(factor.is_finite() && *factor >= 1.0) => {
+                    return Err(ScenarioError(format!(
+                        "{} = {factor} must be a number of at least 1",
+                        key("factor")
+                    )))
+                }
+                _ => {}
+            }
+        }
+        Ok(())
+    }
+}
+
+impl ControlConfig {
+    /// Refuses gains no controller can run with, naming the key.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        for (key, v, lo, hi) in [
+            (
+                "control.proportional_gain",
+                self.proportional_gain,
+                0.0,
+                10.0,
+            ),
+            (
+                "control.integral_gain_per_s",
+                self.integral_gain_per_s,
+                0.0,
+                1000.0,
+            ),
+            (
+                "control.integral_limit_mm",
+                self.integral_limit_mm,
+                0.0,
+                60.0,
+            ),
+            ("control.headroom", self.headroom, 0.0, 0.9),
+            ("control.cable_filter_ms", self.cable_filter_ms, 0.0, 1000.0),
+            ("control.lead_ms", self.lead_ms, 0.0, 100.0),
+        ] {
+            if !(v.is_finite() && (lo..=hi).contains(&v)) {
+                return Err(ScenarioError(format!(
+                    "`{key}` = {v} must be a number from {lo} to {hi}"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The mission time of control tick `k` at `rate_hz`, ns (the stamp every stream carries).
+pub fn tick_stamp_ns(k: u64, rate_hz: f64) -> u64 {
+    (k as f64 * 1e9 / rate_hz).round() as u64
+}
+
+/// The control tick nearest to mission time `stamp_ns` at `rate_hz`.
+pub fn stamp_tick(stamp_ns: u64, rate_hz: f64) -> u64 {
+    (stamp_ns as f64 * rate_hz / 1e9).round() as u64
 }
 
 /// The drives as written in a TOML file (`[drives]`), in the units of their data sheets.
@@ -260,6 +518,8 @@ impl Scenario {
             .drives
             .validate()
             .map_err(|e| ScenarioError(e.to_string()))?;
+        config.plant.validate(&config.drives)?;
+        config.control.validate()?;
         let m = &config.mission;
         let positive = [
             ("mission.approach_standoff_mm", m.approach_standoff_mm),
@@ -280,6 +540,15 @@ impl Scenario {
             ("limits.max_tip_error_mm", config.limits.max_tip_error_mm),
             ("limits.max_angle_deg", config.limits.max_angle_deg),
             ("limits.cable_stroke_mm", config.limits.cable_stroke_mm),
+            (
+                "limits.max_tracking_error_mm",
+                config.limits.max_tracking_error_mm,
+            ),
+            (
+                "limits.max_cable_error_mm",
+                config.limits.max_cable_error_mm,
+            ),
+            ("limits.stale_ms", config.limits.stale_ms),
         ];
         for (key, v) in positive {
             if !(v.is_finite() && v > 0.0) {
@@ -388,5 +657,94 @@ impl ProcessArgs {
                     .map_err(|e| ScenarioError(format!("{}: {}", p.display(), e.0)))
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn refused(text: &str) -> String {
+        Scenario::from_toml_str(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn the_plant_is_the_data_sheet_unless_it_says_otherwise() {
+        let sc = Scenario::from_toml_str(
+            "[plant]\ntau_ms = 15\ngain_error_pct = 2\n[[plant.faults]]\nkind = \"stick\"\ncable = 14\nat_s = 25\n",
+        )
+        .unwrap();
+        let real = sc.config.plant.apply(&sc.config.drives);
+        assert_eq!(real.tau_ms, 15.0);
+        assert_eq!(real.max_speed_mm_s, sc.config.drives.max_speed_mm_s);
+        assert_eq!(sc.config.plant.gains(), [0.02; 30]);
+        assert_eq!(
+            sc.config.plant.faults,
+            vec![InjectedFault::Stick {
+                cable: 14,
+                at_s: 25.0
+            }]
+        );
+        // One gain per axis.
+        let per: Vec<String> = (0..30).map(|i| format!("{}", i as f64 * 0.1)).collect();
+        let sc =
+            Scenario::from_toml_str(&format!("[plant]\ngain_error_pct = [{}]\n", per.join(",")))
+                .unwrap();
+        assert!((sc.config.plant.gains()[29] - 0.029).abs() < 1e-15);
+        // The default: no plant of its own, feedback on.
+        let sc = Scenario::default();
+        assert_eq!(sc.config.plant.apply(&sc.config.drives), sc.config.drives);
+        assert!(sc.config.control.feedback);
+    }
+
+    #[test]
+    fn bad_plants_faults_controls_and_limits_are_refused_naming_the_key() {
+        for (text, key) in [
+            ("[plant]\ntau_ms = 0\n", "tau_ms"),
+            ("[plant]\ngain_error_pct = [1, 2]\n", "gain_error_pct"),
+            ("[plant]\ngain_error_pct = 80\n", "gain_error_pct"),
+            (
+                "[[plant.faults]]\nkind = \"stick\"\ncable = 31\nat_s = 1\n",
+                "plant.faults[0].cable",
+            ),
+            (
+                "[[plant.faults]]\nkind = \"slow\"\ncable = 3\nat_s = 1\nfactor = 0.5\n",
+                "plant.faults[0].factor",
+            ),
+            (
+                "[[plant.faults]]\nkind = \"slip\"\ncable = 3\nat_s = -1\nslip_mm = 1\n",
+                "plant.faults[0].at_s",
+            ),
+            (
+                "[[plant.faults]]\nkind = \"melt\"\ncable = 3\nat_s = 1\n",
+                "melt",
+            ),
+            (
+                "[control]\nintegral_gain_per_s = -1\n",
+                "integral_gain_per_s",
+            ),
+            ("[control]\nlead_ms = 500\n", "lead_ms"),
+            ("[control]\nheadroom = 1\n", "headroom"),
+            ("[limits]\nmax_cable_error_mm = 0\n", "max_cable_error_mm"),
+            ("[limits]\nstale_ms = nan\n", "stale_ms"),
+        ] {
+            let e = refused(text);
+            assert!(e.contains(key), "{text}: {e}");
+            assert!(!e.contains('\n'), "{e}");
+        }
+    }
+
+    #[test]
+    fn ticks_and_stamps_convert_both_ways() {
+        for rate in [1000.0, 500.0, 333.0, 4000.0] {
+            for k in [0u64, 1, 7, 80_000, 1_234_567] {
+                assert_eq!(
+                    stamp_tick(tick_stamp_ns(k, rate), rate),
+                    k,
+                    "{rate} Hz, tick {k}"
+                );
+            }
+        }
+        assert_eq!(tick_stamp_ns(80_000, 1000.0), 80_000_000_000);
     }
 }

@@ -1,6 +1,7 @@
 //! Synthetic recordings for the tests: the five streams as the recorder writes them (ros2msg
 //! schemas, CDR payloads, log time = receive wall time, publish time = stamp), with known
-//! values, latencies, gaps and faults, plus optional extra channels and metadata.
+//! values, latencies, gaps and faults, mission segments, injected drive faults, optionally a
+//! protective stop, late targets, extra channels and metadata.
 
 #![allow(dead_code)] // each test binary uses its own part of this
 
@@ -8,8 +9,9 @@ use std::collections::BTreeMap;
 use std::io::Cursor;
 
 use bus::{
-    cable_fault, cdr_payload, fault, CableCommand, CableState, JointEstimate, JointTarget, Process,
-    Sample, Status, Stream, Time, MESSAGE_ENCODING, SCHEMA_ENCODING,
+    cable_fault, cdr_payload, drive_mode, fault, injected, target_flag, CableCommand, CableState,
+    JointEstimate, JointTarget, Process, ProcessState, Sample, Status, Stream, Time,
+    MESSAGE_ENCODING, SCHEMA_ENCODING,
 };
 use mcap::records::{MessageHeader, Metadata};
 
@@ -17,6 +19,24 @@ use mcap::records::{MessageHeader, Metadata};
 pub const WALL0: i64 = 1_790_000_000_000_000_000;
 /// Mission time between ticks (ns).
 pub const TICK_NS: u64 = 1_000_000;
+/// Ticks per mission segment: tick k is in segment k / 100.
+pub const SEGMENT_TICKS: u64 = 100;
+/// The segment names in the `run` metadata: fewer than the segments of a 400-tick mission.
+pub const SEGMENT_NAMES: [&str; 3] = ["first", "second", "third"];
+/// DeltaL14 sticks from this tick on; DeltaL3 turns slow from `SLOW_AT` on.
+pub const STUCK_AT: u64 = 250;
+/// See `STUCK_AT`.
+pub const SLOW_AT: u64 = 300;
+/// After a protective stop at tick S: its status is written at S + `STOP_REPORTED_AFTER`, the
+/// drives brake from S + 1 and are held from S + `HELD_AFTER`, the `arm held` status comes at
+/// S + `HELD_REPORTED_AFTER` with the value `REST_S`.
+pub const STOP_REPORTED_AFTER: u64 = 3;
+/// See `STOP_REPORTED_AFTER`.
+pub const HELD_AFTER: u64 = 8;
+/// See `STOP_REPORTED_AFTER`.
+pub const HELD_REPORTED_AFTER: u64 = 10;
+/// See `STOP_REPORTED_AFTER`.
+pub const REST_S: f64 = 0.008;
 
 /// What to write.
 #[derive(Debug, Clone)]
@@ -27,6 +47,10 @@ pub struct Spec {
     pub skip_targets: Vec<u64>,
     /// Write each cable command before the target it answers.
     pub commands_first: bool,
+    /// Write each target this many ticks late: after the estimates of the ticks between.
+    pub targets_late: u64,
+    /// A protective stop (cable stuck, DeltaL14) measured at this tick.
+    pub stop_at: Option<u64>,
     /// Add `/camera/image` (an unknown ros2msg schema) and `/debug/raw` (no schema).
     pub unknown_channels: bool,
     /// Add a known-schema channel whose payloads have the wrong size.
@@ -45,6 +69,8 @@ impl Default for Spec {
             ticks: 400,
             skip_targets: Vec::new(),
             commands_first: false,
+            targets_late: 0,
+            stop_at: None,
             unknown_channels: false,
             bad_payloads: false,
             metadata: true,
@@ -101,6 +127,10 @@ pub fn write(spec: &Spec) -> Written {
             metadata: BTreeMap::from([
                 ("run_id".to_string(), "r-test".to_string()),
                 ("lockstep".to_string(), "true".to_string()),
+                (
+                    "segments".to_string(),
+                    format!("{:?}", SEGMENT_NAMES).replace(", ", ","),
+                ),
             ]),
         })
         .unwrap();
@@ -145,9 +175,12 @@ pub fn write(spec: &Spec) -> Written {
         log_time: 0,
         out,
     };
+    let mut decoupler_seq = 0;
+    let mut late: std::collections::VecDeque<(u64, i64, JointTarget)> = Default::default();
     for k in 0..spec.ticks {
         let stamp = k * TICK_NS;
         let kf = k as f64;
+        let stopped = spec.stop_at.is_some_and(|s| k > s);
         // The target, published 10 µs into the tick, received 20–40 µs later.
         let mut t: JointTarget = bytemuck::Zeroable::zeroed();
         t.seq = k;
@@ -156,7 +189,11 @@ pub fn write(spec: &Spec) -> Written {
         for j in 0..20 {
             t.q[j] = 0.6 * (0.013 * kf * (j as f64 + 1.0) + j as f64).sin();
         }
-        t.tip_target = [2.0, 0.0, 0.0];
+        t.tip_target = [2.0, 0.0005 * (0.02 * kf).sin(), 0.0];
+        t.segment = (k / SEGMENT_TICKS) as u32;
+        if k + 1 == spec.ticks {
+            t.flags = target_flag::LAST;
+        }
         let t_log = t.publish_time.as_nanos() + 20_000 + (k % 11) as i64 * 2_000;
         // Its command, published 50 µs after it, received 30–90 µs later.
         let mut c: CableCommand = bytemuck::Zeroable::zeroed();
@@ -165,10 +202,20 @@ pub fn write(spec: &Spec) -> Written {
         c.publish_time = wall(k, 60_000);
         c.target_seq = k;
         for i in 0..30 {
-            c.dl[i] = 0.03 * (0.007 * kf * (i as f64 + 2.0) - i as f64).cos();
+            let w = 0.007 * (i as f64 + 2.0);
+            c.dl[i] = out_dl(k, i);
+            c.rate[i] = -0.03 * w * 1e3 * (w * kf - i as f64).sin();
+            c.offset[i] = 1e-6 * (i as f64 - 15.0);
+        }
+        if stopped {
+            c.mode = bus::command_mode::HOLD;
+            c.fault = fault::CABLE_STUCK;
         }
         let c_log = c.publish_time.as_nanos() + 30_000 + (k % 13) as i64 * 5_000;
-        let write_target = !spec.skip_targets.contains(&k);
+        let write_target = !spec.skip_targets.contains(&k) && spec.targets_late == 0;
+        if spec.targets_late > 0 && !spec.skip_targets.contains(&k) {
+            late.push_back((k + spec.targets_late, t_log, t));
+        }
         if write_target && !spec.commands_first {
             rec.sample(channel[&Stream::JointTarget], stamp, t_log, &t);
             rec.out.targets.push((stamp, t));
@@ -186,8 +233,34 @@ pub fn write(spec: &Spec) -> Written {
         s.publish_time = wall(k, 200_000);
         s.command_seq = k;
         s.dl = c.dl;
+        if let Some(at) = spec.stop_at.filter(|_| stopped) {
+            // Braking: the cables creep on by less and less from where they were at the stop.
+            let left = 1.0 / (k - at) as f64;
+            for i in 0..30 {
+                s.dl[i] = out_dl(at, i) + 2e-5 * (i as f64 - 10.0) * (1.0 - left);
+            }
+            s.mode = if k >= at + HELD_AFTER {
+                drive_mode::HELD
+            } else {
+                drive_mode::STOPPING
+            };
+        }
+        for i in 0..30 {
+            s.rate[i] = 1e-4 * (0.01 * kf + i as f64).sin();
+            s.tension[i] = 30.0 + (i as f64) * 0.1;
+        }
+        if k >= STUCK_AT {
+            s.injected |= injected::STUCK;
+            s.injected_cables |= 1 << 13;
+        }
+        if k >= SLOW_AT {
+            s.injected |= injected::SLOW;
+            s.injected_cables |= 1 << 2;
+        }
+        s.silent_steps = (k % 3) as u32;
         if (100..=102).contains(&k) {
             s.faults = cable_fault::SLACK;
+            s.fault_cables = 1 << 4;
             if k == 101 {
                 s.faults |= cable_fault::SPEED_LIMIT;
             }
@@ -201,17 +274,58 @@ pub fn write(spec: &Spec) -> Written {
         e.stamp_ns = stamp;
         e.publish_time = wall(k, 300_000);
         e.state_seq = k;
-        e.tip = [2.0 - 0.0001 * kf, 0.001 * (0.05 * kf).sin(), 0.0005 * kf];
+        // The tip tens of µm off its target, more so in the later segments.
+        let off = 1e-5 * (1.0 + (k / SEGMENT_TICKS) as f64);
+        e.tip = [
+            t.tip_target[0] - off * (0.05 * kf).sin(),
+            t.tip_target[1] + off * (0.037 * kf).cos(),
+            t.tip_target[2] + off * ((k % 7) as f64 - 3.0) / 3.0,
+        ];
         e.tip_error = 1e-5 * (2.0 + (0.031 * kf).sin());
         e.clearance = 0.030 + 0.010 * (0.017 * kf + 1.0).cos();
+        e.cable_error = 1e-5 * (1.5 + (0.023 * kf).cos());
         let e_log = e.publish_time.as_nanos() + 40_000 + (k % 3) as i64 * 10_000;
         rec.sample(channel[&Stream::JointEstimate], stamp, e_log, &e);
         rec.out.estimates.push((stamp, e));
+        while late.front().is_some_and(|(due, _, _)| *due <= k) {
+            let (_, _, t) = late.pop_front().unwrap();
+            let t_log = e_log + 1_000;
+            rec.sample(channel[&Stream::JointTarget], t.stamp_ns, t_log, &t);
+            rec.out.targets.push((t.stamp_ns, t));
+        }
+        if let Some(at) = spec.stop_at {
+            let (stop, held) = (at + STOP_REPORTED_AFTER, at + HELD_REPORTED_AFTER);
+            if k == stop || k == held {
+                let mut st: Status = bytemuck::Zeroable::zeroed();
+                st.seq = decoupler_seq;
+                decoupler_seq += 1;
+                st.stamp_ns = if k == stop { at * TICK_NS } else { stamp };
+                st.publish_time = wall(k, 350_000);
+                st.process = Process::Decoupler.code();
+                st.state = ProcessState::ProtectiveStop.code();
+                if k == stop {
+                    st.fault = fault::CABLE_STUCK;
+                    st.detail = 14;
+                    st.value = 5.2e-5;
+                } else {
+                    st.fault = fault::ARM_HELD;
+                    st.value = REST_S;
+                }
+                let st_log = st.publish_time.as_nanos() + 25_000;
+                rec.sample(channel[&Stream::Status], st.stamp_ns, st_log, &st);
+                rec.out.statuses.push((st.stamp_ns, st));
+            }
+        }
         // Status: the planner every 50 ticks, the decoupler every 25 with a fault at 200.
         for (process, every) in [(Process::Planner, 50), (Process::Decoupler, 25)] {
             if k % every == 0 {
                 let mut st: Status = bytemuck::Zeroable::zeroed();
-                st.seq = k / every;
+                st.seq = if process == Process::Decoupler {
+                    decoupler_seq += 1;
+                    decoupler_seq - 1
+                } else {
+                    k / every
+                };
                 st.stamp_ns = stamp;
                 st.publish_time = wall(k, 400_000);
                 st.process = process.code();
@@ -233,6 +347,11 @@ pub fn write(spec: &Spec) -> Written {
         if spec.bad_payloads && k % 100 == 0 {
             rec.raw(bad, k, stamp, &[0, 1, 0, 0, 1, 2, 3]);
         }
+    }
+    for (_, _, t) in late {
+        let log = rec.log_time as i64 + 1_000;
+        rec.sample(channel[&Stream::JointTarget], t.stamp_ns, log, &t);
+        rec.out.targets.push((t.stamp_ns, t));
     }
     let Rec {
         mut w,
@@ -271,6 +390,12 @@ pub fn write(spec: &Spec) -> Written {
     w.finish().unwrap();
     out.bytes = w.into_inner().into_inner();
     out
+}
+
+/// The commanded cable change `i` at tick `k` (m).
+fn out_dl(k: u64, i: usize) -> f64 {
+    let w = 0.007 * (i as f64 + 2.0);
+    0.03 * (w * k as f64 - i as f64).cos()
 }
 
 /// The writer, the last log time written, and what was written.
