@@ -115,6 +115,20 @@ fn main() {
     }
 }
 
+/// The scenario's `[control] lead_ms`: how long before its tick a command comes.
+fn lead_ms() -> f64 {
+    std::env::var("CABLEARM_BENCH_SCENARIO")
+        .ok()
+        .map(|path| {
+            let text = std::fs::read_to_string(path).expect("scenario");
+            scenario::Scenario::from_toml_str(&text).expect("scenario")
+        })
+        .unwrap_or_default()
+        .config
+        .control
+        .lead_ms
+}
+
 fn wall_ns() -> u64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
@@ -720,7 +734,7 @@ fn realtime(round: usize) -> Ours {
             rec.decoupler_hop.clone(),
         ),
         (
-            "cable command → cable state (drives: the step at the sync shift)",
+            "cable command → cable state (drives: the step at the sync shift after the freshest command)",
             rec.drive_hop.clone(),
         ),
         (
@@ -802,7 +816,10 @@ impl Recording {
         let mut r = Recording::default();
         // Publish times by seq: the drives and the decoupler publish before the first target.
         let mut target_wall: HashMap<u64, i64> = HashMap::new();
+        // Commands by stamp: a state answers the command that came `lead` before its own tick
+        // (the freshest at its step), not the one it follows, which came `lead` earlier.
         let mut command_wall: HashMap<u64, i64> = HashMap::new();
+        let lead_ns = (lead_ms() * 1e6).round() as u64;
         let mut state_wall: HashMap<u64, i64> = HashMap::new();
         for m in mcap::MessageStream::new(bytes).expect("mcap") {
             let m = m.expect("message");
@@ -828,7 +845,7 @@ impl Recording {
                 }
                 t if t == Stream::CableCommand.topic() => {
                     let c: CableCommand = bus::decode(data).expect("command");
-                    command_wall.insert(seq, published);
+                    command_wall.insert(c.stamp_ns, published);
                     if let Some(t) = target_wall.get(&c.target_seq) {
                         r.decoupler_hop.push(published - t);
                     }
@@ -836,8 +853,8 @@ impl Recording {
                 t if t == Stream::CableState.topic() => {
                     let c: CableState = bus::decode(data).expect("state");
                     state_wall.insert(seq, published);
-                    // A state answers the latest command; count only its first answer.
-                    if let Some(t) = command_wall.remove(&c.command_seq) {
+                    // Count only the first state that answers a command.
+                    if let Some(t) = command_wall.remove(&(c.stamp_ns + lead_ns)) {
                         r.drive_hop.push(published - t);
                     }
                 }
