@@ -311,6 +311,24 @@ fn a_planner_that_goes_silent_stops_the_arm() {
     all_gone(&all, "silent planner");
     let bytes = std::fs::read(&record).unwrap();
     assert!(mcap::Summary::read(&bytes).unwrap().is_some(), "not closed");
+    // The drives brake at once, though they still held 50 ms of plan sent ahead of its time.
+    let by_topic = payloads(&bytes);
+    let stop = by_topic[Stream::Status.topic()]
+        .iter()
+        .map(|d| decode::<bus::Status>(d))
+        .find(|s| s.state == bus::ProcessState::ProtectiveStop.code())
+        .expect("the stop is recorded");
+    let braking = by_topic[Stream::CableState.topic()]
+        .iter()
+        .map(|d| decode::<CableState>(d))
+        .find(|s| s.mode != bus::drive_mode::TRACKING)
+        .expect("the drives braked");
+    assert!(
+        braking.stamp_ns <= stop.stamp_ns + 2_000_000,
+        "braking from {} ns, the stop at {} ns",
+        braking.stamp_ns,
+        stop.stamp_ns
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

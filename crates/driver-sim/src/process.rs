@@ -168,6 +168,11 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
             while let Some(c) = commands.try_recv() {
                 newest = Some(c);
                 offset = CableChanges::from_column_slice(&c.offset);
+                if c.mode == bus::command_mode::HOLD {
+                    // A hold takes effect at the next step: the plan held for later is dropped
+                    // (and, once holding, the drives follow nothing else).
+                    queue.clear();
+                }
                 if queue.len() == QUEUE {
                     queue.pop_front();
                 }
