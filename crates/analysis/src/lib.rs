@@ -29,7 +29,7 @@
 //!
 //! Degrees and millimetres as in the paper; `t_s` is mission time (the message's publish time,
 //! the sample's `stamp_ns`) in seconds; latencies in µs; joints `Theta1` … `Theta20`, cables
-//! `DeltaL1` … `DeltaL30` (MODEL.md's order). Abridged:
+//! `DeltaL1` … `DeltaL30` (the paper's order). Abridged:
 //!
 //! ```json
 //! {"complete": true, "incomplete": null, "warnings": [],
@@ -61,7 +61,7 @@
 //!  "decoupler_latency_us": {"latency_us": {…}, "matched": 2001, "unmatched": 0},
 //!  "protective_stop": {"t_s": 1.034, "process": "decoupler", "fault": "cable stuck", "code": 13,
 //!                      "detail": 14, "value": -5.0e-5,
-//!                      "reason": "DeltaL14 stuck, -0.050 mm from its plan",
+//!                      "reason": "DeltaL14 stuck, -0.050 mm off its plan",
 //!                      "rest_s": 0.017, "held_after_s": 0.017, "recorded_after_s": 0.037,
 //!                      "tip_at_stop_mm": [1999.7, 15.7, 15.5],
 //!                      "tip_max_move_mm": {"value": 0.28, "t_s": 1.05},

@@ -541,7 +541,7 @@ fn a_protective_stop_is_reported_with_what_the_arm_did_after_it() {
             5.2e-5
         )
     );
-    assert_eq!(p.reason, "DeltaL14 stuck, 0.052 mm from its plan");
+    assert_eq!(p.reason, "DeltaL14 stuck, 0.052 mm off its plan");
     assert_eq!(p.rest_s, Some(common::REST_S));
     assert_eq!(
         p.held_after_s,
@@ -624,7 +624,7 @@ fn a_protective_stop_is_reported_with_what_the_arm_did_after_it() {
     let text = analysis::text::render(&r, "run.mcap");
     for line in [
         "  protective stop  at 0.320 s by the decoupler: cable stuck (DeltaL14 stuck, 0.052 mm \
-             from its plan); 0.079 s recorded after it"
+             off its plan); 0.079 s recorded after it"
         .to_string(),
         "    at rest        0.008 s after it (arm held), the drives held 0.008 s after it".into(),
         format!(

@@ -233,7 +233,7 @@ pub mod fault {
     }
 
     /// One line in the paper's units saying what a status with this fault, `detail` and
-    /// `value` reports, e.g. "DeltaL14 stuck, 0.052 mm from its plan".
+    /// `value` reports, e.g. "DeltaL14 stuck, 0.052 mm off its plan".
     pub fn describe(code: u32, detail: u32, value: f64) -> String {
         let cable = |d: u32| format!("DeltaL{d}");
         let mm = value * 1e3;
@@ -283,11 +283,12 @@ pub mod fault {
                 format!("the measured body is {mm:.3} mm from the tank (link {detail})")
             }
             TRACKING => format!("the measured tip is {mm:.3} mm off the plan"),
-            CABLE_STUCK => format!("{} stuck, {mm:.3} mm from its plan", cable(detail)),
+            CABLE_STUCK => format!("{} stuck, {:.3} mm off its plan", cable(detail), mm.abs()),
             CABLE_SLIPPED => format!("{} slipped by {mm:.3} mm", cable(detail)),
             CABLE_FOLLOWING => format!(
-                "{} does not follow its command, {mm:.3} mm from its plan",
-                cable(detail)
+                "{} does not follow its command, {:.3} mm off its plan",
+                cable(detail),
+                mm.abs()
             ),
             ARM_HELD => format!("the arm came to rest {:.0} ms after the stop", value * 1e3),
             other => match name(other) {
@@ -408,7 +409,7 @@ mod tests {
         assert_eq!(fault::name(999), "unknown");
         assert_eq!(
             fault::describe(fault::CABLE_STUCK, 14, 0.052e-3),
-            "DeltaL14 stuck, 0.052 mm from its plan"
+            "DeltaL14 stuck, 0.052 mm off its plan"
         );
         assert_eq!(
             fault::describe(fault::CLEARANCE, 7, 0.0048),

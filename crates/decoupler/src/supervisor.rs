@@ -32,7 +32,7 @@ pub struct Trip {
 }
 
 impl Trip {
-    /// The reason in words, e.g. "DeltaL14 stuck, 0.052 mm from its plan".
+    /// The reason in words, e.g. "DeltaL14 stuck, 0.052 mm off its plan".
     pub fn describe(&self) -> String {
         fault::describe(self.fault, self.detail, self.value)
     }
@@ -221,7 +221,7 @@ mod tests {
         let t = s.observe(&obs(0.01, 0.01 - 60e-6, 0.0, 5e-3)).unwrap();
         assert_eq!((t.fault, t.detail), (fault::CABLE_STUCK, 14));
         assert!((t.value - 60e-6).abs() < 1e-12);
-        assert_eq!(t.describe(), "DeltaL14 stuck, 0.060 mm from its plan");
+        assert_eq!(t.describe(), "DeltaL14 stuck, 0.060 mm off its plan");
         // Slipped: from on the plan to 0.4 mm longer in one step.
         let mut s = supervisor();
         s.observe(&obs(0.01, 0.01, 5e-3, 5e-3));

@@ -165,7 +165,7 @@ pub struct ProtectiveStop {
     pub t_s: f64,
     /// The fault's name (e.g. `cable stuck`).
     pub fault: String,
-    /// What happened, in the paper's units (e.g. `DeltaL14 stuck, 0.052 mm from its plan`).
+    /// What happened, in the paper's units (e.g. `DeltaL14 stuck, 0.052 mm off its plan`).
     pub reason: String,
     /// From the stop until the arm was at rest (s), once the supervisor reported it held.
     pub to_rest_s: Option<f64>,
@@ -447,7 +447,7 @@ mod tests {
             Some(&ProtectiveStop {
                 t_s: 25.035,
                 fault: "cable stuck".into(),
-                reason: "DeltaL14 stuck, 0.051 mm from its plan".into(),
+                reason: "DeltaL14 stuck, 0.051 mm off its plan".into(),
                 to_rest_s: Some(0.017),
             })
         );

@@ -775,13 +775,13 @@ mod tests {
         vm.stop = Some(ProtectiveStop {
             t_s: 25.035,
             fault: "cable stuck".into(),
-            reason: "DeltaL14 stuck, 0.051 mm from its plan".into(),
+            reason: "DeltaL14 stuck, 0.051 mm off its plan".into(),
             to_rest_s: None,
         });
         let buf = draw(&vm, 160, 32);
         let (_, y) = at(&buf, "STOPPED");
         assert!(
-            row(&buf, y).contains("STOPPED at 25.035 s: DeltaL14 stuck, 0.051 mm from its plan"),
+            row(&buf, y).contains("STOPPED at 25.035 s: DeltaL14 stuck, 0.051 mm off its plan"),
             "{}",
             row(&buf, y)
         );
