@@ -748,17 +748,23 @@ fn realtime(round: usize) -> Ours {
             p.n, p.p50, p.p99, p.max
         );
     }
-    // By seq: a target the recorder lost leaves a hole, not a shift.
-    let mut period_dev: Vec<i64> = rec
+    // By seq: a target the recorder lost leaves a hole, not a shift. The first `lead` ticks'
+    // targets all go out at the start (each goes out `lead` before its time): from there on.
+    let lead = (lead_ms() * 1e-3 / PERIOD.as_secs_f64()).round() as u64;
+    let scheduled: Vec<(u64, i64)> = rec
         .target_wall
+        .iter()
+        .copied()
+        .filter(|&(k, _)| k >= lead)
+        .collect();
+    let mut period_dev: Vec<i64> = scheduled
         .windows(2)
         .filter(|w| w[1].0 == w[0].0 + 1)
         .map(|w| (w[1].1 - w[0].1 - PERIOD.as_nanos() as i64).abs())
         .collect();
-    let first = rec.target_wall.first().map_or(0, |&(_, t)| t);
-    let first_seq = rec.target_wall.first().map_or(0, |&(k, _)| k);
-    let mut lateness: Vec<i64> = rec
-        .target_wall
+    let first = scheduled.first().map_or(0, |&(_, t)| t);
+    let first_seq = scheduled.first().map_or(0, |&(k, _)| k);
+    let mut lateness: Vec<i64> = scheduled
         .iter()
         .map(|&(k, t)| t - first - (k - first_seq) as i64 * PERIOD.as_nanos() as i64)
         .collect();

@@ -199,7 +199,7 @@ fn tracking_table(title: &str, scenario: &str, floor: (f64, f64), plan_clearance
     println!(
         "| run | load avg | exit | tip max mm | × floor | tip RMS mm | × floor | tip p99 mm | \
          least clearance mm (plan {plan_clearance:.3}) | states with a drive fault | \
-         states with no fresh command | longest run without one |"
+         mission ticks the drives had no fresh command | longest run without one |"
     );
     println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for k in 1..=rounds() {
@@ -207,15 +207,22 @@ fn tracking_table(title: &str, scenario: &str, floor: (f64, f64), plan_clearance
         let run = launch(&format!("track-{k}"), scenario);
         let (max, rms, p99) = spread(&mut run.tracking());
         let faults = run.states.iter().filter(|s| s.faults != 0).count();
-        let silent = run.states.iter().filter(|s| s.silent_steps > 0).count();
-        let longest = run.states.iter().map(|s| s.silent_steps).max().unwrap_or(0);
+        // During the mission: from its first tick after the start to its last.
+        let last = run.targets.keys().next_back().copied().unwrap_or(0);
+        let during: Vec<&CableState> = run
+            .states
+            .iter()
+            .filter(|s| s.stamp_ns > 0 && s.stamp_ns <= last)
+            .collect();
+        let silent = during.iter().filter(|s| s.silent_steps > 0).count();
+        let longest = during.iter().map(|s| s.silent_steps).max().unwrap_or(0);
         println!(
             "| {k} | {load} | {} | {max:.4} | {:.2} | {rms:.4} | {:.2} | {p99:.4} | {:.3} | {faults} | {silent} of {} | {longest} ms |",
             run.exit.map_or("signal".into(), |c| c.to_string()),
             max / floor.0,
             rms / floor.1,
             run.least_clearance() * 1e3,
-            run.states.len(),
+            during.len(),
         );
         if run.exit != Some(0) {
             println!("\n> {}\n", run.last_line);
