@@ -99,7 +99,7 @@ impl Cdr<'_> {
     }
 }
 
-/// The export's name for element `i` of array `name` of length `n`: MODEL.md's names for the
+/// The export's name for element `i` of array `name` of length `n`: the paper's names for the
 /// 20 joint angles and the 30 cables, x/y/z for a 3-vector.
 fn element(name: &str, n: usize, i: usize) -> String {
     match n {

@@ -33,7 +33,7 @@
 //! | `publish_time_sec` | i32 | when it was sent, wall clock: whole seconds since the Unix epoch (s) |
 //! | `publish_time_nanosec` | u32 | … and nanoseconds within that second (ns) |
 //!
-//! then the fields of the sample in their order, arrays flattened with MODEL.md's names
+//! then the fields of the sample in their order, arrays flattened with the paper's names
 //! (`Theta1` … `Theta20` for α1, ψ1, …, α10, ψ10; `DeltaL1` … `DeltaL30`) and vectors with
 //! `_x`, `_y`, `_z` (world frame):
 //!

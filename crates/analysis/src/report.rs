@@ -3,7 +3,7 @@
 //! Units follow the paper and the rest of cablearm's reports: angles in degrees, lengths in
 //! millimetres, times in seconds of mission time (`t_s`, from each message's publish time, the
 //! sample's `stamp_ns`), latencies in microseconds. Joints are named `Theta1` … `Theta20`
-//! (α1, ψ1, …, α10, ψ10) and cables `DeltaL1` … `DeltaL30`, in MODEL.md's order. A field whose
+//! (α1, ψ1, …, α10, ψ10) and cables `DeltaL1` … `DeltaL30`, in the paper's order. A field whose
 //! stream is absent from the file is `null`.
 
 use std::collections::BTreeMap;

@@ -57,13 +57,13 @@ impl Decoded {
     }
 }
 
-/// The name of joint angle `i` (0-based) in MODEL.md's order: `Theta1` … `Theta20`
+/// The name of joint angle `i` (0-based) in the paper's order: `Theta1` … `Theta20`
 /// (α1, ψ1, …, α10, ψ10).
 pub fn joint_name(i: usize) -> String {
     format!("Theta{}", i + 1)
 }
 
-/// The name of cable `i` (0-based) in MODEL.md's order: `DeltaL1` … `DeltaL30`.
+/// The name of cable `i` (0-based) in the paper's order: `DeltaL1` … `DeltaL30`.
 pub fn cable_name(i: usize) -> String {
     format!("DeltaL{}", i + 1)
 }
