@@ -143,8 +143,8 @@ pub struct CableState {
     pub fault_cables: u32,
     /// What the drives are doing, a [`crate::drive_mode`] code.
     pub mode: u32,
-    /// Steps since a command last arrived (0: one came for this step); the drives run on what
-    /// they hold meanwhile.
+    /// Steps since the drives last had a command of their own tick (0: one came for this step);
+    /// meanwhile they extrapolate the last one, and after their watchdog time they hold.
     pub silent_steps: u32,
     /// Simulation only, the truth the controller never reads: the kinds of fault injected so
     /// far, [`crate::injected`] bits (0 = none).

@@ -234,7 +234,8 @@ impl Node {
     }
 
     fn stop(&mut self, trip: Trip) -> Result<(), ProcessError> {
-        tracing::warn!(
+        // On /arm/status, which the launcher and every monitor report: a log line at info.
+        tracing::info!(
             "protective stop at {:.3} s: {}",
             trip.stamp_ns as f64 * 1e-9,
             trip.describe()
@@ -270,7 +271,13 @@ impl Node {
             (Ok(e), Some(p)) => Some((e.tip - p.tip).norm()),
             _ => None,
         };
+        // How far the drives are past the newest target, while the mission runs.
+        let plan_gap = match self.plan.latest() {
+            Some(latest) if !self.finished && tick > latest => (tick - latest) as f64 * self.dt(),
+            _ => 0.0,
+        };
         let obs = Observation {
+            plan_gap,
             stamp_ns: s.stamp_ns,
             drive_faults: s.faults,
             fault_cables: s.fault_cables,
@@ -351,14 +358,10 @@ impl Node {
         self.pump()
     }
 
-    /// Real time: a control stream has had nothing for a while.
-    fn on_silence(&mut self, stream: Stream) -> Result<(), ProcessError> {
-        let seen = match stream {
-            Stream::JointTarget => self.target_seen,
-            _ => self.state_seen,
-        };
+    /// Real time: the cable states have had nothing for a while.
+    fn on_silence(&mut self) -> Result<(), ProcessError> {
         // Only while a mission runs: from its first target to its last.
-        let (Some(seen), Some(_)) = (seen, self.target_seen) else {
+        let (Some(seen), Some(_)) = (self.state_seen, self.target_seen) else {
             return Ok(());
         };
         if self.finished || self.stopped.is_some() {
@@ -368,9 +371,9 @@ impl Node {
             .last_state_tick
             .map_or(0, |t| scenario::tick_stamp_ns(t, self.rate));
         let silent = seen.elapsed().as_secs_f64();
-        if let Some(trip) = self
-            .supervisor
-            .silent(stream.index() as u32, silent, stamp_ns)
+        if let Some(trip) =
+            self.supervisor
+                .silent(Stream::CableState.index() as u32, silent, stamp_ns)
         {
             self.stop(trip)?;
         }
@@ -392,7 +395,12 @@ pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
         speed: drives.max_speed_mm_s * 1e-3,
         accel: drives.max_accel_mm_s2 * 1e-3,
     };
-    let supervisor = Supervisor::new(&sc.config.limits);
+    // In lockstep the targets come in order, not ahead of their time.
+    let lead = match args.lockstep {
+        true => 0.0,
+        false => sc.config.control.lead_ms * 1e-3,
+    };
+    let supervisor = Supervisor::new(&sc.config.limits, lead);
     let stale = Duration::from_secs_f64(supervisor.stale_after());
     let mut node = Node {
         lockstep: args.lockstep,
@@ -418,13 +426,13 @@ pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
         failures: 0,
     };
     let mut waiter = Waiter::new()?;
-    let (t_idx, s_idx) = if args.lockstep {
-        (waiter.watch(&targets), waiter.watch(&states))
+    // Silent targets show as the plan running out under the drives (`Supervisor::observe`);
+    // silent cable states, in real time, as a deadline missed.
+    let t_idx = waiter.watch(&targets);
+    let s_idx = if args.lockstep {
+        waiter.watch(&states)
     } else {
-        (
-            waiter.watch_with_deadline(&targets, stale),
-            waiter.watch_with_deadline(&states, stale),
-        )
+        waiter.watch_with_deadline(&states, stale)
     };
     node.report.state(ProcessState::Running, 0)?;
     let mut failure: Result<(), ProcessError> = Ok(());
@@ -441,8 +449,18 @@ pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
                     r = r.and_then(|_| node.on_state(s));
                 }
             }
-            Wake::Missed(i) if i == t_idx => r = node.on_silence(Stream::JointTarget),
-            Wake::Missed(i) if i == s_idx => r = node.on_silence(Stream::CableState),
+            Wake::Missed(i) if i == s_idx => {
+                // Whatever came meanwhile first: the decoupler itself may have been held off
+                // the processor, not the drives.
+                let mut got = false;
+                while let Some(s) = states.try_recv() {
+                    got = true;
+                    r = r.and_then(|_| node.on_state(s));
+                }
+                if !got {
+                    r = r.and_then(|_| node.on_silence());
+                }
+            }
             _ => {}
         }
         match r {

@@ -10,8 +10,11 @@
 //! 4. the measured body is closer to the tank than `limits.min_clearance_mm`;
 //! 5. the measured tip is farther from the plan than `limits.max_tracking_error_mm`.
 //!
-//! In real time a control stream that goes silent for `limits.stale_ms` trips it too
-//! ([`Supervisor::silent`]). Once tripped it stays tripped.
+//! Before all of them: the plan has run out under the drives, the targets silent. The plan comes
+//! ahead of its time, so this is when a state's mission time is past the newest target: by more
+//! than `limits.stale_ms`, or at all once the drives' own watchdog says they have run on without
+//! a command of their tick's own for its time. In real time cable states silent for
+//! `limits.stale_ms` trip it too ([`Supervisor::silent`]). Once tripped it stays tripped.
 
 use bus::{cable_fault, fault};
 use kinematics::{CableChanges, CABLES};
@@ -53,6 +56,9 @@ pub struct Observation {
     pub rate: CableChanges,
     /// The plan's cables and rates at the same mission time, if the plan is known there.
     pub plan: Option<(CableChanges, CableChanges)>,
+    /// How far this state's mission time is past the newest target, while the mission runs
+    /// (s; 0 when a target of its tick or later has come).
+    pub plan_gap: f64,
     /// The measured pose: the body's clearance (m) and its link, and the tip's distance from the
     /// plan (m, if the plan is known); or why the cables fit no pose (joint, misfit m).
     pub pose: Result<(f64, u32, Option<f64>), (u32, f64)>,
@@ -65,18 +71,21 @@ pub struct Supervisor {
     max_tracking: f64,
     max_cable: f64,
     stale: f64,
+    lead: f64,
     last_error: Option<CableChanges>,
     tripped: Option<Trip>,
 }
 
 impl Supervisor {
-    /// A supervisor holding the live limits of `limits`.
-    pub fn new(limits: &LimitsConfig) -> Self {
+    /// A supervisor holding the live limits of `limits`, for targets that come `lead` (s) ahead
+    /// of their time.
+    pub fn new(limits: &LimitsConfig, lead: f64) -> Self {
         Self {
             min_clearance: limits.min_clearance_mm * 1e-3,
             max_tracking: limits.max_tracking_error_mm * 1e-3,
             max_cable: limits.max_cable_error_mm * 1e-3,
             stale: limits.stale_ms * 1e-3,
+            lead,
             last_error: None,
             tripped: None,
         }
@@ -118,7 +127,11 @@ impl Supervisor {
             | cable_fault::ACCEL_LIMIT
             | cable_fault::SLACK
             | cable_fault::WATCHDOG;
-        let found = if o.drive_faults & limit_bits != 0 {
+        let starved = o.plan_gap > 0.0 && o.drive_faults & cable_fault::WATCHDOG != 0;
+        let found = if o.plan_gap > self.stale || starved {
+            // Index 0 of `bus::Stream::ALL`: the targets, silent for the lead and the gap.
+            Some(trip(fault::WATCHDOG, 0, o.plan_gap + self.lead))
+        } else if o.drive_faults & limit_bits != 0 {
             let first = match o.fault_cables {
                 0 => 0.0,
                 cables => f64::from(cables.trailing_zeros() + 1),
@@ -198,12 +211,13 @@ mod tests {
                 CableChanges::from_element(plan),
                 CableChanges::from_element(plan_rate),
             )),
+            plan_gap: 0.0,
             pose: Ok((0.02, 3, Some(1e-5))),
         }
     }
 
     fn supervisor() -> Supervisor {
-        Supervisor::new(&LimitsConfig::default())
+        Supervisor::new(&LimitsConfig::default(), 0.05)
     }
 
     #[test]
@@ -294,6 +308,7 @@ mod tests {
         let mut s = supervisor();
         let o = Observation {
             plan: None,
+            plan_gap: 0.0,
             pose: Ok((0.02, 3, None)),
             ..obs(0.01, 0.02, 0.0, 5e-3)
         };
@@ -301,11 +316,48 @@ mod tests {
     }
 
     #[test]
-    fn a_silent_stream_trips_it_after_the_stale_time() {
+    fn silent_cable_states_trip_it_after_the_stale_time() {
         let mut s = supervisor();
-        assert_eq!(s.silent(0, 0.049, 1), None);
-        let t = s.silent(0, 0.051, 1).unwrap();
-        assert_eq!((t.fault, t.detail), (fault::WATCHDOG, 0));
-        assert_eq!(t.describe(), "/arm/joint_target silent for 51 ms");
+        assert_eq!(s.silent(2, 0.099, 1), None);
+        let t = s.silent(2, 0.101, 1).unwrap();
+        assert_eq!((t.fault, t.detail), (fault::WATCHDOG, 2));
+        assert_eq!(t.describe(), "/arm/cable_state silent for 101 ms");
+    }
+
+    #[test]
+    fn a_plan_run_out_under_the_drives_trips_it_naming_the_targets() {
+        let good = obs(0.01, 0.01, 5e-3, 5e-3);
+        // Past the newest target, within the stale time: the drives extrapolate, no trip.
+        let mut s = supervisor();
+        let o = Observation {
+            plan_gap: 0.03,
+            ..good
+        };
+        assert_eq!(s.observe(&o), None);
+        // Beyond it, or once the drives' watchdog says they ran on too long: the targets.
+        for o in [
+            Observation {
+                plan_gap: 0.101,
+                ..good
+            },
+            Observation {
+                plan_gap: 0.05,
+                drive_faults: cable_fault::WATCHDOG,
+                ..good
+            },
+        ] {
+            let t = supervisor().observe(&o).unwrap();
+            assert_eq!((t.fault, t.detail), (fault::WATCHDOG, 0));
+            // Silent for the lead and the gap.
+            assert_eq!(t.value, o.plan_gap + 0.05);
+        }
+        // The drives' watchdog with the plan there is theirs: a drive fault.
+        let t = supervisor()
+            .observe(&Observation {
+                drive_faults: cable_fault::WATCHDOG,
+                ..good
+            })
+            .unwrap();
+        assert_eq!(t.fault, fault::DRIVE_FAULT);
     }
 }

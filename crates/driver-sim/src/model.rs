@@ -56,7 +56,7 @@ pub struct Measurement {
     pub faults: u32,
     /// The axes those faults are on, bit k for ΔL(k+1).
     pub fault_cables: u32,
-    /// Steps since a command last arrived.
+    /// Steps since the drives last had a command of their tick's own.
     pub silent_steps: u32,
     /// A `bus::drive_mode` code.
     pub mode: u32,
@@ -190,7 +190,9 @@ impl Drives {
         })
     }
 
-    /// A command arrived: the watchdog starts over (and is armed by the first).
+    /// A command came for this step's tick (in real time the plan arrives ahead of its time,
+    /// so this is when a command is due, not when it arrived): the watchdog starts over, and is
+    /// armed by the first.
     pub fn received(&mut self) {
         self.since_command = 0.0;
         self.commanded = true;

@@ -76,14 +76,15 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
     let tick_of = |c: &CableCommand| scenario::stamp_tick(c.stamp_ns, rate);
     let mut tripped = false;
     // One step at `tick`: `cmd` is the command due there (if any), `offset` the newest position
-    // offset the feedback has sent; `followed` is the seq of the command followed; `arrived`,
-    // whether a command came since the last step (for the watchdog).
+    // offset the feedback has sent; `followed` is the seq of the command followed; `fresh`,
+    // whether the drives have a command of this tick's own (for the watchdog: it trips once they
+    // have run on without one for its time).
     let mut step = |tick: u64,
                     cmd: Option<&CableCommand>,
                     offset: &CableChanges,
                     followed: u64,
-                    arrived: bool| {
-        if arrived {
+                    fresh: bool| {
+        if fresh {
             drives.received();
         }
         drives.set_offset(offset);
@@ -178,7 +179,6 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
                 }
                 queue.push_back(c);
             }
-            let mut arrived = newest.is_some();
             // The first command sets the drives' mission time.
             if let (None, Some(c)) = (tick, queue.front()) {
                 tick = Some(tick_of(c));
@@ -202,8 +202,7 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
                 if let Some(c) = &due {
                     followed = c.seq;
                 }
-                last_stamp = step(t, due.as_ref(), &offset, followed, arrived)?;
-                arrived = false;
+                last_stamp = step(t, due.as_ref(), &offset, followed, due.is_some())?;
                 tick = Some(t + 1);
             }
             // Commands further ahead than the lead means the drives fell behind (they lost

@@ -120,8 +120,8 @@ pub struct LimitsConfig {
     /// Live: a measured cable farther than this from the plan's stops the arm (a stuck,
     /// slipped or failing axis), mm.
     pub max_cable_error_mm: f64,
-    /// Live, in real time: a stream of the control path (targets, cable states) silent this long
-    /// stops the arm, ms.
+    /// Live: the plan run out under the drives by this much (the targets silent), or, in real
+    /// time, the cable states silent this long, stops the arm, ms.
     pub stale_ms: f64,
 }
 
@@ -134,7 +134,7 @@ impl Default for LimitsConfig {
             cable_stroke_mm: 60.0,
             max_tracking_error_mm: 1.0,
             max_cable_error_mm: 0.05,
-            stale_ms: 50.0,
+            stale_ms: 100.0,
         }
     }
 }
