@@ -587,27 +587,14 @@ fn tracking_is_against_the_plan_at_the_same_mission_time() {
 fn a_protective_stop_is_reported_with_its_cause_and_what_the_arm_did_after_it() {
     let dir = temp_dir("stop");
     // The short mission, with DeltaL14's axis stuck from 1 s on: the decoupler stops the arm.
-    let scenario = dir.join("stuck.toml");
-    std::fs::write(
-        &scenario,
-        format!(
+    let (path, out) = common::record_lockstep(
+        &dir,
+        "stop",
+        &format!(
             "{}\n[[plant.faults]]\nkind = \"stick\"\ncable = 14\nat_s = 1\n",
             common::SHORT
         ),
-    )
-    .unwrap();
-    let path = dir.join("stuck.mcap");
-    let run = format!("rec-{}-stop", std::process::id());
-    let out = cablearm(&[
-        "launch",
-        "--lockstep",
-        "--run",
-        &run,
-        "--scenario",
-        scenario.to_str().unwrap(),
-        "--record",
-        path.to_str().unwrap(),
-    ]);
+    );
     let err = stderr(&out);
     assert_eq!(out.status.code(), Some(3), "{err}");
     assert!(

@@ -10,7 +10,6 @@ use bus::{
     drive_mode, fault, CableCommand, CableState, JointEstimate, JointTarget, ProcessState, Sample,
     Status,
 };
-use common::cablearm;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Output;
@@ -35,17 +34,8 @@ struct Run {
 
 /// A lockstep launch of the default mission with `scenario` (TOML) added, recorded in `dir`.
 fn launch(dir: &Path, scenario: &str) -> Run {
-    let file = dir.join("scenario.toml");
-    std::fs::write(&file, scenario).unwrap();
-    let record = dir.join("run.mcap");
-    let out = cablearm(&[
-        "launch",
-        "--lockstep",
-        "--scenario",
-        file.to_str().unwrap(),
-        "--record",
-        record.to_str().unwrap(),
-    ]);
+    let tag = dir.file_name().unwrap().to_string_lossy().into_owned();
+    let (record, out) = common::record_lockstep(dir, &tag, scenario);
     let bytes = std::fs::read(&record).expect("the recording exists");
     let closed = mcap::Summary::read(&bytes).is_ok_and(|s| s.is_some());
     let mut by_topic: BTreeMap<String, Vec<Vec<u8>>> = BTreeMap::new();

@@ -31,6 +31,8 @@ fn the_drives_take_each_command_on_their_clock_and_hold_when_commands_stop() {
 
     // 200 commands about a millisecond apart, cable 1 to 2 mm, cable 30 to -1 mm.
     let mut last_seq = 0;
+    // The stamp of the first state that followed the last command (it may come at once).
+    let mut answered_last = None;
     for k in 0..200u64 {
         last_seq = commands
             .publish(|c| {
@@ -41,10 +43,13 @@ fn the_drives_take_each_command_on_their_clock_and_hold_when_commands_stop() {
             })
             .unwrap();
         std::thread::sleep(Duration::from_millis(1));
-        while states.try_recv().is_some() {}
+        while let Some(s) = states.try_recv() {
+            if k == 199 && s.command_seq == last_seq {
+                answered_last.get_or_insert(s.stamp_ns);
+            }
+        }
     }
     // Then silence: the drives step on without commands, answer the last one, and trip.
-    let mut answered_last = None;
     let mut tripped_at = None;
     let mut held = Vec::new();
     for _ in 0..3000 {

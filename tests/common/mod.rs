@@ -66,8 +66,20 @@ pub const SHORT: &str = "[[mission.segments]]\nkind = \"arc\"\nvia_mm = [1999.72
 /// Records a lockstep run of [`SHORT`] to `dir/run.mcap` (run id unique to this test process
 /// and `tag`); the file's path.
 pub fn record_short(dir: &Path, tag: &str) -> PathBuf {
-    let scenario = dir.join("short.toml");
-    std::fs::write(&scenario, SHORT).unwrap();
+    let (path, out) = record_lockstep(dir, tag, SHORT);
+    assert!(
+        out.status.success(),
+        "launch failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    path
+}
+
+/// Records a lockstep run of the scenario `text` (TOML) to `dir/run.mcap`, with a run id unique
+/// to this test process and `tag`; the file's path and how the launch ended.
+pub fn record_lockstep(dir: &Path, tag: &str, text: &str) -> (PathBuf, Output) {
+    let scenario = dir.join(format!("{tag}.toml"));
+    std::fs::write(&scenario, text).unwrap();
     let path = dir.join("run.mcap");
     let run = format!("rec-{}-{tag}", std::process::id());
     let out = cablearm(&[
@@ -80,12 +92,7 @@ pub fn record_short(dir: &Path, tag: &str) -> PathBuf {
         "--record",
         path.to_str().unwrap(),
     ]);
-    assert!(
-        out.status.success(),
-        "launch failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    path
+    (path, out)
 }
 
 /// Waits (bounded only against hanging) until `writer` has a reader, watching `sup`'s children
