@@ -97,7 +97,7 @@ pub use error::AnalysisError;
 pub use export::{ExportFormat, Exported, ExportedFile, Exporter, ParquetLimits};
 pub use read::{
     known_stream, ChannelInfo, Completeness, Event, Incomplete, McapReader, MessageRef, Missing,
-    ReadOptions, SchemaInfo,
+    OpenChunk, ReadOptions, SchemaInfo,
 };
 pub use recover::{recover, RecoverSink, Recovered};
 pub use report::Report;

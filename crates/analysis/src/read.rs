@@ -15,6 +15,7 @@
 //! | part of the magic or of the header record only | [`AnalysisError::Truncated`] |
 //! | a bad CRC, a chunk that does not decompress, a record that does not parse | [`AnalysisError::Corrupt`] |
 //! | records up to some point, then nothing (a killed writer: no data end, no summary, no end magic, maybe a partial last chunk) | every whole record is read, then [`Completeness::Incomplete`] |
+//! | the same, ending in the chunk the writer had open (its length still the placeholder `!0`) | the same, and the records of that chunk that decompress ([`OpenChunk`]) |
 //! | the whole data section, then a cut summary or no end magic | the same, [`Missing::Summary`] / [`Missing::EndMagic`] |
 //! | everything up to the end magic | [`Completeness::Complete`] |
 
@@ -228,6 +229,25 @@ pub struct Incomplete {
     pub file_bytes: u64,
     /// The partial record at the end, if the file does not end on a record boundary.
     pub cut: Option<CutRecord>,
+    /// The chunk its writer still had open, if the file ends in one: what of it was read.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub open_chunk: Option<OpenChunk>,
+}
+
+/// The last chunk of a file whose writer was stopped while the chunk was open: its length and
+/// sizes are still the writer's placeholders, its compressed stream stops wherever the writer
+/// stopped. What decompresses is read up to its last whole record (no CRC covers it: the
+/// writer never wrote one).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct OpenChunk {
+    /// Its bytes in the file, record prefix and header included.
+    pub file_bytes: u64,
+    /// Its bytes that decompressed.
+    pub decoded_bytes: u64,
+    /// Whole records in them, each read as those of any chunk.
+    pub records: u64,
+    /// Messages among those records.
+    pub messages: u64,
 }
 
 impl std::fmt::Display for Incomplete {
@@ -247,6 +267,14 @@ impl std::fmt::Display for Incomplete {
             Missing::EndMagic => {
                 return f.write_str("the end magic is missing; every record was read");
             }
+        }
+        if let Some(open) = &self.open_chunk {
+            return write!(
+                f,
+                "; the last chunk was still open: {} messages were read from it ({} bytes in \
+                 the file, {} once decompressed), the rest of it is lost",
+                open.messages, open.file_bytes, open.decoded_bytes
+            );
         }
         if let Some(cut) = &self.cut {
             write!(f, "; the last {} record is cut off after", cut.record)?;
@@ -466,6 +494,44 @@ fn zstd_chunk(body: &[u8], limit: usize) -> Option<(std::ops::Range<usize>, usiz
     (compressed <= rest).then(|| (start..start + compressed, size))
 }
 
+/// What decompresses of the body of a chunk left open by its writer: its header parsed, then
+/// its compressed stream decoded until it stops or fails, at most `limit` bytes. Nothing when
+/// the header is cut or the compression unknown.
+fn decode_open_chunk(body: &[u8], limit: usize) -> Vec<u8> {
+    let mut f = Fields::new(body);
+    let compression = (|| {
+        f.u64("message start time")?;
+        f.u64("message end time")?;
+        f.u64("uncompressed size")?;
+        f.u32("uncompressed CRC")?;
+        let compression = f.str("compression")?;
+        f.u64("compressed size")?;
+        Ok::<_, crate::bytes::FieldError>(compression)
+    })();
+    let mut out = Vec::new();
+    let Ok(compression) = compression else {
+        return out;
+    };
+    let data = f.rest();
+    let cap = limit as u64;
+    // A stream cut anywhere: what came before the cut is in `out` whatever the error.
+    match compression {
+        "" => out.extend_from_slice(&data[..data.len().min(limit)]),
+        "zstd" => {
+            if let Ok(d) = zstd::stream::read::Decoder::with_buffer(data) {
+                let _ = d.take(cap).read_to_end(&mut out);
+            }
+        }
+        "lz4" => {
+            if let Ok(d) = lz4::Decoder::new(data) {
+                let _ = d.take(cap).read_to_end(&mut out);
+            }
+        }
+        _ => {}
+    }
+    out
+}
+
 #[derive(Debug)]
 enum State {
     Reading,
@@ -661,7 +727,9 @@ impl<R: Read> McapReader<R> {
     /// The next event, `Ok(None)` at the end (then see [`McapReader::completeness`]), or the
     /// error that stops the reading (after which every call gives `Ok(None)`).
     pub fn next_event(&mut self) -> Result<Option<Event<'_>>, AnalysisError> {
-        if !matches!(self.state, State::Reading) {
+        // Done, unless the records of a chunk left open at the end are still to come.
+        let draining = matches!(self.state, State::Done(_)) && self.chunk_pos < self.chunk.len();
+        if !matches!(self.state, State::Reading) && !draining {
             return Ok(None);
         }
         match self.advance() {
@@ -684,6 +752,8 @@ impl<R: Read> McapReader<R> {
                 continue;
             }
             match self.top_record()? {
+                // The end, or the records of a chunk left open at the end (`open_chunk_at_end`).
+                None if self.chunk_pos < self.chunk.len() => continue,
                 None => return Ok(false),
                 Some(opcode) => {
                     if self.process_top(opcode)? {
@@ -941,7 +1011,19 @@ impl<R: Read> McapReader<R> {
                     readable_bytes: self.boundary,
                     file_bytes: self.consumed,
                     cut,
+                    open_chunk: None,
                 }));
+                Ok(None)
+            }
+            // The writer's placeholder length: the file ends in the chunk it had open. (The
+            // linear reader asks for exactly what it needs, so the source stands right after
+            // the chunk's prefix.)
+            McapError::RecordTooLarge { opcode, len }
+                if opcode == op::CHUNK
+                    && len == u64::MAX
+                    && self.consumed - self.boundary == RECORD_PREFIX as u64 =>
+            {
+                self.open_chunk_at_end()?;
                 Ok(None)
             }
             McapError::BadMagic if self.records == 0 => Err(AnalysisError::NotMcap(
@@ -964,6 +1046,71 @@ impl<R: Read> McapReader<R> {
                 one_line(&other),
             )),
         }
+    }
+
+    /// The file ends in the chunk its writer had open (its length still the placeholder): the
+    /// rest of the source is that chunk. What of it decompresses, up to its last whole record,
+    /// becomes the current chunk, read as any other; the file is then incomplete.
+    fn open_chunk_at_end(&mut self) -> Result<(), AnalysisError> {
+        let start = self.boundary.max(mcap::MAGIC.len() as u64);
+        let mut rest = Vec::new();
+        let at = self.consumed;
+        (&mut self.src)
+            .take(self.limit as u64 + 1)
+            .read_to_end(&mut rest)
+            .map_err(|e| AnalysisError::Read {
+                offset: at,
+                reason: one_line(&e),
+            })?;
+        self.consumed += rest.len() as u64;
+        if rest.len() > self.limit {
+            return Err(corrupt(
+                start,
+                format!(
+                    "the chunk left open at the end holds more than the {} bytes this reader \
+                     accepts",
+                    self.limit
+                ),
+            ));
+        }
+        let mut decoded = decode_open_chunk(&rest, self.limit);
+        let (mut end, mut records, mut messages) = (0, 0, 0);
+        while let Some((prefix, body)) = decoded[end..].split_first_chunk::<RECORD_PREFIX>() {
+            let mut len = [0u8; 8];
+            len.copy_from_slice(&prefix[1..]);
+            let Some(len) = usize::try_from(u64::from_le_bytes(len))
+                .ok()
+                .filter(|&l| l <= body.len())
+            else {
+                break;
+            };
+            records += 1;
+            messages += u64::from(prefix[0] == op::MESSAGE);
+            end += RECORD_PREFIX + len;
+        }
+        decoded.truncate(end);
+        let old = std::mem::replace(&mut self.chunk, decoded);
+        self.spare.push(old);
+        self.chunk_pos = 0;
+        self.record_start = start;
+        let present = self.consumed - start;
+        self.state = State::Done(Completeness::Incomplete(Incomplete {
+            missing: Missing::DataSection,
+            readable_bytes: start,
+            file_bytes: self.consumed,
+            cut: Some(CutRecord {
+                record: record_name(op::CHUNK).to_string(),
+                declared_bytes: None,
+                present_bytes: present,
+            }),
+            open_chunk: Some(OpenChunk {
+                file_bytes: present,
+                decoded_bytes: end as u64,
+                records,
+                messages,
+            }),
+        }));
+        Ok(())
     }
 
     /// Handles a top-level record; `true` when it makes an event.

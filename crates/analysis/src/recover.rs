@@ -47,6 +47,14 @@ impl Recovered {
         let Completeness::Incomplete(i) = &self.input else {
             return "nothing lost: the input was complete".into();
         };
+        if let Some(open) = &i.open_chunk {
+            return format!(
+                "lost: the rest of the chunk its writer still had open ({} messages were read \
+                 from its {} bytes in the file, {} once decompressed; what the writer had not \
+                 written out is not in the file)",
+                open.messages, open.file_bytes, open.decoded_bytes
+            );
+        }
         match (i.missing, &i.cut) {
             (Missing::DataSection, Some(cut)) => {
                 let size = cut
