@@ -5,7 +5,7 @@
 mod common;
 
 use bus::{CableCommand, CableState, JointEstimate, JointTarget, Sample, Stream};
-use common::{cablearm, SHORT};
+use common::{cablearm, children_named, SHORT};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -156,21 +156,6 @@ fn two_lockstep_runs_record_the_same_payloads() {
     }
     std::fs::remove_dir_all(&a).unwrap();
     std::fs::remove_dir_all(&b).unwrap();
-}
-
-/// The process ids of `parent`'s children whose command line names `what`.
-fn children_named(parent: u32, what: &str) -> Vec<u32> {
-    let list = std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children"))
-        .unwrap_or_default();
-    list.split_whitespace()
-        .filter_map(|p| p.parse::<u32>().ok())
-        .filter(|p| {
-            let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
-            cmd.split(|b| *b == 0)
-                .nth(1)
-                .is_some_and(|arg| arg == what.as_bytes())
-        })
-        .collect()
 }
 
 /// A real-time `cablearm launch` recording to `record` (stderr piped), once all four of its

@@ -113,3 +113,18 @@ pub fn until_read<T: bus::Sample>(
     }
     panic!("the {who} never subscribed");
 }
+
+/// The process ids of `parent`'s children whose command line names `what`.
+pub fn children_named(parent: u32, what: &str) -> Vec<u32> {
+    let list = std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children"))
+        .unwrap_or_default();
+    list.split_whitespace()
+        .filter_map(|p| p.parse::<u32>().ok())
+        .filter(|p| {
+            let cmd = std::fs::read(format!("/proc/{p}/cmdline")).unwrap_or_default();
+            cmd.split(|b| *b == 0)
+                .nth(1)
+                .is_some_and(|arg| arg == what.as_bytes())
+        })
+        .collect()
+}
