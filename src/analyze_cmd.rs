@@ -196,6 +196,7 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
             args.output.display()
         )));
     }
+    analysis::output::check_replaceable(&args.output).map_err(|e| input_error(e.to_string()))?;
     let (mut reader, bar) = open(&args.input)?;
     let name = args
         .output

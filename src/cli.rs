@@ -121,7 +121,7 @@ pub fn load_file<T: Default, E: std::fmt::Display>(
     let Some(path) = path else {
         return Ok(T::default());
     };
-    let text = std::fs::read_to_string(path)
+    let text = scenario::read_text_file(path)
         .map_err(|e| input_error(format!("cannot read {flag} {}: {e}", path.display())))?;
     parse(&text).map_err(|e| input_error(format!("{}: {e}", path.display())))
 }

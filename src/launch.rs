@@ -26,7 +26,7 @@ pub struct LaunchArgs {
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
     /// The run id (letters, digits, '-', '_') [default: one made from the time and process id].
-    #[arg(long, value_name = "ID")]
+    #[arg(long, value_name = "ID", value_parser = bus::runs::parse_run_id)]
     run: Option<String>,
 }
 
@@ -174,6 +174,14 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     progress.finish_and_clear();
     let grace = Duration::from_secs(5);
     let mut stopped = false;
+    // Once the set is down: what a killed child left on the bus goes too, so nothing of the run
+    // stays (the launcher's own node, the last, then removes the run's last file).
+    let tidy = |bus: &Bus| {
+        let n = bus.cleanup_dead_nodes();
+        if n > 0 {
+            tracing::debug!("removed {n} dead nodes of run {id}");
+        }
+    };
     match ending {
         Ending::Exited { name, status } if name == "planner" && status.success() => {
             sup.shutdown(&["decoupler", "driver-sim", "monitor"], grace);
@@ -187,6 +195,7 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
         }
         Ending::Exited { name, status } => {
             sup.shutdown(&["planner", "decoupler", "driver-sim", "monitor"], grace);
+            tidy(&bus);
             bail!("the {name} {}; the others were stopped", describe(&status));
         }
         Ending::Stopped | Ending::TimedOut => {
@@ -194,6 +203,7 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
             eprintln!("cablearm: stopped by signal; the recording is closed");
         }
     }
+    tidy(&bus);
     let summary = print_summary(&summary_file, started.elapsed());
     let _ = std::fs::remove_file(&summary_file);
     let summary = summary?;

@@ -49,12 +49,7 @@ impl MissionArgs {
     /// The scenario (the file, or the default one) after checking the rate; both refusals are
     /// input errors.
     pub fn load(&self) -> Result<Scenario> {
-        if !(self.rate.is_finite() && self.rate > 0.0) {
-            return Err(input_error(format!(
-                "--rate must be a positive number of Hz, got {}",
-                self.rate
-            )));
-        }
+        scenario::check_rate("--rate", self.rate).map_err(input_error)?;
         crate::cli::load_file("--scenario", &self.scenario, Scenario::from_toml_str)
     }
 }

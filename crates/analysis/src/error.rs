@@ -31,6 +31,15 @@ pub enum AnalysisError {
     /// Writing an output failed (a recovered file, an export).
     #[error("{0}")]
     Output(String),
+    /// An output path names something an output may not replace: a device, a pipe, a socket,
+    /// a directory or a symbolic link (a usage error: nothing was written).
+    #[error("{path} is {kind}, not a regular file: an output replaces only a regular file")]
+    NotRegular {
+        /// The path, as given.
+        path: String,
+        /// What is there, with its article (`a character device`).
+        kind: &'static str,
+    },
 }
 
 impl AnalysisError {

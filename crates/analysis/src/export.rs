@@ -536,6 +536,7 @@ impl Table {
         let name = format!("{}.{}", table_name(stream), format.extension());
         let path = dir.join(&name);
         let partial = dir.join(format!(".{name}.partial"));
+        crate::output::check_replaceable(&path)?;
         let failed = |e: &dyn std::error::Error| write_failed(&path, e);
         let file = File::create(&partial).map_err(|e| failed(&e))?;
         let cols = columns(stream);

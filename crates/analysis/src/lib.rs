@@ -84,6 +84,7 @@ mod bytes;
 mod error;
 pub mod export;
 pub mod histogram;
+pub mod output;
 pub mod read;
 pub mod recover;
 pub mod report;

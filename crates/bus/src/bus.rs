@@ -155,6 +155,30 @@ fn run_is_empty(config: &Config) -> bool {
     listed.is_ok() && !any
 }
 
+/// Whether the run `run_id` is live: its launcher has registered it
+/// ([`crate::runs::active_runs`]), or a live process has a node on its bus (processes started
+/// by hand, without a launcher).
+pub fn run_is_live(run_id: &str) -> bool {
+    if crate::runs::validate_run_id(run_id).is_err() {
+        return false;
+    }
+    if crate::runs::active_runs().iter().any(|r| r == run_id) {
+        return true;
+    }
+    let Ok(config) = run_config(&run_prefix(run_id)) else {
+        return false;
+    };
+    let mut alive = false;
+    let _ = Node::<ipc::Service>::list(&config, |state| {
+        if matches!(state, iceoryx2::node::NodeState::Alive(_)) {
+            alive = true;
+            return CallbackProgression::Stop;
+        }
+        CallbackProgression::Continue
+    });
+    alive
+}
+
 /// Removes the run's global management segment (a 16-byte node counter iceoryx2 never removes)
 /// once no node of the run is left. Harmless if a node is being created at the same time: node
 /// ids also hold the process id and creation time.
@@ -259,6 +283,12 @@ impl Drop for Bus {
 }
 
 impl Bus {
+    /// Removes what dead nodes of this run left (a child killed with SIGKILL), so a run that
+    /// ends leaves nothing behind; how many were removed.
+    pub fn cleanup_dead_nodes(&self) -> u64 {
+        self.node.try_cleanup_dead_nodes().cleanups
+    }
+
     /// Opens the bus of run `run_id` as node `node_name` (e.g. the process name).
     ///
     /// The node's config has `global.prefix` = [`run_prefix`]`(run_id)` and its root path on
@@ -277,11 +307,12 @@ impl Bus {
         LOG_LEVEL.call_once(|| {
             iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error)
         });
-        if run_id.is_empty() {
+        // A run id names files and shared-memory segments: a safe character set only.
+        if let Err(e) = crate::runs::validate_run_id(run_id) {
             return Err(BusError::InvalidName {
                 what: "run id",
                 value: run_id.into(),
-                reason: "it is empty".into(),
+                reason: e.to_string(),
             });
         }
         let name = NodeName::new(node_name).map_err(|e| BusError::InvalidName {

@@ -34,8 +34,8 @@ pub mod schema;
 mod wait;
 
 pub use bus::{
-    run_prefix, sweep_dead_runs, Bus, BusError, Publisher, Subscriber, Sweep, BUS_ROOT,
-    DEFAULT_BUFFER, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS,
+    run_is_live, run_prefix, sweep_dead_runs, Bus, BusError, Publisher, Subscriber, Sweep,
+    BUS_ROOT, DEFAULT_BUFFER, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS,
 };
 pub use cdr::{cdr_payload, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
 pub use codes::{

@@ -63,6 +63,18 @@ pub fn validate_run_id(run_id: &str) -> io::Result<()> {
     Ok(())
 }
 
+/// [`validate_run_id`] as a command-line value parser: the id, or the one-line reason.
+pub fn parse_run_id(s: &str) -> Result<String, String> {
+    validate_run_id(s).map(|()| s.to_string()).map_err(|e| {
+        let text = e.to_string();
+        // clap names the flag and the value itself.
+        match text.split_once(": ") {
+            Some((_, reason)) => reason.to_string(),
+            None => text,
+        }
+    })
+}
+
 /// A registered run; dropping it removes the registration (if it is still this one's).
 #[derive(Debug)]
 pub struct RunRegistration {

@@ -11,8 +11,12 @@ use crate::{Limits, MonitorError, MonitorOptions};
 #[derive(Debug, Clone, clap::Args)]
 pub struct MonitorArgs {
     /// The run to attach to [default: the only active run]
-    #[arg(long, value_name = "ID")]
+    #[arg(long, value_name = "ID", value_parser = bus::runs::parse_run_id)]
     pub run: Option<String>,
+    /// Wait for the run (the one named by --run, or without it any one) to become active,
+    /// instead of refusing when it is not
+    #[arg(long)]
+    pub wait: bool,
     /// Record every stream to this MCAP file (created or overwritten)
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
@@ -56,10 +60,12 @@ impl MonitorArgs {
     pub fn options(&self) -> Result<MonitorOptions, MonitorError> {
         let mut metadata = self.meta.clone();
         for (key, file) in &self.meta_file {
-            let text = std::fs::read_to_string(file).map_err(|e| MonitorError::MetaFile {
-                key: key.clone(),
-                path: file.into(),
-                reason: e.to_string(),
+            let text = scenario::read_text_file(file.as_ref()).map_err(|reason| {
+                MonitorError::MetaFile {
+                    key: key.clone(),
+                    path: file.into(),
+                    reason,
+                }
             })?;
             metadata.push((key.clone(), text));
         }
@@ -69,6 +75,7 @@ impl MonitorArgs {
         };
         Ok(MonitorOptions {
             run: self.run.clone(),
+            wait: self.wait,
             record: self.record.clone(),
             headless: self.headless,
             ack: self.ack,
@@ -86,7 +93,7 @@ fn scenario_limits(path: &Path) -> Result<Limits, MonitorError> {
         path: path.into(),
         reason,
     };
-    let text = std::fs::read_to_string(path).map_err(|e| err(format!("cannot be read: {e}")))?;
+    let text = scenario::read_text_file(path).map_err(|e| err(format!("cannot be read: {e}")))?;
     let sc = Scenario::from_toml_str(&text).map_err(|e| err(e.0))?;
     Ok(Limits::from_scenario(&sc))
 }

@@ -107,6 +107,9 @@ const REDRAW_PERIOD: Duration = Duration::from_millis(90);
 pub struct MonitorOptions {
     /// The run to attach to; `None`: the only active run ([`bus::runs::active_runs`]).
     pub run: Option<String>,
+    /// Wait for the run to become active (or, with `run` `None`, for one run to be) instead of
+    /// refusing.
+    pub wait: bool,
     /// Record every stream to this MCAP file (created or overwritten).
     pub record: Option<PathBuf>,
     /// Print JSON lines even on a terminal.
@@ -131,6 +134,7 @@ impl Default for MonitorOptions {
     fn default() -> Self {
         MonitorOptions {
             run: None,
+            wait: false,
             record: None,
             headless: false,
             ack: false,
@@ -146,8 +150,22 @@ impl Default for MonitorOptions {
 #[derive(Debug, thiserror::Error)]
 pub enum MonitorError {
     /// No run id was given and no run is registered.
-    #[error("no cablearm run is active")]
+    #[error("no cablearm run is active (--wait waits for one)")]
     NoActiveRun,
+    /// The run named is not active.
+    #[error(
+        "run {run:?} is not active ({}); --wait waits for it",
+        match active.is_empty() {
+            true => "no run is".to_string(),
+            false => format!("active: {}", active.join(", ")),
+        }
+    )]
+    RunNotActive {
+        /// The run named.
+        run: String,
+        /// The runs that are active.
+        active: Vec<String>,
+    },
     /// No run id was given and several runs are registered.
     #[error("{} runs are active ({}): choose one with --run ID", .0.len(), .0.join(", "))]
     SeveralRuns(Vec<String>),
@@ -188,7 +206,11 @@ impl MonitorError {
     pub fn is_input(&self) -> bool {
         matches!(
             self,
-            MonitorError::MetaFile { .. } | MonitorError::Scenario { .. }
+            MonitorError::MetaFile { .. }
+                | MonitorError::Scenario { .. }
+                | MonitorError::RunNotActive { .. }
+                | MonitorError::NoActiveRun
+                | MonitorError::SeveralRuns(_)
         )
     }
 }
@@ -294,8 +316,16 @@ pub struct StatsLine {
 /// no longer active); see the crate docs.
 pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
     let (run_id, from_registry) = match &opts.run {
-        Some(r) => (r.clone(), false),
-        None => (choose_run(bus::runs::active_runs())?, true),
+        Some(r) => {
+            until_live(r, opts.wait)?;
+            (r.clone(), false)
+        }
+        None => loop {
+            match choose_run(bus::runs::active_runs()) {
+                Err(MonitorError::NoActiveRun) if opts.wait => std::thread::sleep(WAIT_POLL),
+                chosen => break (chosen?, true),
+            }
+        },
     };
     let bus = bus::Bus::open(&run_id, &opts.node_name)?;
     let subs = Subscribers {
@@ -389,6 +419,29 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
     let summary = finished?;
     m.out.summary(&summary);
     Ok(summary)
+}
+
+/// How often a monitor told to `wait` looks for its run.
+const WAIT_POLL: Duration = Duration::from_millis(50);
+
+/// Returns once the run `run` is live ([`bus::run_is_live`]): at once, or refusing, without
+/// `wait`.
+fn until_live(run: &str, wait: bool) -> Result<(), MonitorError> {
+    let mut said = false;
+    while !bus::run_is_live(run) {
+        if !wait {
+            return Err(MonitorError::RunNotActive {
+                run: run.to_string(),
+                active: bus::runs::active_runs(),
+            });
+        }
+        if !said {
+            tracing::info!("waiting for run {run:?}");
+            said = true;
+        }
+        std::thread::sleep(WAIT_POLL);
+    }
+    Ok(())
 }
 
 /// The run to attach to when none is named: the only active one.
@@ -795,7 +848,7 @@ mod tests {
         assert_eq!(choose_run(vec!["a".into()]).unwrap(), "a");
         assert_eq!(
             choose_run(vec![]).unwrap_err().to_string(),
-            "no cablearm run is active"
+            "no cablearm run is active (--wait waits for one)"
         );
         assert_eq!(
             choose_run(vec!["a".into(), "b".into()])

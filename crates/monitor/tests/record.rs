@@ -538,7 +538,10 @@ fn without_a_run_id_it_needs_exactly_one_active_run() {
         assert!(out.stdout.is_empty());
         String::from_utf8(out.stderr).unwrap()
     };
-    assert_eq!(attempt(), "error: no cablearm run is active\n");
+    assert_eq!(
+        attempt(),
+        "error: no cablearm run is active (--wait waits for one)\n"
+    );
     let _b = register_run_in(&runs, "beta-2").unwrap();
     let _a = register_run_in(&runs, "alpha_1").unwrap();
     assert_eq!(
@@ -546,6 +549,34 @@ fn without_a_run_id_it_needs_exactly_one_active_run() {
         "error: 2 runs are active (alpha_1, beta-2): choose one with --run ID\n"
     );
     drop((_a, _b));
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn a_named_run_that_is_not_active_is_refused_unless_waited_for() {
+    let dir = scratch("wait");
+    let runs = dir.join("runs");
+    let run = run_id("wait");
+    let out = Command::new(env!("CARGO_BIN_EXE_monitor"))
+        .args(["--run", &run, "--headless"])
+        .env(RUNS_DIR_ENV, &runs)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(out.stdout.is_empty());
+    assert_eq!(
+        String::from_utf8(out.stderr).unwrap(),
+        format!("error: run \"{run}\" is not active (no run is); --wait waits for it\n")
+    );
+    // With --wait it attaches once the run is there.
+    let mut monitor = MonitorProcess::spawn(&["--run", &run, "--wait", "--headless"], &runs);
+    let registration = register_run_in(&runs, &run).unwrap();
+    assert_eq!(monitor.until("attached", |_| true)["run"], run.as_str());
+    drop(registration);
+    monitor.signal(Signal::SIGINT);
+    let (status, _) = monitor.end();
+    assert!(status.success(), "{status}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

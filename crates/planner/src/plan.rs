@@ -109,8 +109,18 @@ pub enum PlanError {
     Mission(#[from] KinError),
     #[error("segment \"{segment}\" cannot be done: {reason}")]
     Infeasible { segment: String, reason: String },
-    #[error("the control rate must be a positive number of Hz, got {0}")]
-    Rate(f64),
+    #[error("{0}")]
+    Rate(String),
+    #[error(
+        "the mission lasts {seconds} s: at {rate_hz} Hz that is {ticks} ticks, more than the \
+         {max} a plan may hold; lower --rate or shorten the mission's durations",
+        max = scenario::MAX_TICKS
+    )]
+    TooLong {
+        seconds: f64,
+        rate_hz: f64,
+        ticks: f64,
+    },
 }
 
 /// Plans the scenario's mission at `rate_hz` and checks it.
@@ -124,10 +134,18 @@ pub fn plan(sc: &Scenario, rate_hz: f64) -> Result<Plan, PlanError> {
 
 /// [`plan`] with resolver gains of one's own.
 pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Plan, PlanError> {
-    if !(rate_hz.is_finite() && rate_hz > 0.0) {
-        return Err(PlanError::Rate(rate_hz));
-    }
+    scenario::check_rate("--rate", rate_hz).map_err(PlanError::Rate)?;
     let mission = Mission::new(sc)?;
+    // Bounded before anything is held: the whole plan lives in memory.
+    let seconds = mission.duration();
+    let ticks = (seconds * rate_hz).ceil() + 1.0;
+    if ticks > scenario::MAX_TICKS as f64 {
+        return Err(PlanError::TooLong {
+            seconds,
+            rate_hz,
+            ticks,
+        });
+    }
     let robot = &sc.robot;
     // Reach: a point farther from the base than the arm is long cannot be touched.
     for s in &mission.segments {

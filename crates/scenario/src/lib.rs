@@ -370,6 +370,67 @@ impl ControlConfig {
     }
 }
 
+/// The largest text file read as input (a scenario, parameters, a metadata file), bytes: far
+/// more than any scenario needs, and a bound on what `/dev/zero` named as one costs.
+pub const MAX_TEXT_FILE: u64 = 1 << 20;
+
+/// Reads the text file at `path`, at most [`MAX_TEXT_FILE`] bytes of UTF-8; the one-line
+/// reason it cannot be had otherwise (without the path, which the caller names).
+pub fn read_text_file(path: &std::path::Path) -> Result<String, String> {
+    use std::io::Read;
+    let file = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    if file.metadata().is_ok_and(|m| m.is_dir()) {
+        return Err("it is a directory".into());
+    }
+    let mut bytes = Vec::new();
+    file.take(MAX_TEXT_FILE + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
+    if bytes.len() as u64 > MAX_TEXT_FILE {
+        return Err(format!(
+            "it holds more than {MAX_TEXT_FILE} bytes, more than any text input needs"
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        format!(
+            "it is not UTF-8 text (byte {} is not)",
+            e.utf8_error().valid_up_to()
+        )
+    })
+}
+
+/// The control rates a run may have, Hz: from a step a second to the 10 kHz past which no
+/// drive bus streams positions.
+pub const RATE_RANGE_HZ: (f64, f64) = (1.0, 10_000.0);
+
+/// The most ticks a mission may have at its rate: a plan is held whole (about 360 B a tick, so
+/// 360 MB at this limit), and it is 1000 s at 1 kHz.
+pub const MAX_TICKS: u64 = 1_000_000;
+
+/// The longest a mission segment may last, s.
+pub const MAX_SEGMENT_S: f64 = 3600.0;
+
+/// Checks a control rate given as `flag`: a finite number of Hz within [`RATE_RANGE_HZ`] whose
+/// period is a whole number of nanoseconds, so every tick's stamp is exact. The error is one
+/// line naming `flag`.
+pub fn check_rate(flag: &str, rate_hz: f64) -> Result<(), String> {
+    let (lo, hi) = RATE_RANGE_HZ;
+    if !(rate_hz.is_finite() && (lo..=hi).contains(&rate_hz)) {
+        return Err(format!(
+            "{flag} {rate_hz}: the control rate must be a number of Hz from {lo} to {hi}"
+        ));
+    }
+    let period_ns = 1e9 / rate_hz;
+    if (period_ns - period_ns.round()).abs() > 1e-6 {
+        return Err(format!(
+            "{flag} {rate_hz}: its period, {period_ns:.3} ns, is not a whole number of \
+             nanoseconds (the stamps are); take a rate that divides a second evenly, e.g. 1000, \
+             500 or 250"
+        ));
+    }
+    Ok(())
+}
+
 /// The mission time of control tick `k` at `rate_hz`, ns (the stamp every stream carries).
 pub fn tick_stamp_ns(k: u64, rate_hz: f64) -> u64 {
     (k as f64 * 1e9 / rate_hz).round() as u64
@@ -556,6 +617,11 @@ impl Scenario {
                     "`{key}` = {v} must be a positive number"
                 )));
             }
+            if key.ends_with("_s") && v > MAX_SEGMENT_S {
+                return Err(ScenarioError(format!(
+                    "`{key}` = {v} s is longer than the {MAX_SEGMENT_S} s a mission segment may last"
+                )));
+            }
         }
         let depth = config.tank.far_wall_x_mm - config.tank.near_wall_x_mm;
         if m.circle_standoff_mm >= depth {
@@ -593,6 +659,12 @@ impl Scenario {
             if !(d.is_finite() && d > 0.0) {
                 return Err(ScenarioError(format!(
                     "`mission.segments[{i}].duration_s` = {d} must be a positive number"
+                )));
+            }
+            if d > MAX_SEGMENT_S {
+                return Err(ScenarioError(format!(
+                    "`mission.segments[{i}].duration_s` = {d} s is longer than the \
+                     {MAX_SEGMENT_S} s a mission segment may last"
                 )));
             }
             if points.iter().any(|p| p.iter().any(|v| !v.is_finite())) {
@@ -642,16 +714,11 @@ pub struct ProcessArgs {
 impl ProcessArgs {
     /// The scenario these arguments name (validated), and the checked rate.
     pub fn load(&self) -> Result<Scenario, ScenarioError> {
-        if !(self.rate.is_finite() && self.rate > 0.0) {
-            return Err(ScenarioError(format!(
-                "--rate must be a positive number of Hz, got {}",
-                self.rate
-            )));
-        }
+        check_rate("--rate", self.rate).map_err(ScenarioError)?;
         match &self.scenario {
             None => Ok(Scenario::default()),
             Some(p) => {
-                let text = std::fs::read_to_string(p)
+                let text = read_text_file(p)
                     .map_err(|e| ScenarioError(format!("cannot read {}: {e}", p.display())))?;
                 Scenario::from_toml_str(&text)
                     .map_err(|e| ScenarioError(format!("{}: {}", p.display(), e.0)))
