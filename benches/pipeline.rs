@@ -30,10 +30,10 @@
 //! per-stream p50 (p99) against the floor's readers.
 
 mod common;
-use common::machine;
+use common::{children, gone, machine};
 
 use std::collections::{BTreeMap, HashMap};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
@@ -977,23 +977,6 @@ fn ratio(ours: &[Ours], floors: &[Vec<Floor>]) {
 
 // ---------------------------------------------------------------------------------------------
 // The launcher's reaction to a killed child.
-
-fn children(parent: u32) -> Vec<(u32, String)> {
-    let list = std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children"))
-        .unwrap_or_default();
-    list.split_whitespace()
-        .filter_map(|p| p.parse::<u32>().ok())
-        .filter_map(|p| {
-            let cmd = std::fs::read(format!("/proc/{p}/cmdline")).ok()?;
-            let name = cmd.split(|b| *b == 0).nth(1)?;
-            Some((p, String::from_utf8_lossy(name).into_owned()))
-        })
-        .collect()
-}
-
-fn gone(pid: u32) -> bool {
-    !Path::new(&format!("/proc/{pid}")).exists()
-}
 
 fn reaction() {
     println!("\n## The launcher's reaction to kill -9 of a child (real time)\n");

@@ -1,5 +1,9 @@
 //! What the benchmarks share.
 
+#![allow(dead_code)] // each benchmark uses its own part of this
+
+use std::path::Path;
+
 /// The machine a figure was measured on, as BENCHMARKS.md names it: `nproc = N, CPU model`.
 pub fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
@@ -13,4 +17,23 @@ pub fn machine() -> String {
         .unwrap_or_else(|| "unknown CPU".into());
     let cores = std::thread::available_parallelism().map_or(0, |n| n.get());
     format!("nproc = {cores}, {cpu}")
+}
+
+/// The children of `parent`, with the subcommand each runs (`planner`, `monitor`, …).
+pub fn children(parent: u32) -> Vec<(u32, String)> {
+    let list = std::fs::read_to_string(format!("/proc/{parent}/task/{parent}/children"))
+        .unwrap_or_default();
+    list.split_whitespace()
+        .filter_map(|p| p.parse::<u32>().ok())
+        .filter_map(|p| {
+            let cmd = std::fs::read(format!("/proc/{p}/cmdline")).ok()?;
+            let name = cmd.split(|b| *b == 0).nth(1)?;
+            Some((p, String::from_utf8_lossy(name).into_owned()))
+        })
+        .collect()
+}
+
+/// Whether process `pid` is gone (a zombie not yet reaped still counts as there).
+pub fn gone(pid: u32) -> bool {
+    !Path::new(&format!("/proc/{pid}")).exists()
 }

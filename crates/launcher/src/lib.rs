@@ -103,6 +103,35 @@ struct Running {
     status: Option<ExitStatus>,
 }
 
+/// Makes the child get SIGTERM when the thread that starts it ends (Linux: the parent-death
+/// signal), so a launcher killed with SIGKILL leaves no process of its set behind: each stops
+/// as on a normal stop, the recorder closing its file. A launcher that died before the child
+/// could ask for the signal fails the spawn.
+fn stop_with_parent(command: &mut Command) {
+    #[cfg(target_os = "linux")]
+    {
+        use std::os::unix::process::CommandExt;
+        let parent = std::process::id();
+        // SAFETY: between fork and exec only async-signal-safe system calls (prctl, getppid)
+        // run, on plain integers; nothing is allocated and no lock is taken.
+        unsafe {
+            command.pre_exec(move || {
+                use nix::libc;
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                // The launcher died before the request: no such (parent) process.
+                if libc::getppid() as u32 != parent {
+                    return Err(std::io::Error::from_raw_os_error(libc::ESRCH));
+                }
+                Ok(())
+            });
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = command;
+}
+
 /// A running set of children.
 pub struct Supervisor {
     children: Vec<Running>,
@@ -126,7 +155,9 @@ impl Supervisor {
 
     /// Starts one more child after the others.
     pub fn spawn(&mut self, spec: &ChildSpec) -> Result<(), LaunchError> {
-        let child = Command::new(&spec.program)
+        let mut command = Command::new(&spec.program);
+        stop_with_parent(&mut command);
+        let child = command
             .args(&spec.args)
             .stdin(Stdio::null())
             .stdout(if spec.quiet {
