@@ -7,8 +7,9 @@
 //! launcher itself, the extra monitor (in turn, so each is hit as often). Then it measures:
 //!
 //! - the reaction: from the kill until the launcher has exited with every child reaped (a child
-//!   killed), or until every child is gone (the launcher killed: its children stop on their
-//!   parent-death signal); the extra monitor's death is no concern of the set's, which runs on;
+//!   killed), or until every child has exited (the launcher killed: its children stop on their
+//!   parent-death signal, and whoever adopts them reaps them); the extra monitor's death is no
+//!   concern of the set's, which runs on;
 //! - what is left: processes of the run, and files of the run (its bus prefix or its id in the
 //!   names under `/dev/shm`), right after, and after what the next launch does first (the sweep
 //!   of dead runs, the registry's pruning);
@@ -21,7 +22,7 @@
 //! It prints a Markdown table per victim for BENCHMARKS.md.
 
 mod common;
-use common::{children, gone, machine};
+use common::{children, machine};
 
 use rand::{RngExt, SeedableRng};
 use std::collections::BTreeMap;
@@ -81,6 +82,18 @@ fn in_closed_chunks(path: &Path) -> usize {
     )
     .map_while(Result::ok)
     .count()
+}
+
+/// Whether process `pid` has exited: gone, or a zombie. A killed launcher's children are
+/// reaped by whoever adopts them (init, in a container a process of its own), which may take
+/// its time; that they have stopped is what counts.
+fn exited(pid: u32) -> bool {
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Err(_) => true,
+        Ok(stat) => stat
+            .rsplit_once(") ")
+            .is_some_and(|(_, rest)| rest.starts_with('Z')),
+    }
 }
 
 /// Waits (bounded) until `ok`; whether it came.
@@ -160,6 +173,8 @@ struct Outcome {
     recovered: usize,
     left_after: usize,
     left_after_sweep: usize,
+    /// What was left right after, the run's prefix and id written as `<prefix>` and `<run>`.
+    left_names: std::collections::BTreeSet<String>,
     failures: Vec<String>,
 }
 
@@ -227,7 +242,7 @@ fn round(i: usize, victim: &str, after: Duration, out: &mut Outcome) -> Result<(
     match victim {
         "launcher" => {
             let _ = launch.wait();
-            let all = until(bound, || kids.iter().all(|(p, _)| gone(*p)));
+            let all = until(bound, || kids.iter().all(|(p, _)| exited(*p)));
             if !all {
                 out.failures
                     .push(format!("round {i}: children outlived the launcher"));
@@ -264,10 +279,19 @@ fn round(i: usize, victim: &str, after: Duration, out: &mut Outcome) -> Result<(
         let _ = extra.wait();
     }
     pids.push(extra.id());
-    until(Duration::from_secs(2), || pids.iter().all(|p| gone(*p)));
-    let alive = pids.iter().filter(|p| !gone(**p)).count();
-    let left = files_of(&run).len();
-    out.left_after += alive + left;
+    until(Duration::from_secs(5), || pids.iter().all(|p| exited(*p)));
+    let alive = pids.iter().filter(|p| !exited(**p)).count();
+    let left = files_of(&run);
+    out.left_after += alive + left.len();
+    let prefix = bus::run_prefix(&run);
+    for p in &left {
+        let name = p.display().to_string();
+        out.left_names
+            .insert(name.replace(&prefix, "<prefix>").replace(&run, "<run>"));
+    }
+    if alive > 0 {
+        out.left_names.insert(format!("{alive} processes"));
+    }
     // What the next launch does before anything else.
     let _ = bus::sweep_dead_runs();
     let _ = bus::runs::active_runs();
@@ -327,9 +351,10 @@ fn main() {
     let dir = std::env::temp_dir().join(format!("cablearm-chaos-{}-last", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let scenario = dir.join("short.toml");
+    // 2 s along a 3° arc, as the default mission lifts off.
     std::fs::write(
         &scenario,
-        "[[mission.segments]]\nkind = \"line\"\nto_mm = [1999.9, 0, 0.1]\nduration_s = 0.2\n",
+        "[[mission.segments]]\nkind = \"arc\"\nvia_mm = [1999.726, 14.808, 14.808]\nto_mm = [1998.904, 29.606, 29.606]\nduration_s = 2\n",
     )
     .expect("scenario");
     let last = Command::new(CABLEARM)
@@ -377,9 +402,17 @@ fn main() {
         percentile(&all_reaction, 1.0),
         percentile(&all_loss, 0.99),
         percentile(&all_loss, 1.0),
-        if last.status.success() { "clean" } else { "FAILED" }
+        if last.status.success() {
+            "clean".to_string()
+        } else {
+            format!("FAILED: {}", String::from_utf8_lossy(&last.stderr).trim())
+        }
     );
     for (v, o) in &outcomes {
+        if !o.left_names.is_empty() {
+            let names: Vec<&str> = o.left_names.iter().map(String::as_str).collect();
+            println!("- {v}: left right after: {}", names.join(", "));
+        }
         for f in &o.failures {
             println!("- {v}: {f}");
         }
