@@ -113,6 +113,22 @@ fn main() {
     if wants("reaction") {
         reaction();
     }
+    remove_floor_leftovers();
+}
+
+/// Removes the one file each floor leaves in `/dev/shm` (iceoryx2's node counter of its
+/// prefix, which it never removes), once every process of the floors has ended: only this
+/// benchmark's, by its process id in the prefix.
+fn remove_floor_leftovers() {
+    let ours = format!("pingbench_{}_", std::process::id());
+    let Ok(entries) = std::fs::read_dir("/dev/shm") else {
+        return;
+    };
+    for e in entries.flatten() {
+        if e.file_name().to_string_lossy().starts_with(&ours) {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
 }
 
 /// The scenario's `[control] lead_ms`: how long before its tick a command comes.
