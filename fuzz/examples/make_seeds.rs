@@ -242,6 +242,16 @@ fn variants(bytes: &[u8]) -> Vec<(String, Vec<u8>)> {
             out.push((format!("cut{cut}"), bytes[..cut].to_vec()));
         }
     }
+    // As a killed writer leaves it: the last chunk's length still the placeholder (all ones)
+    // and the file ending two thirds into it.
+    if let Ok(Some(summary)) = mcap::Summary::read(bytes) {
+        if let Some(last) = summary.chunk_indexes.last() {
+            let at = last.chunk_start_offset as usize;
+            let mut b = bytes[..at + (last.chunk_length as usize) * 2 / 3].to_vec();
+            b[at + 1..at + 9].copy_from_slice(&[0xff; 8]);
+            out.push(("open".to_string(), b));
+        }
+    }
     for (i, at) in [9, 40, n / 2, n - 60].into_iter().enumerate() {
         if at < n {
             let mut b = bytes.to_vec();
