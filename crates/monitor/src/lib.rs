@@ -18,10 +18,11 @@
 //! wall time it was received (ns, strictly increasing within the file), `publish_time` its
 //! `stamp_ns`. A metadata record `run` comes first ([`MonitorOptions::metadata`], plus `run_id`
 //! unless given); one named `recording` comes last, with `<topic>.received`, `<topic>.gaps` and
-//! `ended`. The open chunk is closed and written out every 0.5 s, so a `kill -9` loses at most
-//! the last ~0.6 s; such a file lacks its summary and end magic, and a linear reader that skips
-//! the end magic (`mcap::io::MessageReader` with `with_skip_end_magic(true)`) reads every message
-//! up to the last flush.
+//! `ended`. The open chunk is closed and written out every 0.5 s. A file left by a `kill -9`
+//! lacks its summary and end magic, and ends in the chunk that was open: a linear reader that
+//! skips the end magic (`mcap::io::MessageReader` with `with_skip_end_magic(true)`) reads every
+//! message up to the last closed chunk, and `cablearm recover` also what decompresses of the
+//! open one, so the kill loses only what the writer had not yet written out.
 //!
 //! # Announcement (`--announce`) and acknowledgements (`--ack`)
 //!

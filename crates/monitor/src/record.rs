@@ -16,8 +16,8 @@ use mcap::{Compression, WriteOptions, Writer};
 
 use crate::MonitorError;
 
-/// How often the open chunk is closed and written out: what a `kill -9` can lose at most
-/// (plus one wake-up interval).
+/// How often the open chunk is closed and written out (its index and CRC with it); what a
+/// `kill -9` loses is less, as the reader takes what decompresses of the open chunk.
 pub(crate) const FLUSH_PERIOD: Duration = Duration::from_millis(500);
 /// How often the writer thread takes what was queued: a few hundred messages a round in real
 /// time, well inside the queue in lockstep.
