@@ -168,6 +168,7 @@ fn last_log_time(path: &Path, recover: bool) -> Result<(u64, bool), String> {
 
 #[derive(Default)]
 struct Outcome {
+    kills: usize,
     reaction_ms: Vec<f64>,
     loss_ms: Vec<f64>,
     recovered: usize,
@@ -338,6 +339,7 @@ fn main() {
         let victim = VICTIMS[i % VICTIMS.len()];
         let after = Duration::from_millis(rng.random_range(0..4000));
         let o = outcomes.entry(victim).or_default();
+        o.kills += 1;
         if let Err(e) = round(i, victim, after, o) {
             o.failures.push(format!("round {i}: {e}"));
         }
@@ -372,8 +374,6 @@ fn main() {
     let mut all_loss = Vec::new();
     for v in VICTIMS {
         let Some(o) = outcomes.get(v) else { continue };
-        let kills = kills / VICTIMS.len()
-            + usize::from(VICTIMS.iter().position(|x| *x == v).unwrap() < kills % VICTIMS.len());
         let fmt = |x: f64| {
             if x.is_nan() {
                 "–".to_string()
@@ -382,7 +382,8 @@ fn main() {
             }
         };
         println!(
-            "| {v} | {kills} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {v} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            o.kills,
             fmt(percentile(&o.reaction_ms, 0.5)),
             fmt(percentile(&o.reaction_ms, 0.99)),
             fmt(percentile(&o.reaction_ms, 1.0)),

@@ -80,22 +80,35 @@ fn a_monitor_of_a_run_that_is_not_active_says_so() {
 }
 
 /// Outputs: an output is renamed over its path only when that is a regular file; a device node
-/// is refused and left as it was.
+/// or a named pipe is refused and left as it was. The nodes are the test's own (a broken check
+/// must not replace the machine's `/dev/null`): a named pipe always, a character device with
+/// `/dev/null`'s numbers where `mknod` is permitted (as root).
 #[test]
 fn an_output_onto_a_device_is_refused_and_the_device_left_alone() {
     use std::os::unix::fs::FileTypeExt;
     let dir = temp_dir("device");
     let input = common::record_short(&dir, "device");
-    for dev in ["/dev/null", "/dev/full"] {
-        if !std::path::Path::new(dev).exists() {
-            continue;
-        }
+    let made = |args: &[&str]| {
+        std::process::Command::new(args[0])
+            .args(&args[1..])
+            .status()
+            .is_ok_and(|s| s.success())
+    };
+    let fifo = dir.join("pipe.mcap");
+    assert!(made(&["mkfifo", fifo.to_str().unwrap()]), "mkfifo");
+    let dev = dir.join("null.mcap");
+    let mut nodes = vec![(fifo, "a named pipe")];
+    if made(&["mknod", dev.to_str().unwrap(), "c", "1", "3"]) {
+        nodes.push((dev, "a character device"));
+    }
+    for (node, kind) in &nodes {
+        let path = node.to_str().unwrap();
         refused(
-            &["recover", input.to_str().unwrap(), dev],
-            &[dev, "a character device", "not a regular file"],
+            &["recover", input.to_str().unwrap(), path],
+            &[path, kind, "not a regular file"],
         );
-        let meta = std::fs::symlink_metadata(dev).unwrap();
-        assert!(meta.file_type().is_char_device(), "{dev} was replaced");
+        let t = std::fs::symlink_metadata(node).unwrap().file_type();
+        assert!(t.is_fifo() || t.is_char_device(), "{path} was replaced");
     }
     // A directory, and a symbolic link (renaming over it would replace the link).
     refused(

@@ -5,7 +5,7 @@
 mod common;
 
 use bus::{CableCommand, CableState, JointEstimate, JointTarget, Sample, Stream};
-use common::{cablearm, children_named, SHORT};
+use common::{cablearm, children_named, in_closed_chunks, SHORT};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -193,20 +193,6 @@ fn all_gone(pids: &[u32], what: &str) {
     }
 }
 
-/// How many messages of a recording read back, reading linearly up to any damage (a recorder
-/// killed mid-chunk leaves its last chunk open).
-fn readable(bytes: &[u8]) -> usize {
-    if bytes.is_empty() {
-        return 0;
-    }
-    mcap::io::MessageReader::new_with_options(
-        bytes,
-        mcap::sans_io::LinearReaderOptions::default().with_skip_end_magic(true),
-    )
-    .map_while(Result::ok)
-    .count()
-}
-
 /// kill -9 of each process in turn: the launcher stops the others, fails naming the one that
 /// died and how, leaves no process behind, the recording reads back, and the next launch needs
 /// no cleanup.
@@ -220,7 +206,7 @@ fn a_killed_process_is_named_and_nothing_is_left_behind() {
         // And until the recorder has flushed messages to the file (it does once a second).
         let mut before = 0;
         for _ in 0..3000 {
-            before = readable(&std::fs::read(&record).unwrap_or_default());
+            before = in_closed_chunks(&std::fs::read(&record).unwrap_or_default());
             if before > 0 {
                 break;
             }
@@ -243,7 +229,7 @@ fn a_killed_process_is_named_and_nothing_is_left_behind() {
         all_gone(&all, victim);
         // The recording reads back up to its last flush (all of it when the monitor survived).
         let bytes = std::fs::read(&record).unwrap();
-        let after = readable(&bytes);
+        let after = in_closed_chunks(&bytes);
         assert!(
             after >= before,
             "{victim}: {after} messages read back, {before} before the kill"

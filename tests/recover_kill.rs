@@ -9,7 +9,7 @@
 
 mod common;
 
-use common::{cablearm, children_named};
+use common::{cablearm, children_named, in_closed_chunks};
 use rand::{RngExt, SeedableRng};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -50,17 +50,6 @@ fn rng(tag: &str) -> rand_pcg::Pcg64 {
         });
     eprintln!("{tag}: CABLEARM_KILL_SEED={seed}");
     rand_pcg::Pcg64::seed_from_u64(seed)
-}
-
-/// Messages mcap's own reader yields from `bytes` before it stops: those of every chunk that
-/// was closed (the open chunk's placeholder length stops it).
-fn in_closed_chunks(bytes: &[u8]) -> usize {
-    mcap::io::MessageReader::new_with_options(
-        bytes,
-        mcap::sans_io::LinearReaderOptions::default().with_skip_end_magic(true),
-    )
-    .map_while(Result::ok)
-    .count()
 }
 
 /// A lockstep launch of the default mission recording to `record`, with its pid's children

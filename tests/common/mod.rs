@@ -128,3 +128,18 @@ pub fn children_named(parent: u32, what: &str) -> Vec<u32> {
         })
         .collect()
 }
+
+/// Messages of a recording that mcap's own reader yields, reading linearly up to any damage:
+/// those of every chunk that was closed (a recorder killed mid-chunk leaves its last one open,
+/// which stops the reader).
+pub fn in_closed_chunks(bytes: &[u8]) -> usize {
+    if bytes.is_empty() {
+        return 0;
+    }
+    mcap::io::MessageReader::new_with_options(
+        bytes,
+        mcap::sans_io::LinearReaderOptions::default().with_skip_end_magic(true),
+    )
+    .map_while(Result::ok)
+    .count()
+}
