@@ -28,6 +28,10 @@ pub struct LaunchArgs {
     /// The run id (letters, digits, '-', '_') [default: one made from the time and process id].
     #[arg(long, value_name = "ID", value_parser = bus::runs::parse_run_id)]
     run: Option<String>,
+    /// Normal scheduling for every process, even where the scenario asks for real time
+    /// (`[realtime]`, on by default in real-time runs).
+    #[arg(long)]
+    no_realtime: bool,
 }
 
 /// How long the processes may take to open their streams before the launch is called failed.
@@ -81,6 +85,11 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     if args.lockstep {
         common.push("--lockstep".into());
     }
+    if args.no_realtime {
+        common.push("--no-realtime".into());
+    }
+    let realtime = &sc.config.realtime;
+    let realtime = (realtime.enabled && !args.lockstep && !args.no_realtime).then_some(realtime);
     let spec = |name: &str, extra: &[String]| ChildSpec {
         name: name.into(),
         program: exe.clone(),
@@ -113,6 +122,10 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     // The recorder announces that it has subscribed to every stream; in lockstep it also
     // acknowledges each estimate, which the planner waits for.
     monitor_args.push(if args.lockstep { "--ack" } else { "--announce" }.into());
+    if let Some(rt) = realtime {
+        monitor_args.push("--realtime".into());
+        monitor_args.push(rt.priority_of(scenario::RealtimeRole::Recorder).to_string());
+    }
     // The mission's segments by name, in the order of `JointTarget::segment`.
     let mission = planner::mission::Mission::new(&sc)?;
     let names: Vec<&str> = mission.segments.iter().map(|s| s.name.as_str()).collect();
@@ -161,18 +174,38 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     );
     let estimates = bus.observer_with_buffer::<JointEstimate>(Stream::JointEstimate, 1)?;
     let started = Instant::now();
+    // Said once every process runs as it asked, or after a few seconds (the planner asks only
+    // once it has checked the mission).
+    let mut scheduling_told = args.lockstep;
     let ending = loop {
         match sup.watch(&stop, Some(Duration::from_millis(100))) {
             Ending::TimedOut => {
                 while let Some(e) = estimates.try_recv() {
                     progress.set_position(e.stamp_ns / 1_000_000);
                 }
+                if !scheduling_told {
+                    let all = sup
+                        .pids()
+                        .iter()
+                        .all(|(_, pid)| fifo_priority(*pid).is_some());
+                    if all || realtime.is_none() || started.elapsed() > SCHEDULING_SETTLES {
+                        scheduling_told = true;
+                        let line = scheduling_line(&sup, realtime.is_some(), args.no_realtime);
+                        progress.suspend(|| eprintln!("{line}"));
+                    }
+                }
             }
             other => break other,
         }
     };
     progress.finish_and_clear();
-    let grace = Duration::from_secs(5);
+    if !scheduling_told {
+        eprintln!(
+            "{}",
+            scheduling_line(&sup, realtime.is_some(), args.no_realtime)
+        );
+    }
+    let grace = GRACE;
     let mut stopped = false;
     // Once the set is down: what a killed child left on the bus goes too, so nothing of the run
     // stays (the launcher's own node, the last, then removes the run's last file).
@@ -184,22 +217,28 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     };
     match ending {
         Ending::Exited { name, status } if name == "planner" && status.success() => {
-            sup.shutdown(&["decoupler", "driver-sim", "monitor"], grace);
+            sup.shutdown_each(&stop_order(&["decoupler", "driver-sim", "monitor"]), grace);
         }
         // The supervisor stopped the arm, and the planner ended the mission.
         Ending::Exited { name, status }
             if name == "planner" && status.code() == Some(STOP_EXIT_CODE.into()) =>
         {
-            sup.shutdown(&["decoupler", "driver-sim", "monitor"], grace);
+            sup.shutdown_each(&stop_order(&["decoupler", "driver-sim", "monitor"]), grace);
             stopped = true;
         }
         Ending::Exited { name, status } => {
-            sup.shutdown(&["planner", "decoupler", "driver-sim", "monitor"], grace);
+            sup.shutdown_each(
+                &stop_order(&["planner", "decoupler", "driver-sim", "monitor"]),
+                grace,
+            );
             tidy(&bus);
             bail!("the {name} {}; the others were stopped", describe(&status));
         }
         Ending::Stopped | Ending::TimedOut => {
-            sup.shutdown(&["planner", "decoupler", "driver-sim", "monitor"], grace);
+            sup.shutdown_each(
+                &stop_order(&["planner", "decoupler", "driver-sim", "monitor"]),
+                grace,
+            );
             eprintln!("cablearm: stopped by signal; the recording is closed");
         }
     }
@@ -216,6 +255,93 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
         return Err(StopError { line, quiet: false }.into());
     }
     Ok(())
+}
+
+/// How long a stopped child may take to end before it is killed: the control path only has
+/// to leave its loop; the recorder writes out what it still has queued and closes the file,
+/// which on a loaded machine can take seconds, and killing it would cut the recording.
+const GRACE: Duration = Duration::from_secs(5);
+const RECORDER_GRACE: Duration = Duration::from_secs(60);
+
+/// What the process set runs under, in one line: the real-time priority each process was
+/// granted (read back from `/proc`), or that it runs at the normal priority and why.
+fn scheduling_line(sup: &Supervisor, requested: bool, refused_by_flag: bool) -> String {
+    if !requested {
+        return format!(
+            "  scheduling: normal ({})",
+            if refused_by_flag {
+                "--no-realtime"
+            } else {
+                "[realtime] enabled = false"
+            }
+        );
+    }
+    let mut granted = Vec::new();
+    let mut normal = Vec::new();
+    for (name, pid) in sup.pids() {
+        let name = if name == "monitor" {
+            "recorder".into()
+        } else {
+            name
+        };
+        match fifo_priority(pid) {
+            Some(p) => granted.push(format!("{name} {p}")),
+            None => normal.push(name),
+        }
+    }
+    match (granted.is_empty(), normal.is_empty()) {
+        (_, true) => format!("  scheduling: SCHED_FIFO, {}", granted.join(", ")),
+        (true, false) => {
+            "  scheduling: normal, real time not permitted here (see the warnings above)".into()
+        }
+        (false, false) => format!(
+            "  scheduling: SCHED_FIFO, {}; normal for {} (see the warnings above)",
+            granted.join(", "),
+            normal.join(", ")
+        ),
+    }
+}
+
+/// The real-time priority of process `pid`'s main thread, if it runs under SCHED_FIFO or
+/// SCHED_RR (`/proc/<pid>/stat` fields 40 and 41).
+fn fifo_priority(pid: u32) -> Option<u32> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    // Field n of the man page is index n - 3 after the name.
+    let priority: u32 = fields.get(37)?.parse().ok()?;
+    let policy: u32 = fields.get(38)?.parse().ok()?;
+    let fifo_or_rr = [libc_sched::FIFO, libc_sched::RR];
+    fifo_or_rr
+        .contains(&(policy & !libc_sched::RESET_ON_FORK))
+        .then_some(priority)
+}
+
+/// Linux scheduling policy codes as `/proc/<pid>/stat` gives them.
+mod libc_sched {
+    pub const FIFO: u32 = 1;
+    pub const RR: u32 = 2;
+    pub const RESET_ON_FORK: u32 = 0x4000_0000;
+}
+
+/// How long after the planner starts the launcher waits for every process to run under the
+/// real-time priority it asked for before it says which do not.
+const SCHEDULING_SETTLES: Duration = Duration::from_secs(5);
+
+/// `names` in stop order, each with its grace.
+fn stop_order<'a>(names: &[&'a str]) -> Vec<(&'a str, Duration)> {
+    names
+        .iter()
+        .map(|n| {
+            (
+                *n,
+                if *n == "monitor" {
+                    RECORDER_GRACE
+                } else {
+                    GRACE
+                },
+            )
+        })
+        .collect()
 }
 
 /// Readers each stream needs before the recorder starts: the decoupler reads targets and

@@ -384,6 +384,9 @@ impl Node {
 /// Runs until SIGINT or SIGTERM.
 pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
     let sc = args.load()?;
+    if let Some(priority) = args.realtime_priority(&sc, scenario::RealtimeRole::Decoupler) {
+        realtime::enter("decoupler", priority, true);
+    }
     let bus = Bus::open(&args.run, "decoupler")?;
     // The largest buffers: a decoupler descheduled for a few ticks catches up, it does not lose
     // targets.

@@ -38,6 +38,8 @@ pub struct Options {
     pub plant: PlantConfig,
     /// How long before its mission time each command comes (real time), ms.
     pub lead_ms: f64,
+    /// The step loop's `SCHED_FIFO` priority, if it is to run in real time.
+    pub realtime: Option<i32>,
 }
 
 /// Why the process stopped with an error.
@@ -65,6 +67,9 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
             shift_ms: opts.drives.sync_shift_ms,
             period_ms: dt * 1e3,
         });
+    }
+    if let Some(priority) = opts.realtime {
+        realtime::enter("driver-sim", priority, true);
     }
     let bus = Bus::open(&opts.run, "driver-sim")?;
     let commands =
@@ -229,5 +234,6 @@ pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
         drives: sc.config.drives.clone(),
         plant: sc.config.plant.clone(),
         lead_ms: sc.config.control.lead_ms,
+        realtime: args.realtime_priority(&sc, scenario::RealtimeRole::Drives),
     })
 }

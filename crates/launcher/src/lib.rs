@@ -227,16 +227,33 @@ impl Supervisor {
     /// start order): SIGTERM, up to `grace` to end, then SIGKILL. Reaps all of them and returns
     /// how each ended, in start order.
     pub fn shutdown(&mut self, names: &[&str], grace: Duration) -> Vec<(String, ExitStatus)> {
-        let mut order: Vec<usize> = names
+        let steps: Vec<(&str, Duration)> = names.iter().map(|n| (*n, grace)).collect();
+        self.shutdown_each(&steps, grace)
+    }
+
+    /// As [`Supervisor::shutdown`], with a grace of its own for each named child (a recorder
+    /// still writing out what it queued gets longer than a loop that only has to return);
+    /// children not named get `rest`.
+    pub fn shutdown_each(
+        &mut self,
+        steps: &[(&str, Duration)],
+        rest: Duration,
+    ) -> Vec<(String, ExitStatus)> {
+        let mut order: Vec<(usize, Duration)> = steps
             .iter()
-            .filter_map(|n| self.children.iter().position(|c| c.name == *n))
+            .filter_map(|(n, g)| {
+                self.children
+                    .iter()
+                    .position(|c| c.name == *n)
+                    .map(|i| (i, *g))
+            })
             .collect();
         for i in (0..self.children.len()).rev() {
-            if !order.contains(&i) {
-                order.push(i);
+            if !order.iter().any(|(j, _)| *j == i) {
+                order.push((i, rest));
             }
         }
-        for i in order {
+        for (i, grace) in order {
             let c = &mut self.children[i];
             if c.status.is_some() {
                 continue;

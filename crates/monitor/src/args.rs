@@ -46,6 +46,11 @@ pub struct MonitorArgs {
     /// its bars against [default: the built-in scenario's, ±45° and ±60 mm]
     #[arg(long, value_name = "FILE.toml")]
     pub scenario: Option<PathBuf>,
+    /// Read the streams under SCHED_FIFO at this priority (1 to 98), memory locked: what the
+    /// launcher gives its recorder in a real-time run. Where not permitted, a warning and the
+    /// normal priority.
+    #[arg(long, value_name = "PRIORITY", value_parser = clap::value_parser!(i32).range(1..=98))]
+    pub realtime: Option<i32>,
 }
 
 fn key_value(s: &str) -> Result<(String, String), String> {
@@ -83,6 +88,7 @@ impl MonitorArgs {
             metadata,
             node_name: self.node_name.clone(),
             limits,
+            realtime: self.realtime,
         })
     }
 }

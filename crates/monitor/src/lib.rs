@@ -89,7 +89,7 @@ pub use args::MonitorArgs;
 pub use stats::{Faults, Latency, ProtectiveStop, StreamLine, Tracking};
 pub use view::Limits;
 
-use record::Recorder;
+use record::{Recorder, WRITER_NICE};
 use screen::Screen;
 use stats::{Counts, Stats};
 use view::{StreamView, ViewModel};
@@ -127,6 +127,9 @@ pub struct MonitorOptions {
     pub node_name: String,
     /// What the terminal view draws the joint and cable bars against.
     pub limits: Limits,
+    /// Read the streams under `SCHED_FIFO` at this priority, memory locked (where permitted);
+    /// the file writer then runs at the normal priority, as it can no longer delay the reads.
+    pub realtime: Option<i32>,
 }
 
 impl Default for MonitorOptions {
@@ -143,6 +146,7 @@ impl Default for MonitorOptions {
             metadata: Vec::new(),
             node_name: Process::Monitor.name().into(),
             limits: Limits::default(),
+            realtime: None,
         }
     }
 }
@@ -328,6 +332,9 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
             }
         },
     };
+    let realtime = opts
+        .realtime
+        .is_some_and(|p| realtime::enter("recorder", p, true).is_realtime());
     let bus = bus::Bus::open(&run_id, &opts.node_name)?;
     let subs = Subscribers {
         joint_target: bus.observer_with_buffer(Stream::JointTarget, MAX_BUFFER)?,
@@ -356,7 +363,11 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
     // subscriber): recorded and counted, but their age is no delivery latency.
     let attached_ns = wall_ns();
     let recorder = match &opts.record {
-        Some(path) => Some(Recorder::create(path, run_metadata(opts, &run_id))?),
+        Some(path) => Some(Recorder::create(
+            path,
+            run_metadata(opts, &run_id),
+            if realtime { 0 } else { WRITER_NICE },
+        )?),
         None => None,
     };
     let json = opts.headless || !std::io::stdout().is_terminal();

@@ -22,20 +22,22 @@ pub(crate) const FLUSH_PERIOD: Duration = Duration::from_millis(500);
 /// How often the writer thread takes what was queued: a few hundred messages a round in real
 /// time, well inside the queue in lockstep.
 const POLL_PERIOD: Duration = Duration::from_millis(10);
-/// Niceness of the writer thread. Compressing a chunk takes milliseconds of CPU in one go; at
-/// the lowest priority it runs in the gaps between the run's wake-ups instead of in front of
-/// them (the recorder's own wake-ups included), and it still runs whenever a core is idle.
+/// Niceness of the writer thread when the run has no real-time scheduling. Compressing a chunk
+/// takes milliseconds of CPU in one go; at the lowest priority it runs in the gaps between the
+/// run's wake-ups instead of in front of them (the recorder's own wake-ups included), and it
+/// still runs whenever a core is idle. Under load it starves, which is why a real-time run
+/// (whose control path and reader it can no longer delay) writes at nice 0.
 pub(crate) const WRITER_NICE: i32 = 19;
 
-/// Lowers the calling thread's priority to [`WRITER_NICE`]. On Linux the nice value belongs to
-/// the thread, so the recorder's receiving thread keeps its own. Raising one's niceness needs
+/// Sets the calling thread's nice value to `nice`. On Linux the nice value belongs to the
+/// thread, so the recorder's receiving thread keeps its own. Raising one's niceness needs
 /// no privilege; should it fail anyway, the thread just runs at the normal priority.
-fn yield_to_the_run() {
+fn set_thread_nice(nice: i32) {
     #[cfg(target_os = "linux")]
     // SAFETY: two system calls on the calling thread that take and return plain integers.
     unsafe {
         let tid = libc::gettid();
-        let _ = libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, WRITER_NICE);
+        let _ = libc::setpriority(libc::PRIO_PROCESS, tid as libc::id_t, nice);
     }
 }
 
@@ -72,17 +74,18 @@ struct FileWriter {
 impl Recorder {
     /// Creates (or truncates) `path` and writes the header, the schemas, the channels and the
     /// "run" metadata record `run`, then flushes so even an empty recording is readable; then
-    /// starts the writer thread.
+    /// starts the writer thread at nice value `writer_nice`.
     pub(crate) fn create(
         path: &Path,
         run: BTreeMap<String, String>,
+        writer_nice: i32,
     ) -> Result<Recorder, MonitorError> {
         let file = FileWriter::create(path, run)?;
         let (queue, jobs) = sync_channel(QUEUE);
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || {
-                yield_to_the_run();
+                set_thread_nice(writer_nice);
                 file.serve(&jobs)
             })
             .map_err(|e| MonitorError::Record {

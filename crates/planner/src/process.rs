@@ -135,6 +135,11 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
         checked.summary.min_clearance.value_mm
     );
     let mission = Mission::new(&sc).map_err(crate::plan::PlanError::from)?;
+    // After the plan: checking it is a burst of computation the rest of the machine should
+    // share in; sending it is what must keep time.
+    if let Some(priority) = args.realtime_priority(&sc, scenario::RealtimeRole::Planner) {
+        realtime::enter("planner", priority, true);
+    }
     let bus = Bus::open(&args.run, "planner")?;
     let mut targets = bus.publisher::<JointTarget>(Stream::JointTarget)?;
     // Only lockstep reads the estimates back. The statuses say when the supervisor stops the

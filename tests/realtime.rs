@@ -1,0 +1,308 @@
+//! Real-time scheduling of a real-time run, read back from `/proc` of the real processes: the
+//! control path and the recorder's reader under SCHED_FIFO at the scenario's priorities with
+//! their memory locked, the file writer at the normal priority; a stated fallback where the
+//! system does not permit it; nothing asked for in lockstep or with `--no-realtime`.
+
+mod common;
+use common::{cablearm, children_named, json, refused, SHORT};
+
+use std::os::unix::process::CommandExt;
+use std::path::PathBuf;
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const SCHED_OTHER: u32 = 0;
+/// A thread's policy, real-time priority and nice value.
+type Sched = (u32, u32, i64);
+const SCHED_FIFO: u32 = 1;
+
+fn scratch(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cablearm-rt-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// Policy (without the reset-on-fork flag), real-time priority and nice value of thread `tid`
+/// of process `pid` (`/proc/…/stat` fields 41, 40 and 19).
+fn scheduling(pid: u32, tid: u32) -> Option<Sched> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/stat")).ok()?;
+    let f: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    Some((
+        f.get(38)?.parse::<u32>().ok()? & !0x4000_0000,
+        f.get(37)?.parse().ok()?,
+        f.get(16)?.parse().ok()?,
+    ))
+}
+
+/// The threads of `pid` by name.
+fn threads(pid: u32) -> Vec<(u32, String)> {
+    std::fs::read_dir(format!("/proc/{pid}/task"))
+        .map(|d| {
+            d.filter_map(|e| {
+                let tid: u32 = e.ok()?.file_name().to_str()?.parse().ok()?;
+                let name = std::fs::read_to_string(format!("/proc/{pid}/task/{tid}/comm")).ok()?;
+                Some((tid, name.trim_end().to_string()))
+            })
+            .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// Locked memory of `pid`, kB (`VmLck`).
+fn locked_kb(pid: u32) -> u64 {
+    std::fs::read_to_string(format!("/proc/{pid}/status"))
+        .unwrap_or_default()
+        .lines()
+        .find_map(|l| l.strip_prefix("VmLck:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse().ok())
+        .unwrap_or(0)
+}
+
+/// Whether this machine lets a thread of this test process take SCHED_FIFO at `priority`.
+fn fifo_permitted(priority: i32) -> bool {
+    std::thread::spawn(move || {
+        let out = realtime::enter("probe", priority, false);
+        realtime::leave(0);
+        out.is_realtime()
+    })
+    .join()
+    .unwrap()
+}
+
+/// Starts `cablearm launch` in real time on `scenario` (TOML) with `extra` flags; stderr piped.
+fn launch(tag: &str, scenario: &str, extra: &[&str], restricted: bool) -> (Child, PathBuf) {
+    let dir = scratch(tag);
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, scenario).unwrap();
+    let record = dir.join("run.mcap");
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_cablearm"));
+    cmd.args([
+        "launch",
+        "--run",
+        &format!("rt-{tag}-{}", std::process::id()),
+    ])
+    .arg("--scenario")
+    .arg(&file)
+    .arg("--record")
+    .arg(&record)
+    .args(extra)
+    .stdout(Stdio::null())
+    .stderr(Stdio::piped());
+    if restricted {
+        // SAFETY: between fork and exec only async-signal-safe calls on plain integers.
+        unsafe { cmd.pre_exec(restrict) };
+    }
+    (cmd.spawn().expect("launch"), record)
+}
+
+/// What an unprivileged user has: no SCHED_FIFO (`RLIMIT_RTPRIO` 0) and a 64 KiB lock limit;
+/// as root also without `CAP_SYS_NICE` and `CAP_IPC_LOCK`, dropped from the bounding set so
+/// neither this process after exec nor any child has them.
+fn restrict() -> std::io::Result<()> {
+    const CAP_IPC_LOCK: libc::c_ulong = 14;
+    const CAP_SYS_NICE: libc::c_ulong = 23;
+    // SAFETY: system calls on plain integers and a valid pointer to a local.
+    unsafe {
+        let none = libc::rlimit {
+            rlim_cur: 0,
+            rlim_max: 0,
+        };
+        let small = libc::rlimit {
+            rlim_cur: 64 << 10,
+            rlim_max: 64 << 10,
+        };
+        if libc::setrlimit(libc::RLIMIT_RTPRIO, &none) != 0
+            || libc::setrlimit(libc::RLIMIT_MEMLOCK, &small) != 0
+        {
+            return Err(std::io::Error::last_os_error());
+        }
+        if libc::geteuid() == 0 {
+            for cap in [CAP_SYS_NICE, CAP_IPC_LOCK] {
+                if libc::prctl(libc::PR_CAPBSET_DROP, cap, 0, 0, 0) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+fn finish(child: Child) -> Output {
+    child.wait_with_output().expect("launch ends")
+}
+
+/// The mission of [`SHORT`] stretched to `seconds`, at real-time priority `priority`.
+fn scenario(seconds: u32, priority: i32) -> String {
+    format!(
+        "{}\n[realtime]\npriority = {priority}\n",
+        SHORT.replace("duration_s = 2", &format!("duration_s = {seconds}"))
+    )
+}
+
+#[test]
+fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory_locked() {
+    if !fifo_permitted(50) {
+        eprintln!("SCHED_FIFO is not permitted here: the fallback test covers this machine");
+        return;
+    }
+    let (mut child, _) = launch("granted", &scenario(60, 50), &[], false);
+    let launcher = child.id();
+    let want = [
+        ("driver-sim", 50),
+        ("decoupler", 45),
+        ("planner", 40),
+        ("monitor", 30),
+    ];
+    // Bounded only against hanging: the planner asks once it has checked the mission.
+    let deadline = Instant::now() + Duration::from_secs(60);
+    let seen = loop {
+        let found: Vec<Option<(u32, Sched)>> = want
+            .iter()
+            .map(|(name, _)| {
+                let pid = *children_named(launcher, name).first()?;
+                Some((pid, scheduling(pid, pid)?))
+            })
+            .collect();
+        let settled = found
+            .iter()
+            .zip(&want)
+            .all(|(f, (_, p))| f.is_some_and(|(_, s)| s.0 == SCHED_FIFO && s.1 == *p));
+        if settled || Instant::now() > deadline {
+            break found;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the launch ended early"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    for (f, (name, priority)) in seen.iter().zip(&want) {
+        let (pid, (policy, prio, _)) = f.unwrap_or_else(|| panic!("no {name} found"));
+        assert_eq!(
+            (policy, prio),
+            (SCHED_FIFO, *priority),
+            "{name}: policy and priority"
+        );
+        assert!(locked_kb(pid) > 0, "{name}: no memory locked");
+    }
+    // The recorder's file writer runs at the normal priority: it cannot delay the reads.
+    let monitor = seen[3].unwrap().0;
+    let writer = threads(monitor)
+        .into_iter()
+        .find(|(_, n)| n == "mcap-writer")
+        .expect("the writer thread");
+    assert_eq!(
+        scheduling(monitor, writer.0).map(|s| (s.0, s.2)),
+        Some((SCHED_OTHER, 0)),
+        "the writer thread"
+    );
+    // The launcher says what each process runs under once all run as they asked.
+    let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut said = Vec::new();
+    for line in std::io::BufRead::lines(stderr) {
+        let line = line.unwrap();
+        let done = line.contains("scheduling:");
+        said.push(line);
+        if done {
+            break;
+        }
+    }
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(launcher as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .unwrap();
+    let out = finish(child);
+    let said = said.join("\n");
+    assert!(
+        said.ends_with(
+            "  scheduling: SCHED_FIFO, driver-sim 50, decoupler 45, recorder 30, planner 40"
+        ),
+        "the launcher does not say what each process runs under: {said}"
+    );
+    assert!(!said.contains("not granted"), "{said}");
+    assert!(
+        out.status.code().is_some(),
+        "the launcher did not end by itself: {:?}",
+        out.status
+    );
+}
+
+#[test]
+fn where_real_time_is_not_permitted_each_process_warns_once_and_the_run_completes() {
+    let (child, record) = launch("refused", SHORT, &[], true);
+    let out = finish(child);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    for who in ["driver-sim", "decoupler", "planner", "recorder"] {
+        let warnings = stderr
+            .lines()
+            .filter(|l| l.contains(&format!("{who}: real time not granted")))
+            .collect::<Vec<_>>();
+        assert_eq!(warnings.len(), 1, "{who}: {stderr}");
+        assert!(
+            warnings[0].contains("not permitted") && warnings[0].contains("memory not locked"),
+            "{who}: the warning does not say why: {}",
+            warnings[0]
+        );
+    }
+    assert!(
+        stderr.contains("scheduling: normal, real time not permitted here"),
+        "{stderr}"
+    );
+    let analysis = json(&cablearm(&["analyze", "--json", record.to_str().unwrap()]));
+    assert_eq!(analysis["complete"], true, "the recording is not whole");
+    assert!(analysis["protective_stop"].is_null(), "{analysis}");
+}
+
+#[test]
+fn lockstep_and_no_realtime_runs_ask_for_no_real_time() {
+    // Where it is not permitted a request would be warned of: no warning means none was made.
+    for (tag, extra, line) in [
+        (
+            "flag",
+            &["--no-realtime"][..],
+            Some("scheduling: normal (--no-realtime)"),
+        ),
+        ("lockstep", &["--lockstep"][..], None),
+    ] {
+        let (child, _) = launch(tag, SHORT, extra, true);
+        let out = finish(child);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(out.status.success(), "{tag}: {stderr}");
+        assert!(!stderr.contains("real time not granted"), "{tag}: {stderr}");
+        match line {
+            Some(l) => assert!(stderr.contains(l), "{tag}: {stderr}"),
+            None => assert!(!stderr.contains("scheduling:"), "{tag}: {stderr}"),
+        }
+    }
+    let off = format!("{SHORT}\n[realtime]\nenabled = false\n");
+    let (child, _) = launch("key", &off, &[], true);
+    let out = finish(child);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    assert!(!stderr.contains("real time not granted"), "{stderr}");
+    assert!(
+        stderr.contains("scheduling: normal ([realtime] enabled = false)"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn a_priority_out_of_range_is_refused_naming_the_key() {
+    let dir = scratch("priority");
+    for p in [0, 20, 99, 1000] {
+        let file = dir.join(format!("p{p}.toml"));
+        std::fs::write(&file, format!("[realtime]\npriority = {p}\n")).unwrap();
+        refused(
+            &["plan", "--scenario", file.to_str().unwrap()],
+            &["realtime.priority", &p.to_string()],
+        );
+    }
+    refused(
+        &["monitor", "--run", "x", "--realtime", "99"],
+        &["--realtime", "99"],
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
