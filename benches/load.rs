@@ -163,11 +163,13 @@ fn run(load: &mut Load, realtime: bool) -> Outcome {
     }
     let started = Instant::now();
     let mut child = cmd
-        .stdout(Stdio::null())
+        .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .expect("launch");
+    let stdout = child.stdout.take().expect("stdout");
     let stderr = child.stderr.take().expect("stderr");
+    let table = std::thread::spawn(move || std::io::read_to_string(stdout).unwrap_or_default());
     let reader = std::thread::spawn(move || std::io::read_to_string(stderr).unwrap_or_default());
     let status = loop {
         if let Some(s) = child.try_wait().expect("wait") {
@@ -178,6 +180,7 @@ fn run(load: &mut Load, realtime: bool) -> Outcome {
     };
     let wall_s = started.elapsed().as_secs_f64();
     let stderr = reader.join().unwrap_or_default();
+    let table = table.join().unwrap_or_default();
     let scheduling = stderr
         .lines()
         .find_map(|l| l.trim().strip_prefix("scheduling: "))
@@ -221,8 +224,8 @@ fn run(load: &mut Load, realtime: bool) -> Outcome {
             .and_then(|s| s["messages"].as_u64())
             .unwrap_or(0),
         worst_gaps: worst(&gaps) as u64,
-        latency_p99_us: live_latency(&stderr, 3),
-        latency_max_us: live_latency(&stderr, 4),
+        latency_p99_us: live_latency(&table, 3),
+        latency_max_us: live_latency(&table, 4),
         decoupler_p99_us: v["decoupler_latency_us"]["latency_us"]["p99"]
             .as_f64()
             .unwrap_or(f64::NAN),
@@ -242,8 +245,8 @@ fn run(load: &mut Load, realtime: bool) -> Outcome {
 /// launcher's table: the recorder's own delivery latency, publish to receipt, of the samples
 /// published after it attached (what was queued before it subscribed, or a process's first
 /// status, is history, not delivery).
-fn live_latency(stderr: &str, col: usize) -> f64 {
-    stderr
+fn live_latency(table: &str, col: usize) -> f64 {
+    table
         .lines()
         .filter_map(|l| {
             let mut f = l.split_whitespace();

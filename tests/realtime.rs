@@ -1,6 +1,6 @@
 //! Real-time scheduling of a real-time run, read back from `/proc` of the real processes: the
 //! control path and the recorder's reader under SCHED_FIFO at the scenario's priorities with
-//! their memory locked, the file writer at the normal priority; a stated fallback where the
+//! their memory locked, the file writer at the lowest real-time priority; a stated fallback where the
 //! system does not permit it; nothing asked for in lockstep or with `--no-realtime`.
 
 mod common;
@@ -11,7 +11,6 @@ use std::path::PathBuf;
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-const SCHED_OTHER: u32 = 0;
 /// A thread's policy, real-time priority and nice value.
 type Sched = (u32, u32, i64);
 const SCHED_FIFO: u32 = 1;
@@ -186,15 +185,15 @@ fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory
         );
         assert!(locked_kb(pid) > 0, "{name}: no memory locked");
     }
-    // The recorder's file writer runs at the normal priority: it cannot delay the reads.
+    // The recorder's file writer runs below every reader but above normal work.
     let monitor = seen[3].unwrap().0;
     let writer = threads(monitor)
         .into_iter()
         .find(|(_, n)| n == "mcap-writer")
         .expect("the writer thread");
     assert_eq!(
-        scheduling(monitor, writer.0).map(|s| (s.0, s.2)),
-        Some((SCHED_OTHER, 0)),
+        scheduling(monitor, writer.0).map(|s| (s.0, s.1)),
+        Some((SCHED_FIFO, 1)),
         "the writer thread"
     );
     // The launcher says what each process runs under once all run as they asked.

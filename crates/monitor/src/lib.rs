@@ -89,7 +89,7 @@ pub use args::MonitorArgs;
 pub use stats::{Faults, Latency, ProtectiveStop, StreamLine, Tracking};
 pub use view::Limits;
 
-use record::{Recorder, WRITER_NICE};
+use record::{Recorder, WriterPriority, WRITER_NICE};
 use screen::Screen;
 use stats::{Counts, Stats};
 use view::{StreamView, ViewModel};
@@ -128,7 +128,7 @@ pub struct MonitorOptions {
     /// What the terminal view draws the joint and cable bars against.
     pub limits: Limits,
     /// Read the streams under `SCHED_FIFO` at this priority, memory locked (where permitted);
-    /// the file writer then runs at the normal priority, as it can no longer delay the reads.
+    /// the file writer then runs under `SCHED_FIFO` 1, below the reads, above normal work.
     pub realtime: Option<i32>,
 }
 
@@ -366,7 +366,11 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
         Some(path) => Some(Recorder::create(
             path,
             run_metadata(opts, &run_id),
-            if realtime { 0 } else { WRITER_NICE },
+            if realtime {
+                WriterPriority::Fifo(1)
+            } else {
+                WriterPriority::Nice(WRITER_NICE)
+            },
         )?),
         None => None,
     };

@@ -25,9 +25,19 @@ const POLL_PERIOD: Duration = Duration::from_millis(10);
 /// Niceness of the writer thread when the run has no real-time scheduling. Compressing a chunk
 /// takes milliseconds of CPU in one go; at the lowest priority it runs in the gaps between the
 /// run's wake-ups instead of in front of them (the recorder's own wake-ups included), and it
-/// still runs whenever a core is idle. Under load it starves, which is why a real-time run
-/// (whose control path and reader it can no longer delay) writes at nice 0.
+/// still runs whenever a core is idle. Under load it starves: see [`WriterPriority::Fifo`].
 pub(crate) const WRITER_NICE: i32 = 19;
+
+/// How the writer thread is scheduled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum WriterPriority {
+    /// The normal policy at this nice value.
+    Nice(i32),
+    /// `SCHED_FIFO` at this priority: in a real-time run, the lowest (1), below the control
+    /// path and the reader, which it can then never delay, but above every normal process, so
+    /// a busy machine cannot starve it until its queue fills and stalls the reader.
+    Fifo(i32),
+}
 
 /// Sets the calling thread's nice value to `nice`. On Linux the nice value belongs to the
 /// thread, so the recorder's receiving thread keeps its own. Raising one's niceness needs
@@ -74,18 +84,25 @@ struct FileWriter {
 impl Recorder {
     /// Creates (or truncates) `path` and writes the header, the schemas, the channels and the
     /// "run" metadata record `run`, then flushes so even an empty recording is readable; then
-    /// starts the writer thread at nice value `writer_nice`.
+    /// starts the writer thread, scheduled as `writer` says.
     pub(crate) fn create(
         path: &Path,
         run: BTreeMap<String, String>,
-        writer_nice: i32,
+        writer: WriterPriority,
     ) -> Result<Recorder, MonitorError> {
         let file = FileWriter::create(path, run)?;
         let (queue, jobs) = sync_channel(QUEUE);
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || {
-                set_thread_nice(writer_nice);
+                match writer {
+                    WriterPriority::Nice(n) => set_thread_nice(n),
+                    WriterPriority::Fifo(p) => {
+                        if !realtime::enter("recorder's writer", p, false).is_realtime() {
+                            set_thread_nice(WRITER_NICE);
+                        }
+                    }
+                }
                 file.serve(&jobs)
             })
             .map_err(|e| MonitorError::Record {
