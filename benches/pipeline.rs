@@ -207,9 +207,11 @@ const LAST: u64 = u64::MAX;
 fn ping_config(prefix: &str) -> Config {
     let mut config = Config::default();
     config.global.prefix = FileName::new(prefix.as_bytes()).expect("prefix");
+    // The bus's own root (this user's), so the floor leaves no directory of its own behind.
+    let root = format!("{}/", bus::bus_root().display());
     config
         .global
-        .set_root_path(&iceoryx2::prelude::Path::new(b"/dev/shm/cablearm/").expect("root"));
+        .set_root_path(&iceoryx2::prelude::Path::new(root.as_bytes()).expect("root"));
     config
 }
 

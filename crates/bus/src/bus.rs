@@ -3,12 +3,12 @@
 
 use core::cell::Cell;
 use core::marker::PhantomData;
-use core::mem::ManuallyDrop;
 use core::time::Duration;
+use std::sync::Arc;
 
 use iceoryx2::config::Config;
 use iceoryx2::identifiers::UniquePublisherId;
-use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::node::{NodeCreationFailure, NodeWaitFailure};
 use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
@@ -17,13 +17,23 @@ use iceoryx2::prelude::{
 };
 use iceoryx2::service::service_name::ServiceName;
 
+use crate::access::{
+    counter_files, ensure_own_dir, euid, lock_path, owner_of, remove_own, secure_counter, Refusal,
+    RunLock, LOCK_SUFFIX,
+};
 use crate::samples::{Sample, Stream, Time};
 use crate::wait::{latch_stop, stop_latched};
 
-/// Where iceoryx2 keeps its metadata (service and node files): tmpfs, shared by all runs (each
-/// run has its own file prefix). Shared memory itself always lives in `/dev/shm`. Falls back to
-/// iceoryx2's default (`/tmp/iceoryx2/`) where `/dev/shm` does not exist.
-pub const BUS_ROOT: &str = "/dev/shm/cablearm/";
+/// The bus root of this user (the effective user id): where iceoryx2 keeps the metadata of
+/// every run of this user (node and service files, event sockets) and where the run registry
+/// ([`crate::runs`]) and each run's lock file live: `/dev/shm/cablearm-<uid>/` (in the temporary
+/// directory where `/dev/shm` does not exist). Made mode 0711 and refused unless it is this
+/// user's: other users cannot list, create or change anything in it. Each user has their own,
+/// so every user can launch runs of their own. Shared memory itself always lives in `/dev/shm`.
+pub fn bus_root() -> std::path::PathBuf {
+    crate::access::bus_root_of(crate::access::euid())
+}
+
 /// Samples a late subscriber gets on connecting: the latest one.
 pub const HISTORY: usize = 1;
 /// Subscriber slots per stream: 8 for the process set and 8 more for monitors that attach later.
@@ -60,6 +70,28 @@ pub enum BusError {
         run_id: String,
         /// iceoryx2's error.
         reason: String,
+    },
+    /// The run named is another user's: only its owner may attach to it.
+    #[error("run {run_id:?} belongs to {owner}; only its owner can attach")]
+    NotOwner {
+        /// The run id.
+        run_id: String,
+        /// Whose run it is.
+        owner: crate::User,
+    },
+    /// A file or directory the run needs belongs to another user (who may have created it
+    /// first, to take the run over): the bus is not opened.
+    #[error(
+        "cannot open the bus for run {run_id:?}: {} belongs to {owner}, not to this user",
+        path.display()
+    )]
+    ForeignFile {
+        /// The run id.
+        run_id: String,
+        /// The file or directory.
+        path: std::path::PathBuf,
+        /// Its owner.
+        owner: crate::User,
     },
     /// A stream's service could not be opened or created (e.g. a type or settings mismatch).
     #[error("cannot open stream {stream}: {reason}")]
@@ -107,9 +139,12 @@ pub enum BusError {
     Decode(String),
 }
 
-/// The iceoryx2 file prefix of a run: `ca_`, the run id's first 20 characters with anything but
-/// `[A-Za-z0-9_-]` replaced by `_`, `_`, and 8 hex digits of a hash of the whole run id, `_`.
-/// Different run ids give different prefixes (up to the hash), so runs never meet.
+/// The iceoryx2 file prefix of this user's run `run_id`: `ca`, the effective user id, `_`, the
+/// run id's first 20 characters with anything but `[A-Za-z0-9_-]` replaced by `_`, `_`, 8 hex
+/// digits of a hash of the whole run id, `_`. Different run ids give different prefixes (up to
+/// the hash), so runs never meet; the same run id of two users too, so each user's run files in
+/// `/dev/shm` are apart from every other user's. (Before the user id was part of it, prefixes
+/// began `ca_`: what an older build sweeps, this one neither sweeps nor is swept by.)
 pub fn run_prefix(run_id: &str) -> String {
     let clean: String = run_id
         .chars()
@@ -126,21 +161,28 @@ pub fn run_prefix(run_id: &str) -> String {
     let hash = run_id.bytes().fold(0xcbf2_9ce4_8422_2325_u64, |h, b| {
         (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3)
     });
-    format!("ca_{clean}_{:08x}_", hash as u32 ^ (hash >> 32) as u32)
+    format!(
+        "{}{clean}_{:08x}_",
+        user_prefix(),
+        hash as u32 ^ (hash >> 32) as u32
+    )
+}
+
+/// How every prefix of this user's runs begins: `ca<uid>_`.
+fn user_prefix() -> String {
+    format!("ca{}_", euid())
 }
 
 /// The iceoryx2 config of the run with file prefix `prefix`: iceoryx2's defaults (no config
-/// file is read) with that prefix and the root path [`BUS_ROOT`] (where `/dev/shm` exists).
-/// Dead nodes are swept explicitly after creation, to count them.
+/// file is read) with that prefix and the root path [`bus_root`]. Dead nodes are swept
+/// explicitly after creation, to count them.
 fn run_config(prefix: &str) -> Result<Config, String> {
     let mut config = Config::default();
     config.global.prefix =
         FileName::new(prefix.as_bytes()).map_err(|e| format!("prefix {prefix:?}: {e}"))?;
-    if std::path::Path::new("/dev/shm").is_dir() {
-        let root =
-            Path::new(BUS_ROOT.as_bytes()).map_err(|e| format!("root path {BUS_ROOT}: {e}"))?;
-        config.global.set_root_path(&root);
-    }
+    let root = format!("{}/", bus_root().display());
+    let path = Path::new(root.as_bytes()).map_err(|e| format!("root path {root}: {e}"))?;
+    config.global.set_root_path(&path);
     config.global.node.cleanup_dead_nodes_on_creation = false;
     Ok(config)
 }
@@ -155,7 +197,7 @@ fn run_is_empty(config: &Config) -> bool {
     listed.is_ok() && !any
 }
 
-/// Whether the run `run_id` is live: its launcher has registered it
+/// Whether this user's run `run_id` is live: its launcher has registered it
 /// ([`crate::runs::active_runs`]), or a live process has a node on its bus (processes started
 /// by hand, without a launcher).
 pub fn run_is_live(run_id: &str) -> bool {
@@ -179,13 +221,104 @@ pub fn run_is_live(run_id: &str) -> bool {
     alive
 }
 
-/// Removes the run's global management segment (a 16-byte node counter iceoryx2 never removes)
-/// once no node of the run is left. Harmless if a node is being created at the same time: node
-/// ids also hold the process id and creation time.
-fn tidy_run(config: &Config) {
+/// The error for a bus file or directory at `path` that cannot be used.
+fn refused(run_id: &str, path: &std::path::Path, refusal: Refusal) -> BusError {
+    match refusal {
+        Refusal::Foreign(owner) => BusError::ForeignFile {
+            run_id: run_id.into(),
+            path: path.to_path_buf(),
+            owner,
+        },
+        Refusal::Other(reason) => BusError::Node {
+            run_id: run_id.into(),
+            reason: format!("{}: {reason}", path.display()),
+        },
+    }
+}
+
+/// Checks the run's node counter (see [`crate::access::counter_files`]) and makes it private.
+fn secure_counters(run_id: &str, prefix: &str) -> Result<(), BusError> {
+    for path in counter_files(prefix) {
+        secure_counter(&path).map_err(|r| refused(run_id, &path, r))?;
+    }
+    Ok(())
+}
+
+/// Creates a node of the run with prefix `prefix`, holding the run's lock shared meanwhile (so
+/// [`tidy_run`] cannot take the run for empty while the node is not yet listed), then checks
+/// the run's node counter is ours and makes it private. A counter that no longer reads
+/// (someone wrote into it while it was still open to all) is removed, under the exclusive
+/// lock, and the creation tried once more: node ids hold the process id and the creation time
+/// besides the counter, so a counter that starts again from 0 gives no id twice.
+fn create_node(
+    run_id: &str,
+    prefix: &str,
+    config: &Config,
+    name: Option<&NodeName>,
+) -> Result<Node<ipc::Service>, BusError> {
+    let lock_file = lock_path(&bus_root(), prefix);
+    let lock_err = |e: std::io::Error| BusError::Node {
+        run_id: run_id.into(),
+        reason: format!("cannot lock {}: {e}", lock_file.display()),
+    };
+    let mut repaired = false;
+    loop {
+        let lock = RunLock::shared(&lock_file).map_err(lock_err)?;
+        let mut builder = NodeBuilder::new().config(config);
+        if let Some(name) = name {
+            builder = builder.name(name);
+        }
+        let created = builder.create::<ipc::Service>();
+        let failure = match created {
+            Ok(node) => {
+                let secured = secure_counters(run_id, prefix);
+                drop(lock);
+                // A refused node is dropped here: its files go with it.
+                return secured.map(|()| node);
+            }
+            Err(e) => e,
+        };
+        // Whose counter failed us? Another user's is refused, ours repaired once.
+        for path in counter_files(prefix) {
+            if let Some(uid) = owner_of(&path).filter(|&uid| uid != euid()) {
+                return Err(refused(
+                    run_id,
+                    &path,
+                    Refusal::Foreign(crate::User::from_uid(uid)),
+                ));
+            }
+        }
+        drop(lock);
+        if failure == NodeCreationFailure::UnableToGenerateUniqueNodeId && !repaired {
+            repaired = true;
+            let lock = RunLock::exclusive(&lock_file).map_err(lock_err)?;
+            for path in counter_files(prefix) {
+                remove_own(&path);
+            }
+            drop(lock);
+            continue;
+        }
+        tidy_run(prefix, config);
+        return Err(BusError::Node {
+            run_id: run_id.into(),
+            reason: failure.to_string(),
+        });
+    }
+}
+
+/// Removes the run's node counter (16 bytes iceoryx2 never removes) and its lock file once no
+/// node of the run is left. Holds the run's lock exclusively, so no node of the run is being
+/// created meanwhile, and removes only this user's files.
+fn tidy_run(prefix: &str, config: &Config) {
+    let lock_file = lock_path(&bus_root(), prefix);
+    let Ok(lock) = RunLock::exclusive(&lock_file) else {
+        return;
+    };
     if run_is_empty(config) {
-        // SAFETY: no node of this run exists (see above).
-        let _ = unsafe { iceoryx2::testing::remove_global_mgmt_segment::<ipc::Service>(config) };
+        for path in counter_files(prefix) {
+            remove_own(&path);
+        }
+        lock.remove_file();
     }
 }
 
@@ -198,14 +331,15 @@ pub struct Sweep {
     pub dead_nodes: u64,
 }
 
-/// Removes what dead processes of any run left behind (a run whose processes were all
-/// `kill -9`ed is never opened again, so nothing else would). Best effort: looks for this
-/// crate's prefixes (`ca_…`) under [`BUS_ROOT`]`/nodes` and in `/dev/shm`, sweeps each run's dead
-/// nodes, and removes a run's last leftover once it has no node. Live runs are not disturbed.
+/// Removes what dead processes of any run of this user left behind (a run whose processes were
+/// all `kill -9`ed is never opened again, so nothing else would). Best effort: looks for this
+/// user's prefixes (`ca<uid>_…`) among the node files and lock files in [`bus_root`], sweeps each
+/// run's dead nodes, and removes a run's last leftovers once it has no node. Live runs are not
+/// disturbed, nor other users' runs.
 pub fn sweep_dead_runs() -> Sweep {
     let mut prefixes = std::collections::BTreeSet::new();
-    let nodes_dir = std::path::Path::new(BUS_ROOT).join("nodes");
-    for name in dir_names(&nodes_dir) {
+    let root = bus_root();
+    for name in dir_names(&root.join("nodes")) {
         // "<prefix><node id digits>.node_monitor"
         if let Some(stem) = name.strip_suffix(".node_monitor") {
             if let Some((head, id)) = stem.rsplit_once('_') {
@@ -215,19 +349,16 @@ pub fn sweep_dead_runs() -> Sweep {
             }
         }
     }
-    for name in dir_names(std::path::Path::new("/dev/shm")) {
-        // "<prefix><40 hex>_node.<version>.global_mgmt"
-        if name.ends_with(".global_mgmt") {
-            if let Some(p) = name.rfind("_node.") {
-                if p >= 40 && name.is_char_boundary(p - 40) {
-                    prefixes.insert(name[..p - 40].to_string());
-                }
-            }
+    for name in dir_names(&root) {
+        // "<prefix>run.lock": a run whose node counter may be left (its lock file is made
+        // before the counter and removed after it).
+        if let Some(prefix) = name.strip_suffix(LOCK_SUFFIX) {
+            prefixes.insert(prefix.to_string());
         }
     }
     let mut sweep = Sweep::default();
     for prefix in prefixes {
-        if !prefix.starts_with("ca_") || !prefix.ends_with('_') {
+        if !prefix.starts_with(&user_prefix()) || !prefix.ends_with('_') {
             continue;
         }
         let Ok(config) = run_config(&prefix) else {
@@ -235,11 +366,11 @@ pub fn sweep_dead_runs() -> Sweep {
         };
         sweep.runs += 1;
         if !run_is_empty(&config) {
-            if let Ok(node) = NodeBuilder::new().config(&config).create::<ipc::Service>() {
+            if let Ok(node) = create_node("", &prefix, &config, None) {
                 sweep.dead_nodes += node.try_cleanup_dead_nodes().cleanups;
             }
         }
-        tidy_run(&config);
+        tidy_run(&prefix, &config);
     }
     sweep
 }
@@ -257,11 +388,27 @@ fn dir_names(dir: &std::path::Path) -> Vec<String> {
 /// One process's connection to the bus of a run: an iceoryx2 node with the run's prefix.
 ///
 /// Ports ([`Publisher`], [`Subscriber`]) keep what they need alive and may outlive the `Bus`.
+/// Once the last of them is dropped, the last node of a run also removes the run's last
+/// leftover files (its node counter and lock file).
 pub struct Bus {
-    node: ManuallyDrop<Node<ipc::Service>>,
-    config: Config,
+    // Dropped in this order: the node, then (with the last port) the tidy-up.
+    node: Node<ipc::Service>,
+    tidy: Arc<Tidy>,
     run_id: String,
     cleaned: u64,
+}
+
+/// Tidies the run up ([`tidy_run`]) when dropped: shared by a [`Bus`] and its ports, so it runs
+/// once the node is gone.
+struct Tidy {
+    prefix: String,
+    config: Config,
+}
+
+impl Drop for Tidy {
+    fn drop(&mut self) {
+        tidy_run(&self.prefix, &self.config);
+    }
 }
 
 impl core::fmt::Debug for Bus {
@@ -270,15 +417,6 @@ impl core::fmt::Debug for Bus {
             .field("run_id", &self.run_id)
             .field("node", &self.node.name().as_str())
             .finish()
-    }
-}
-
-impl Drop for Bus {
-    /// Drops the node; the last node of a run also removes the run's last leftover file.
-    fn drop(&mut self) {
-        // SAFETY: the node is not used after this.
-        unsafe { ManuallyDrop::drop(&mut self.node) };
-        tidy_run(&self.config);
     }
 }
 
@@ -292,9 +430,12 @@ impl Bus {
     /// Opens the bus of run `run_id` as node `node_name` (e.g. the process name).
     ///
     /// The node's config has `global.prefix` = [`run_prefix`]`(run_id)` and its root path on
-    /// tmpfs ([`BUS_ROOT`]); no iceoryx2 config file is read. Resources left by dead nodes of the
-    /// same run (a `kill -9`ed process) are removed first ([`Bus::cleaned_dead_nodes`]); those of
-    /// other, finished runs only by [`sweep_dead_runs`].
+    /// tmpfs ([`bus_root`]); no iceoryx2 config file is read. The run is this user's: a bus root
+    /// or a node counter of the run that belongs to another user is refused
+    /// ([`BusError::ForeignFile`]), and the node counter, which iceoryx2 creates writable by
+    /// everyone, is made private (0600). Resources left by dead nodes of the same run (a
+    /// `kill -9`ed process) are removed first ([`Bus::cleaned_dead_nodes`]); those of other,
+    /// finished runs only by [`sweep_dead_runs`].
     /// It also installs iceoryx2's signal capture, so from here on SIGINT and SIGTERM no longer
     /// kill the process but end waits: see [`crate::stop_requested`]. (iceoryx2 captures the
     /// other non-fatal signals too: SIGQUIT, SIGTSTP, SIGUSR1, SIGABRT, SIGCONT, … are then only
@@ -320,19 +461,15 @@ impl Bus {
             value: node_name.into(),
             reason: e.to_string(),
         })?;
-        let config = run_config(&run_prefix(run_id)).map_err(|reason| BusError::InvalidName {
+        let root = bus_root();
+        ensure_own_dir(&root).map_err(|r| refused(run_id, &root, r))?;
+        let prefix = run_prefix(run_id);
+        let config = run_config(&prefix).map_err(|reason| BusError::InvalidName {
             what: "run id",
             value: run_id.into(),
             reason,
         })?;
-        let node = NodeBuilder::new()
-            .name(&name)
-            .config(&config)
-            .create::<ipc::Service>()
-            .map_err(|e| BusError::Node {
-                run_id: run_id.into(),
-                reason: e.to_string(),
-            })?;
+        let node = create_node(run_id, &prefix, &config, Some(&name))?;
         let cleaned = node.try_cleanup_dead_nodes().cleanups;
         // The first signal query installs iceoryx2's SIGINT/SIGTERM capture (and consumes
         // nothing that matters: no signal can have been captured before it).
@@ -340,8 +477,8 @@ impl Bus {
             latch_stop();
         }
         Ok(Bus {
-            node: ManuallyDrop::new(node),
-            config,
+            node,
+            tidy: Arc::new(Tidy { prefix, config }),
             run_id: run_id.into(),
             cleaned,
         })
@@ -419,6 +556,7 @@ impl Bus {
             observer_notifier,
             stream,
             next_seq: 0,
+            _tidy: self.tidy.clone(),
         })
     }
 
@@ -480,6 +618,7 @@ impl Bus {
             gaps: Cell::new(0),
             errors: Cell::new(0),
             _t: PhantomData,
+            _tidy: self.tidy.clone(),
         })
     }
 
@@ -616,6 +755,8 @@ pub struct Publisher<T: Sample> {
     observer_notifier: Notifier<ipc::Service>,
     stream: Stream,
     next_seq: u64,
+    /// Last: the run is tidied once the port is gone.
+    _tidy: Arc<Tidy>,
 }
 
 /// Which of a stream's two wake-up groups a reader is in.
@@ -710,6 +851,8 @@ pub struct Subscriber<T: Sample> {
     gaps: Cell<u64>,
     errors: Cell<u64>,
     _t: PhantomData<T>,
+    /// Last: the run is tidied once the port is gone.
+    _tidy: Arc<Tidy>,
 }
 
 impl<T: Sample> core::fmt::Debug for Subscriber<T> {

@@ -13,9 +13,11 @@
 //! - [`Waiter`], [`wait_any`]: WaitSet-based waiting on several subscribers, deadlines and an
 //!   interval; SIGINT/SIGTERM end the wait ([`stop_requested`]).
 //!
-//! Every run has its own iceoryx2 prefix derived from the run id ([`run_prefix`]), so runs and
-//! parallel tests never see each other's services. Opening a run sweeps that run's dead nodes;
-//! [`sweep_dead_runs`] sweeps what crashed runs left behind.
+//! Every run has its own iceoryx2 prefix derived from the run id and the user ([`run_prefix`]),
+//! so runs and parallel tests never see each other's services, and every user has a bus root of
+//! their own ([`bus_root`]): a run is its user's alone, nothing of it writable by anyone else.
+//! Opening a run sweeps that run's dead nodes; [`sweep_dead_runs`] sweeps what crashed runs left
+//! behind.
 
 #![warn(missing_docs)]
 
@@ -24,6 +26,7 @@ compile_error!(
     "the bus samples are their own CDR little-endian body: a little-endian host is required"
 );
 
+mod access;
 mod bus;
 pub mod cdr;
 pub mod codes;
@@ -33,9 +36,10 @@ pub mod samples;
 pub mod schema;
 mod wait;
 
+pub use access::User;
 pub use bus::{
-    run_is_live, run_prefix, sweep_dead_runs, Bus, BusError, Publisher, Subscriber, Sweep,
-    BUS_ROOT, DEFAULT_BUFFER, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS,
+    bus_root, run_is_live, run_prefix, sweep_dead_runs, Bus, BusError, Publisher, Subscriber,
+    Sweep, DEFAULT_BUFFER, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS,
 };
 pub use cdr::{cdr_payload, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
 pub use codes::{

@@ -7,15 +7,17 @@
 //! removes the file. [`active_runs`] lists the runs whose registering process is still alive and
 //! removes the entries a killed launcher left behind.
 //!
-//! The runs dir is [`RUNS_DIR_ENV`] if set, else `runs/` under [`crate::BUS_ROOT`] (or under the
-//! temporary directory where `/dev/shm` does not exist); see [`runs_dir`]. Liveness is read
-//! from `/proc`: on a system without it no run counts as active.
+//! The runs dir is [`RUNS_DIR_ENV`] if set, else `runs/` in this user's [`crate::bus_root`]; see
+//! [`runs_dir`]. Registrations are readable by everyone, so [`other_users_run`] can tell a user
+//! that the run they name is someone else's. Liveness is read from `/proc`: on a system without
+//! it no run counts as active.
 
 use std::fs;
 use std::io::{self, Write};
+use std::os::unix::fs::{MetadataExt, OpenOptionsExt, PermissionsExt};
 use std::path::{Path, PathBuf};
 
-use crate::BUS_ROOT;
+use crate::access::{ensure_own_dir, euid, shm_base, User};
 
 /// Environment variable naming the runs dir instead of the default (tests and separate
 /// installations use it to keep their registries apart).
@@ -24,16 +26,12 @@ pub const RUNS_DIR_ENV: &str = "CABLEARM_RUNS_DIR";
 /// Longest run id accepted (characters).
 pub const MAX_RUN_ID_LEN: usize = 64;
 
-/// Where run registrations live: [`RUNS_DIR_ENV`] if set and not empty, else
-/// [`crate::BUS_ROOT`]`runs` where `/dev/shm` exists, else `<temp dir>/cablearm/runs`.
+/// Where run registrations live: [`RUNS_DIR_ENV`] if set and not empty, else `runs` in
+/// [`crate::bus_root`] (this user's).
 pub fn runs_dir() -> PathBuf {
-    if let Some(dir) = std::env::var_os(RUNS_DIR_ENV).filter(|d| !d.is_empty()) {
-        return PathBuf::from(dir);
-    }
-    if Path::new("/dev/shm").is_dir() {
-        Path::new(BUS_ROOT).join("runs")
-    } else {
-        std::env::temp_dir().join("cablearm").join("runs")
+    match std::env::var_os(RUNS_DIR_ENV).filter(|d| !d.is_empty()) {
+        Some(dir) => PathBuf::from(dir),
+        None => crate::bus_root().join("runs"),
     }
 }
 
@@ -106,8 +104,16 @@ impl Drop for RunRegistration {
 
 /// Registers run `run_id` as active, owned by this process, in [`runs_dir`]. Fails if the id is
 /// invalid ([`validate_run_id`]) or the run is registered already by a live process.
+/// The default runs dir and the bus root it is in are made (mode 0711) and checked to be this
+/// user's.
 pub fn register_run(run_id: &str) -> io::Result<RunRegistration> {
-    register_run_in(&runs_dir(), run_id)
+    let dir = runs_dir();
+    if std::env::var_os(RUNS_DIR_ENV).is_none_or(|d| d.is_empty()) {
+        for d in [crate::bus_root(), dir.clone()] {
+            ensure_own_dir(&d).map_err(|r| r.into_io(&d))?;
+        }
+    }
+    register_run_in(&dir, run_id)
 }
 
 /// [`register_run`] in the runs dir `dir` (created if missing).
@@ -130,8 +136,18 @@ pub fn register_run_in(dir: &Path, run_id: &str) -> io::Result<RunRegistration> 
     let content = me.to_line();
     // Write then rename, so a reader never sees a half-written entry.
     let tmp = dir.join(format!(".{run_id}.{}.tmp", me.pid));
-    let written = fs::File::create(&tmp)
-        .and_then(|mut f| f.write_all(content.as_bytes()))
+    // Readable by everyone (whatever the umask), writable by nobody else.
+    let written = fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(true)
+        .mode(0o644)
+        .custom_flags(libc::O_NOFOLLOW)
+        .open(&tmp)
+        .and_then(|mut f| {
+            f.set_permissions(fs::Permissions::from_mode(0o644))?;
+            f.write_all(content.as_bytes())
+        })
         .and_then(|()| fs::rename(&tmp, &path));
     if let Err(e) = written {
         let _ = fs::remove_file(&tmp);
@@ -171,6 +187,26 @@ pub fn active_runs_in(dir: &Path) -> Vec<String> {
         .collect();
     runs.sort();
     runs
+}
+
+/// Another user whose run `run_id` is active: registered, by a process still alive, in the
+/// default runs dir of that user's bus root. `None` if no other user has such a run.
+pub fn other_users_run(run_id: &str) -> Option<User> {
+    validate_run_id(run_id).ok()?;
+    let me = euid();
+    let entries = fs::read_dir(shm_base()).ok()?;
+    entries.flatten().find_map(|entry| {
+        let name = entry.file_name().into_string().ok()?;
+        let uid: u32 = name.strip_prefix("cablearm-")?.parse().ok()?;
+        // Only a user's own root counts: anyone may create a directory of any name here.
+        let root = fs::symlink_metadata(entry.path()).ok()?;
+        if uid == me || root.uid() != uid || !root.file_type().is_dir() {
+            return None;
+        }
+        let path = entry.path().join("runs").join(run_id);
+        let registration = fs::symlink_metadata(&path).ok()?;
+        (registration.uid() == uid && read_owner(&path)?.is_alive()).then(|| User::from_uid(uid))
+    })
 }
 
 /// The process a registration belongs to.
