@@ -202,8 +202,8 @@ pub enum MonitorError {
 }
 
 impl MonitorError {
-    /// Whether the monitor was given bad input (a `--meta-file` or `--scenario` it cannot use),
-    /// as opposed to failing while it ran.
+    /// Whether the monitor was given bad input (a `--meta-file` or `--scenario` it cannot use, a
+    /// run that is not active or is another user's), as opposed to failing while it ran.
     pub fn is_input(&self) -> bool {
         matches!(
             self,
@@ -212,6 +212,7 @@ impl MonitorError {
                 | MonitorError::RunNotActive { .. }
                 | MonitorError::NoActiveRun
                 | MonitorError::SeveralRuns(_)
+                | MonitorError::Bus(BusError::NotOwner { .. } | BusError::ForeignFile { .. })
         )
     }
 }
@@ -426,11 +427,19 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
 const WAIT_POLL: Duration = Duration::from_millis(50);
 
 /// Returns once the run `run` is live ([`bus::run_is_live`]): at once, or refusing, without
-/// `wait`.
+/// `wait` (saying whose the run is when it is another user's: [`BusError::NotOwner`]).
 fn until_live(run: &str, wait: bool) -> Result<(), MonitorError> {
     let mut said = false;
     while !bus::run_is_live(run) {
         if !wait {
+            // Each user's runs are their own: say so when the run named is someone else's.
+            if let Some(owner) = bus::runs::other_users_run(run) {
+                return Err(BusError::NotOwner {
+                    run_id: run.to_string(),
+                    owner,
+                }
+                .into());
+            }
             return Err(MonitorError::RunNotActive {
                 run: run.to_string(),
                 active: bus::runs::active_runs(),
