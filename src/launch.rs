@@ -66,7 +66,9 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
         std::fs::create_dir_all(dir)
             .with_context(|| format!("cannot create the directory of {}", record.display()))?;
     }
-    let summary_file = std::env::temp_dir().join(format!("cablearm-{id}-summary.json"));
+    let summary_dir =
+        PrivateDir::create(&id).context("cannot create a directory for the recorder's summary")?;
+    let summary_file = summary_dir.0.join("summary.json");
     let exe = std::env::current_exe().context("cannot find the cablearm binary")?;
     let mut common = vec![
         "--run".to_string(),
@@ -204,9 +206,7 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
         }
     }
     tidy(&bus);
-    let summary = print_summary(&summary_file, started.elapsed());
-    let _ = std::fs::remove_file(&summary_file);
-    let summary = summary?;
+    let summary = print_summary(&summary_file, started.elapsed())?;
     if stopped {
         let stop = &summary["protective_stop"];
         let line = match (stop["t_s"].as_f64(), stop["reason"].as_str()) {
@@ -216,6 +216,34 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
         return Err(StopError { line, quiet: false }.into());
     }
     Ok(())
+}
+
+/// A directory of this user's alone, in the temporary directory, removed with what it holds
+/// when dropped: where the recorder leaves its summary for the launcher. A fixed name in the
+/// shared temporary directory could be taken first by another user, or be a link elsewhere.
+struct PrivateDir(PathBuf);
+
+impl PrivateDir {
+    fn create(tag: &str) -> std::io::Result<PrivateDir> {
+        use std::os::unix::fs::DirBuilderExt;
+        let base = std::env::temp_dir();
+        let mut n = 0u32;
+        loop {
+            let dir = base.join(format!("cablearm-{tag}-{}-{n}", std::process::id()));
+            match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+                Ok(()) => return Ok(PrivateDir(dir)),
+                // Taken (by anyone): another name.
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < 100 => n += 1,
+                Err(e) => return Err(e),
+            }
+        }
+    }
+}
+
+impl Drop for PrivateDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }
 
 /// Readers each stream needs before the recorder starts: the decoupler reads targets and
