@@ -273,22 +273,29 @@ fn create_node(
             Ok(node) => {
                 let secured = secure_counters(run_id, prefix);
                 drop(lock);
-                // A refused node is dropped here: its files go with it.
-                return secured.map(|()| node);
+                if let Err(e) = secured {
+                    drop(node);
+                    tidy_run(prefix, config);
+                    return Err(e);
+                }
+                return Ok(node);
             }
             Err(e) => e,
         };
         // Whose counter failed us? Another user's is refused, ours repaired once.
-        for path in counter_files(prefix) {
-            if let Some(uid) = owner_of(&path).filter(|&uid| uid != euid()) {
-                return Err(refused(
-                    run_id,
-                    &path,
-                    Refusal::Foreign(crate::User::from_uid(uid)),
-                ));
-            }
-        }
+        let foreign = counter_files(prefix).into_iter().find_map(|path| {
+            let uid = owner_of(&path).filter(|&uid| uid != euid())?;
+            Some(refused(
+                run_id,
+                &path,
+                Refusal::Foreign(crate::User::from_uid(uid)),
+            ))
+        });
         drop(lock);
+        if let Some(e) = foreign {
+            tidy_run(prefix, config);
+            return Err(e);
+        }
         if failure == NodeCreationFailure::UnableToGenerateUniqueNodeId && !repaired {
             repaired = true;
             let lock = RunLock::exclusive(&lock_file).map_err(lock_err)?;
