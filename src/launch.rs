@@ -68,7 +68,8 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     }
     let summary_dir =
         PrivateDir::create(&id).context("cannot create a directory for the recorder's summary")?;
-    let summary_file = summary_dir.0.join("summary.json");
+    summary_dir.sweep_others();
+    let summary_file = summary_dir.0.join(SUMMARY);
     let exe = std::env::current_exe().context("cannot find the cablearm binary")?;
     let mut common = vec![
         "--run".to_string(),
@@ -218,6 +219,9 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     Ok(())
 }
 
+/// The recorder's summary, in the launcher's [`PrivateDir`].
+const SUMMARY: &str = "summary.json";
+
 /// A directory of this user's alone, in the temporary directory, removed with what it holds
 /// when dropped: where the recorder leaves its summary for the launcher. A fixed name in the
 /// shared temporary directory could be taken first by another user, or be a link elsewhere.
@@ -235,6 +239,41 @@ impl PrivateDir {
                 // Taken (by anyone): another name.
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < 100 => n += 1,
                 Err(e) => return Err(e),
+            }
+        }
+    }
+
+    /// Removes the directories like this one of launchers that were killed before they could
+    /// (this user's, of a process that no longer exists).
+    fn sweep_others(&self) {
+        use std::os::unix::fs::MetadataExt;
+        let me = std::fs::metadata(&self.0).map(|m| m.uid()).ok();
+        let Ok(entries) = std::fs::read_dir(std::env::temp_dir()) else {
+            return;
+        };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            // "cablearm-<run id>-<pid>-<n>"
+            let mut parts = name.rsplitn(3, '-');
+            let (Some(n), Some(pid), Some(head)) = (parts.next(), parts.next(), parts.next())
+            else {
+                continue;
+            };
+            let ours = std::fs::symlink_metadata(e.path())
+                .is_ok_and(|m| m.is_dir() && Some(m.uid()) == me && m.mode() & 0o777 == 0o700);
+            // Nothing in it but a summary: it is one of these.
+            let summary_only = || {
+                std::fs::read_dir(e.path())
+                    .is_ok_and(|mut d| d.all(|f| f.is_ok_and(|f| f.file_name() == SUMMARY)))
+            };
+            if head.starts_with("cablearm-")
+                && n.parse::<u32>().is_ok()
+                && pid.parse::<u32>().is_ok()
+                && ours
+                && !std::path::Path::new("/proc").join(pid).exists()
+                && summary_only()
+            {
+                let _ = std::fs::remove_dir_all(e.path());
             }
         }
     }
