@@ -220,18 +220,25 @@ pub(crate) struct RunLock {
     path: PathBuf,
 }
 
+/// How long [`RunLock`] waits for the lock before giving up: far longer than any node creation
+/// or tidy-up holds it, short enough that a holder stopped with SIGSTOP hangs nobody for long.
+const LOCK_WAIT: std::time::Duration = std::time::Duration::from_secs(2);
+
 impl RunLock {
-    /// The shared lock, waiting for an exclusive holder to finish.
-    pub(crate) fn shared(path: &Path) -> io::Result<RunLock> {
+    /// The shared lock, once no exclusive holder has it; `None` if it was held for longer than
+    /// [`LOCK_WAIT`].
+    pub(crate) fn shared(path: &Path) -> io::Result<Option<RunLock>> {
         Self::take(path, libc::LOCK_SH)
     }
 
-    /// The exclusive lock, waiting for the shared holders to finish.
-    pub(crate) fn exclusive(path: &Path) -> io::Result<RunLock> {
+    /// The exclusive lock, once nobody else holds it; `None` if it was held for longer than
+    /// [`LOCK_WAIT`].
+    pub(crate) fn exclusive(path: &Path) -> io::Result<Option<RunLock>> {
         Self::take(path, libc::LOCK_EX)
     }
 
-    fn take(path: &Path, op: libc::c_int) -> io::Result<RunLock> {
+    fn take(path: &Path, op: libc::c_int) -> io::Result<Option<RunLock>> {
+        let start = std::time::Instant::now();
         loop {
             let file = OpenOptions::new()
                 .read(true)
@@ -242,20 +249,25 @@ impl RunLock {
                 .custom_flags(libc::O_NOFOLLOW)
                 .open(path)?;
             // SAFETY: flock on a descriptor this function owns.
-            while unsafe { libc::flock(file.as_raw_fd(), op) } != 0 {
+            while unsafe { libc::flock(file.as_raw_fd(), op | libc::LOCK_NB) } != 0 {
                 let e = io::Error::last_os_error();
-                if e.kind() != io::ErrorKind::Interrupted {
-                    return Err(e);
+                match e.kind() {
+                    io::ErrorKind::Interrupted => {}
+                    io::ErrorKind::WouldBlock if start.elapsed() < LOCK_WAIT => {
+                        std::thread::sleep(std::time::Duration::from_millis(1));
+                    }
+                    io::ErrorKind::WouldBlock => return Ok(None),
+                    _ => return Err(e),
                 }
             }
             // Locked; but is it still the file at `path`?
             let held = file.metadata()?;
             match fs::symlink_metadata(path) {
                 Ok(now) if now.dev() == held.dev() && now.ino() == held.ino() => {
-                    return Ok(RunLock {
+                    return Ok(Some(RunLock {
                         _file: file,
                         path: path.to_path_buf(),
-                    })
+                    }))
                 }
                 Ok(_) => {}
                 Err(e) if e.kind() == io::ErrorKind::NotFound => {}

@@ -257,13 +257,20 @@ fn create_node(
     name: Option<&NodeName>,
 ) -> Result<Node<ipc::Service>, BusError> {
     let lock_file = lock_path(&bus_root(), prefix);
-    let lock_err = |e: std::io::Error| BusError::Node {
-        run_id: run_id.into(),
-        reason: format!("cannot lock {}: {e}", lock_file.display()),
+    let lock = |taken: std::io::Result<Option<RunLock>>| match taken {
+        Ok(Some(lock)) => Ok(lock),
+        Ok(None) => Err(BusError::Node {
+            run_id: run_id.into(),
+            reason: format!("{} stays locked by another process", lock_file.display()),
+        }),
+        Err(e) => Err(BusError::Node {
+            run_id: run_id.into(),
+            reason: format!("cannot lock {}: {e}", lock_file.display()),
+        }),
     };
     let mut repaired = false;
     loop {
-        let lock = RunLock::shared(&lock_file).map_err(lock_err)?;
+        let shared = lock(RunLock::shared(&lock_file))?;
         let mut builder = NodeBuilder::new().config(config);
         if let Some(name) = name {
             builder = builder.name(name);
@@ -272,7 +279,7 @@ fn create_node(
         let failure = match created {
             Ok(node) => {
                 let secured = secure_counters(run_id, prefix);
-                drop(lock);
+                drop(shared);
                 if let Err(e) = secured {
                     drop(node);
                     tidy_run(prefix, config);
@@ -291,18 +298,18 @@ fn create_node(
                 Refusal::Foreign(crate::User::from_uid(uid)),
             ))
         });
-        drop(lock);
+        drop(shared);
         if let Some(e) = foreign {
             tidy_run(prefix, config);
             return Err(e);
         }
         if failure == NodeCreationFailure::UnableToGenerateUniqueNodeId && !repaired {
             repaired = true;
-            let lock = RunLock::exclusive(&lock_file).map_err(lock_err)?;
+            let exclusive = lock(RunLock::exclusive(&lock_file))?;
             for path in counter_files(prefix) {
                 remove_own(&path);
             }
-            drop(lock);
+            drop(exclusive);
             continue;
         }
         tidy_run(prefix, config);
@@ -318,7 +325,8 @@ fn create_node(
 /// created meanwhile, and removes only this user's files.
 fn tidy_run(prefix: &str, config: &Config) {
     let lock_file = lock_path(&bus_root(), prefix);
-    let Ok(lock) = RunLock::exclusive(&lock_file) else {
+    // Held for long (a creating process stopped with SIGSTOP): left to a later tidy-up.
+    let Ok(Some(lock)) = RunLock::exclusive(&lock_file) else {
         return;
     };
     if run_is_empty(config) {
