@@ -155,7 +155,10 @@ fn files_of_run(run: &str, launcher: u32) -> Vec<(PathBuf, Metadata)> {
     ));
     while let Some(dir) = dirs.pop() {
         for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
-            let meta = std::fs::symlink_metadata(e.path()).unwrap();
+            // Another run's file may go meanwhile.
+            let Ok(meta) = std::fs::symlink_metadata(e.path()) else {
+                continue;
+            };
             if meta.is_dir() {
                 dirs.push(e.path());
             }
@@ -476,7 +479,10 @@ fn another_user_can_neither_attach_to_nor_disturb_a_run_but_can_launch_their_own
     let mut dirs = vec![PathBuf::from("/dev/shm")];
     while let Some(dir) = dirs.pop() {
         for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
-            let meta = std::fs::symlink_metadata(e.path()).unwrap();
+            // Others' files come and go meanwhile.
+            let Ok(meta) = std::fs::symlink_metadata(e.path()) else {
+                continue;
+            };
             if meta.is_dir() {
                 dirs.push(e.path());
             } else if meta.uid() == uid {
