@@ -208,7 +208,17 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
             scheduling_line(&sup, realtime.is_some(), args.no_realtime)
         );
     }
-    let grace = GRACE;
+    // The control path in `control`'s order, then the recorder for as long as its file grows,
+    // then anything left.
+    let stop_set = |sup: &mut Supervisor, control: &[&str]| {
+        for name in control {
+            sup.stop_while_progressing(name, GRACE, || 0);
+        }
+        sup.stop_while_progressing("monitor", RECORDER_STALL, || {
+            std::fs::metadata(&record).map_or(0, |m| m.len())
+        });
+        sup.shutdown(&[], GRACE);
+    };
     let mut stopped = false;
     // Once the set is down: what a killed child left on the bus goes too, so nothing of the run
     // stays (the launcher's own node, the last, then removes the run's last file).
@@ -220,28 +230,22 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     };
     match ending {
         Ending::Exited { name, status } if name == "planner" && status.success() => {
-            sup.shutdown_each(&stop_order(&["decoupler", "driver-sim", "monitor"]), grace);
+            stop_set(&mut sup, &["decoupler", "driver-sim"]);
         }
         // The supervisor stopped the arm, and the planner ended the mission.
         Ending::Exited { name, status }
             if name == "planner" && status.code() == Some(STOP_EXIT_CODE.into()) =>
         {
-            sup.shutdown_each(&stop_order(&["decoupler", "driver-sim", "monitor"]), grace);
+            stop_set(&mut sup, &["decoupler", "driver-sim"]);
             stopped = true;
         }
         Ending::Exited { name, status } => {
-            sup.shutdown_each(
-                &stop_order(&["planner", "decoupler", "driver-sim", "monitor"]),
-                grace,
-            );
+            stop_set(&mut sup, &["planner", "decoupler", "driver-sim"]);
             tidy(&bus);
             bail!("the {name} {}; the others were stopped", describe(&status));
         }
         Ending::Stopped | Ending::TimedOut => {
-            sup.shutdown_each(
-                &stop_order(&["planner", "decoupler", "driver-sim", "monitor"]),
-                grace,
-            );
+            stop_set(&mut sup, &["planner", "decoupler", "driver-sim"]);
             eprintln!("cablearm: stopped by signal; the recording is closed");
         }
     }
@@ -258,11 +262,13 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     Ok(())
 }
 
-/// How long a stopped child may take to end before it is killed: the control path only has
-/// to leave its loop; the recorder writes out what it still has queued and closes the file,
-/// which on a loaded machine can take seconds, and killing it would cut the recording.
+/// How long a stopped child of the control path may take to end before it is killed: it only
+/// has to leave its loop.
 const GRACE: Duration = Duration::from_secs(5);
-const RECORDER_GRACE: Duration = Duration::from_secs(60);
+/// The recorder writes out what it still has queued and closes the file, which on a loaded
+/// machine can take long; killing it would cut the recording. It is waited for as long as its
+/// file grows, and killed only once the file has not grown for this long.
+const RECORDER_STALL: Duration = Duration::from_secs(10);
 
 /// What the process set runs under, in one line: the real-time priority each process was
 /// granted (read back from `/proc`), or that it runs at the normal priority and why.
@@ -327,23 +333,6 @@ mod libc_sched {
 /// How long after the planner starts the launcher waits for every process to run under the
 /// real-time priority it asked for before it says which do not.
 const SCHEDULING_SETTLES: Duration = Duration::from_secs(5);
-
-/// `names` in stop order, each with its grace.
-fn stop_order<'a>(names: &[&'a str]) -> Vec<(&'a str, Duration)> {
-    names
-        .iter()
-        .map(|n| {
-            (
-                *n,
-                if *n == "monitor" {
-                    RECORDER_GRACE
-                } else {
-                    GRACE
-                },
-            )
-        })
-        .collect()
-}
 
 /// The recorder's summary, in the launcher's [`PrivateDir`].
 const SUMMARY: &str = "summary.json";

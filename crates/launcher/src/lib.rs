@@ -227,60 +227,72 @@ impl Supervisor {
     /// start order): SIGTERM, up to `grace` to end, then SIGKILL. Reaps all of them and returns
     /// how each ended, in start order.
     pub fn shutdown(&mut self, names: &[&str], grace: Duration) -> Vec<(String, ExitStatus)> {
-        let steps: Vec<(&str, Duration)> = names.iter().map(|n| (*n, grace)).collect();
-        self.shutdown_each(&steps, grace)
-    }
-
-    /// As [`Supervisor::shutdown`], with a grace of its own for each named child (a recorder
-    /// still writing out what it queued gets longer than a loop that only has to return);
-    /// children not named get `rest`.
-    pub fn shutdown_each(
-        &mut self,
-        steps: &[(&str, Duration)],
-        rest: Duration,
-    ) -> Vec<(String, ExitStatus)> {
-        let mut order: Vec<(usize, Duration)> = steps
+        let mut order: Vec<usize> = names
             .iter()
-            .filter_map(|(n, g)| {
-                self.children
-                    .iter()
-                    .position(|c| c.name == *n)
-                    .map(|i| (i, *g))
-            })
+            .filter_map(|n| self.children.iter().position(|c| c.name == *n))
             .collect();
         for i in (0..self.children.len()).rev() {
-            if !order.iter().any(|(j, _)| *j == i) {
-                order.push((i, rest));
+            if !order.contains(&i) {
+                order.push(i);
             }
         }
-        for (i, grace) in order {
-            let c = &mut self.children[i];
-            if c.status.is_some() {
-                continue;
-            }
-            if let Ok(Some(s)) = c.child.try_wait() {
-                c.status = Some(s);
-                continue;
-            }
-            let pid = Pid::from_raw(c.child.id() as i32);
-            let _ = kill(pid, Signal::SIGTERM);
-            let deadline = Instant::now() + grace;
-            while c.status.is_none() && Instant::now() < deadline {
-                if let Ok(Some(s)) = c.child.try_wait() {
-                    c.status = Some(s);
-                } else {
-                    std::thread::sleep(self.poll);
-                }
-            }
-            if c.status.is_none() {
-                let _ = c.child.kill();
-                c.status = c.child.wait().ok();
-            }
+        for i in order {
+            self.stop_index(i, grace, || 0);
         }
         self.children
             .iter()
             .filter_map(|c| c.status.map(|s| (c.name.clone(), s)))
             .collect()
+    }
+
+    /// Stops the named child (if it still runs) with SIGTERM and waits for it for as long as it
+    /// makes progress: `progress` (e.g. the size of the file it is writing) changed within the
+    /// last `stall`. Then SIGKILL. For a recorder that is writing out what it queued on a
+    /// loaded machine: killing it while it writes would cut its file, waiting on one that is
+    /// stuck would hang the stop.
+    pub fn stop_while_progressing(
+        &mut self,
+        name: &str,
+        stall: Duration,
+        progress: impl FnMut() -> u64,
+    ) {
+        if let Some(i) = self.children.iter().position(|c| c.name == name) {
+            self.stop_index(i, stall, progress);
+        }
+    }
+
+    /// SIGTERM to child `i`, then waits until it ends or `progress` has not changed for
+    /// `stall`, then SIGKILL; reaps it.
+    fn stop_index(&mut self, i: usize, stall: Duration, mut progress: impl FnMut() -> u64) {
+        let poll = self.poll;
+        let c = &mut self.children[i];
+        if c.status.is_some() {
+            return;
+        }
+        if let Ok(Some(s)) = c.child.try_wait() {
+            c.status = Some(s);
+            return;
+        }
+        let pid = Pid::from_raw(c.child.id() as i32);
+        let _ = kill(pid, Signal::SIGTERM);
+        let mut seen = progress();
+        let mut deadline = Instant::now() + stall;
+        while c.status.is_none() && Instant::now() < deadline {
+            if let Ok(Some(s)) = c.child.try_wait() {
+                c.status = Some(s);
+            } else {
+                std::thread::sleep(poll);
+                let now = progress();
+                if now != seen {
+                    seen = now;
+                    deadline = Instant::now() + stall;
+                }
+            }
+        }
+        if c.status.is_none() {
+            let _ = c.child.kill();
+            c.status = c.child.wait().ok();
+        }
     }
 }
 
