@@ -20,7 +20,7 @@
 //! load average is printed beside each. `CABLEARM_LOAD_ROUNDS` (default 1) repeats each pair.
 
 mod common;
-use common::machine;
+use common::{load_average, machine};
 
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -30,24 +30,11 @@ use std::time::{Duration, Instant};
 const CABLEARM: &str = env!("CARGO_BIN_EXE_cablearm");
 
 fn rounds() -> usize {
-    std::env::var("CABLEARM_LOAD_ROUNDS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(1)
-        .max(1)
-}
-
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "?".into())
+    common::rounds("CABLEARM_LOAD_ROUNDS", 1)
 }
 
 fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("cablearm-load-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
+    common::scratch_dir("load", tag)
 }
 
 /// Other work on the machine, each process in a group of its own so it can be stopped whole.

@@ -17,7 +17,7 @@
 //!   the supervisor stopped the arm, when the drives braked and were at rest, in mission time.
 
 mod common;
-use common::machine;
+use common::{load_average, machine};
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -30,24 +30,11 @@ use bus::{
 const CABLEARM: &str = env!("CARGO_BIN_EXE_cablearm");
 
 fn rounds() -> usize {
-    std::env::var("CABLEARM_BENCH_ROUNDS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(3)
-        .max(1)
-}
-
-fn load_average() -> String {
-    std::fs::read_to_string("/proc/loadavg")
-        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
-        .unwrap_or_else(|_| "?".into())
+    common::rounds("CABLEARM_BENCH_ROUNDS", 3)
 }
 
 fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("cablearm-bench-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
+    common::scratch_dir("bench", tag)
 }
 
 /// What a recording says.

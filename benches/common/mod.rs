@@ -37,3 +37,27 @@ pub fn children(parent: u32) -> Vec<(u32, String)> {
 pub fn gone(pid: u32) -> bool {
     !Path::new(&format!("/proc/{pid}")).exists()
 }
+
+/// `var` as a count of rounds (at least 1), `default` when unset or unreadable.
+pub fn rounds(var: &str, default: usize) -> usize {
+    std::env::var(var)
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(default)
+        .max(1)
+}
+
+/// The 1, 5 and 15 minute load averages, as `/proc/loadavg` gives them.
+pub fn load_average() -> String {
+    std::fs::read_to_string("/proc/loadavg")
+        .map(|l| l.split_whitespace().take(3).collect::<Vec<_>>().join(" "))
+        .unwrap_or_else(|_| "?".into())
+}
+
+/// A fresh, empty directory `cablearm-<bench>-<tag>-<pid>` in the temporary directory.
+pub fn scratch_dir(bench: &str, tag: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("cablearm-{bench}-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}

@@ -3,12 +3,14 @@
 //! re-executed (`child_process` does nothing unless the environment asks it to).
 
 use std::os::unix::process::ExitStatusExt;
-use std::path::Path;
 use std::process::Command;
 use std::sync::Mutex;
 use std::time::Duration;
 
-use bus::{run_prefix, sweep_dead_runs, Bus, JointTarget, Status, Stream};
+mod common;
+use common::leftovers;
+
+use bus::{sweep_dead_runs, Bus, JointTarget, Status, Stream};
 
 const CHILD_RUN: &str = "BUS_TEST_CHILD_RUN";
 
@@ -43,27 +45,6 @@ fn die_in_child(run: &str) {
         .status()
         .unwrap();
     assert_eq!(status.signal(), Some(9), "child: {status:?}");
-}
-
-/// Every file or directory under `/dev/shm` whose name holds the run's prefix.
-fn leftovers(run: &str) -> Vec<String> {
-    fn walk(dir: &Path, prefix: &str, out: &mut Vec<String>) {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in entries.flatten() {
-            let path = e.path();
-            if e.file_name().to_string_lossy().contains(prefix) {
-                out.push(path.display().to_string());
-            }
-            if e.file_type().is_ok_and(|t| t.is_dir()) {
-                walk(&path, prefix, out);
-            }
-        }
-    }
-    let mut out = Vec::new();
-    walk(Path::new("/dev/shm"), &run_prefix(run), &mut out);
-    out
 }
 
 #[test]

@@ -8,9 +8,11 @@
 //! re-executed (`churn_child` does nothing unless the environment asks it to).
 
 use std::os::unix::fs::MetadataExt;
-use std::path::Path;
 use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
+
+mod common;
+use common::leftovers;
 
 use bus::{run_prefix, sweep_dead_runs, Bus, JointTarget, Stream};
 
@@ -140,25 +142,4 @@ fn tidying_a_run_never_meets_a_node_being_created() {
     assert!(counter(&run).is_some());
     drop(bus);
     assert_eq!(leftovers(&run), Vec::<String>::new());
-}
-
-/// Every file or directory under `/dev/shm` whose name holds the run's prefix.
-fn leftovers(run: &str) -> Vec<String> {
-    fn walk(dir: &Path, prefix: &str, out: &mut Vec<String>) {
-        let Ok(entries) = std::fs::read_dir(dir) else {
-            return;
-        };
-        for e in entries.flatten() {
-            let path = e.path();
-            if e.file_name().to_string_lossy().contains(prefix) {
-                out.push(path.display().to_string());
-            }
-            if e.file_type().is_ok_and(|t| t.is_dir()) {
-                walk(&path, prefix, out);
-            }
-        }
-    }
-    let mut out = Vec::new();
-    walk(Path::new("/dev/shm"), &run_prefix(run), &mut out);
-    out
 }
