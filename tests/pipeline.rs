@@ -158,6 +158,76 @@ fn two_lockstep_runs_record_the_same_payloads() {
     std::fs::remove_dir_all(&b).unwrap();
 }
 
+/// The digest of a lockstep run of `SHORT` on the four control streams, committed when the
+/// recordings last changed on purpose: `stream samples sha256` per line.
+const DIGEST_FILE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/tests/data/lockstep_short.sha256"
+);
+
+/// One line per control stream: its topic, how many samples it recorded, the SHA-256 of their
+/// payloads in file order (the wall-clock publish time zeroed) and that of its schema record
+/// (name, encoding and text).
+fn digest_lines(bytes: &[u8]) -> String {
+    use sha2::{Digest, Sha256};
+    let hex = |h: Sha256| -> String { h.finalize().iter().map(|b| format!("{b:02x}")).collect() };
+    let by_topic = payloads(bytes);
+    let summary = mcap::Summary::read(bytes).unwrap().expect("a summary");
+    let mut out = String::new();
+    for s in [
+        Stream::JointTarget,
+        Stream::CableCommand,
+        Stream::CableState,
+        Stream::JointEstimate,
+    ] {
+        let msgs = by_topic.get(s.topic()).map(Vec::as_slice).unwrap_or(&[]);
+        let mut h = Sha256::new();
+        for m in msgs {
+            h.update(m);
+        }
+        let mut schema = Sha256::new();
+        let channel = summary.channels.values().find(|c| c.topic == s.topic());
+        if let Some(sc) = channel.and_then(|c| c.schema.as_ref()) {
+            schema.update(sc.name.as_bytes());
+            schema.update([0]);
+            schema.update(sc.encoding.as_bytes());
+            schema.update([0]);
+            schema.update(&sc.data);
+        }
+        out.push_str(&format!(
+            "{} {} {} schema {}\n",
+            s.topic(),
+            msgs.len(),
+            hex(h),
+            hex(schema)
+        ));
+    }
+    out
+}
+
+/// The four control streams of a lockstep run are the committed bytes: a change to how samples
+/// are declared, laid out, produced or recorded that alters one payload or schema byte fails
+/// here. Set
+/// `CABLEARM_BLESS=1` to rewrite the digest after a change to the recordings made on purpose.
+#[test]
+fn a_lockstep_run_records_the_committed_control_payloads() {
+    let dir = temp_dir("digest");
+    let got = digest_lines(&launch(&dir, Some(SHORT)));
+    if std::env::var_os("CABLEARM_BLESS").is_some() {
+        std::fs::create_dir_all(Path::new(DIGEST_FILE).parent().unwrap()).unwrap();
+        std::fs::write(DIGEST_FILE, &got).unwrap();
+    }
+    let want = std::fs::read_to_string(DIGEST_FILE).expect("the committed digest");
+    for (g, w) in got.lines().zip(want.lines()) {
+        assert_eq!(
+            g, w,
+            "a control stream's payloads differ from the committed ones"
+        );
+    }
+    assert_eq!(got.lines().count(), want.lines().count());
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A real-time `cablearm launch` recording to `record` (stderr piped), once all four of its
 /// children run (waited for, bounded only against hanging); with their pids.
 fn launch_running(record: &Path) -> (std::process::Child, Vec<u32>) {

@@ -1,8 +1,8 @@
 //! The samples the processes exchange and the shared-memory plumbing (iceoryx2) they exchange
 //! them over.
 //!
-//! - [`samples`]: one fixed-layout, padding-free `#[repr(C)]` sample type per [`Stream`], in SI
-//!   units. Their bytes are, on a little-endian host, exactly the CDR body of the ros2msg schema
+//! - [`samples`]: every stream declared once; from that, one fixed-layout, padding-free
+//!   `#[repr(C)]` sample type per [`Stream`], in SI units, its [`Field`] table and [`Decoded`]. Their bytes are, on a little-endian host, exactly the CDR body of the ros2msg schema
 //!   each stream publishes ([`Stream::schema_text`]), so a recorder writes them to MCAP as they are.
 //! - [`codes`]: the process and state enums and the fault codes carried by [`Status`] and
 //!   [`CableState`].
@@ -26,10 +26,14 @@ compile_error!(
     "the bus samples are their own CDR little-endian body: a little-endian host is required"
 );
 
+#[macro_use]
+mod declare;
 mod access;
 mod bus;
 pub mod cdr;
 pub mod codes;
+pub mod field;
+mod per_stream;
 pub mod report;
 pub mod runs;
 pub mod samples;
@@ -45,9 +49,11 @@ pub use cdr::{cdr_payload, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING
 pub use codes::{
     cable_fault, command_mode, drive_mode, fault, injected, target_flag, Process, ProcessState,
 };
+pub use field::{Elements, Field, FieldType, Value};
+pub use per_stream::PerStream;
 pub use samples::{
-    CableCommand, CableState, JointEstimate, JointTarget, Sample, Status, Stream, Time, ANGLES,
-    CABLES,
+    CableCommand, CableState, Decoded, JointEstimate, JointTarget, Sample, Status, Stream, Time,
+    ANGLES, CABLES,
 };
 pub use wait::{
     stop_requested, tight_timer_slack, wait_any, Ended, Listens, WaitOutcome, Waiter, Wake,

@@ -1,10 +1,15 @@
-//! The samples, one type per stream, and the [`Stream`] list.
+//! The streams, each declared once: its sample with the fields' units, from which
+//! [`streams!`](crate::declare) generates the struct, the ros2msg schema, the field table, the
+//! [`Stream`] tables and [`Decoded`].
 //!
 //! Every sample is `#[repr(C)]`, `Pod` (so it has no padding: bytemuck refuses to derive `Pod`
 //! otherwise) and starts with the same header: `seq` (per publisher, from 0), `stamp_ns` (mission
 //! time since start) and `publish_time` (wall clock when sent). Fields are ordered so each sits at
 //! a multiple of its own size; the bytes are then the CDR little-endian body of the stream's
 //! ros2msg schema (CDR aligns every primitive to its size from the start of the body).
+//!
+//! To add a stream: declare it below, give it a producer (`bus.publisher::<NewSample>()`), and
+//! add it to the topology of the processes that publish or read it.
 
 use core::fmt::Debug;
 use core::mem::size_of;
@@ -15,10 +20,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::schema;
 
-/// Number of joint angles (10 universal joints, 2 angles each).
-pub const ANGLES: usize = 20;
-/// Number of cables (3 per joint).
-pub const CABLES: usize = 30;
+pub use kinematics::{ANGLES, CABLES};
 
 /// A wall-clock time, laid out as ROS 2 `builtin_interfaces/Time`: seconds and nanoseconds since
 /// the Unix epoch.
@@ -62,230 +64,109 @@ impl Time {
     }
 }
 
-/// `/arm/joint_target`, from the planner: the joint angles and rates to follow this tick.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, ZeroCopySend)]
-#[type_name("cablearm/JointTarget")]
-pub struct JointTarget {
-    /// Sequence number of this sample on its publisher, from 0 (set by [`crate::Publisher`]).
-    pub seq: u64,
-    /// Mission time since start (ns).
-    pub stamp_ns: u64,
-    /// Wall-clock time the sample was sent, for latency (set by [`crate::Publisher`]).
-    pub publish_time: Time,
-    /// Target joint angles α1, ψ1, …, α10, ψ10 (rad).
-    pub q: [f64; ANGLES],
-    /// Target joint rates (rad/s).
-    pub qd: [f64; ANGLES],
-    /// Tip position the target was resolved for, world frame (m).
-    pub tip_target: [f64; 3],
-    /// The mission segment this tick belongs to, from 0, in the order of the mission (the
-    /// names are in the recording's `run` metadata, `segments`).
-    pub segment: u32,
-    /// [`crate::target_flag`] bits (0 = none).
-    pub flags: u32,
-}
+streams! {
+    /// `/arm/joint_target`, from the planner: the joint angles and rates to follow this tick.
+    JointTarget("joint_target") {
+        /// Target joint angles α1, ψ1, …, α10, ψ10 (rad).
+        q: [f64; 20] as angles in "rad",
+        /// Target joint rates (rad/s).
+        qd: [f64; 20] as angles in "rad/s",
+        /// Tip position the target was resolved for, world frame (m).
+        tip_target: [f64; 3] as axes in "m",
+        /// The mission segment this tick belongs to, from 0, in the order of the mission (the
+        /// names are in the recording's `run` metadata, `segments`).
+        segment: u32 in "",
+        /// [`crate::target_flag`] bits (0 = none).
+        flags: u32 in "",
+    }
 
-/// `/arm/cable_command`, from the decoupler: what the drives are to do at mission time
-/// `stamp_ns`, as cyclic-synchronous servo drives take it: the plan's position and rate there
-/// (sent ahead of time, held by the drives until then), the feedback's position offset to apply
-/// from now on, or hold.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, ZeroCopySend)]
-#[type_name("cablearm/CableCommand")]
-pub struct CableCommand {
-    /// Sequence number of this sample on its publisher, from 0 (set by [`crate::Publisher`]).
-    pub seq: u64,
-    /// Mission time since start (ns).
-    pub stamp_ns: u64,
-    /// Wall-clock time the sample was sent, for latency (set by [`crate::Publisher`]).
-    pub publish_time: Time,
-    /// `seq` of the [`JointTarget`] this command answers.
-    pub target_seq: u64,
-    /// The plan's cable length changes ΔL1…ΔL30 at `stamp_ns`, positive = longer (m).
-    pub dl: [f64; CABLES],
-    /// The plan's cable rates at `stamp_ns`: the velocity feed-forward, and the slope the drives
-    /// extrapolate `dl` along if the next command is late (m/s).
-    pub rate: [f64; CABLES],
-    /// The feedback's correction, added to whatever position the drives are at from the moment
-    /// this command arrives (m).
-    pub offset: [f64; CABLES],
-    /// [`crate::command_mode`]: follow `dl` and `rate`, or stop and hold.
-    pub mode: u32,
-    /// With [`crate::command_mode::HOLD`], the [`crate::fault`] code that stopped the arm
-    /// (0 otherwise).
-    pub fault: u32,
-}
+    /// `/arm/cable_command`, from the decoupler: what the drives are to do at mission time
+    /// `stamp_ns`, as cyclic-synchronous servo drives take it: the plan's position and rate
+    /// there (sent ahead of time, held by the drives until then), the feedback's position offset
+    /// to apply from now on, or hold.
+    CableCommand("cable_command") {
+        /// `seq` of the [`JointTarget`] this command answers.
+        target_seq: u64 in "",
+        /// The plan's cable length changes ΔL1…ΔL30 at `stamp_ns`, positive = longer (m).
+        dl: [f64; 30] as cables in "m",
+        /// The plan's cable rates at `stamp_ns`: the velocity feed-forward, and the slope the
+        /// drives extrapolate `dl` along if the next command is late (m/s).
+        rate: [f64; 30] as cables in "m/s",
+        /// The feedback's correction, added to whatever position the drives are at from the
+        /// moment this command arrives (m).
+        offset: [f64; 30] as cables in "m",
+        /// [`crate::command_mode`]: follow `dl` and `rate`, or stop and hold.
+        mode: u32 in "",
+        /// With [`crate::command_mode::HOLD`], the [`crate::fault`] code that stopped the arm
+        /// (0 otherwise).
+        fault: u32 in "",
+    }
 
-/// `/arm/cable_state`, from the (simulated) drives: what the 30 cable axes measure.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, ZeroCopySend)]
-#[type_name("cablearm/CableState")]
-pub struct CableState {
-    /// Sequence number of this sample on its publisher, from 0 (set by [`crate::Publisher`]).
-    pub seq: u64,
-    /// Mission time since start (ns).
-    pub stamp_ns: u64,
-    /// Wall-clock time the sample was sent, for latency (set by [`crate::Publisher`]).
-    pub publish_time: Time,
-    /// `seq` of the [`CableCommand`] the drives followed at this step (the latest at or before
-    /// `stamp_ns`, which is the drives' own mission time).
-    pub command_seq: u64,
-    /// Measured cable length changes ΔL1…ΔL30, positive = longer (m).
-    pub dl: [f64; CABLES],
-    /// Measured cable rates (m/s).
-    pub rate: [f64; CABLES],
-    /// Measured cable tensions (N).
-    pub tension: [f64; CABLES],
-    /// Drive fault bits, [`crate::cable_fault`] (0 = none).
-    pub faults: u32,
-    /// The axes those faults are on, bit k for ΔL(k+1) (the watchdog is on none).
-    pub fault_cables: u32,
-    /// What the drives are doing, a [`crate::drive_mode`] code.
-    pub mode: u32,
-    /// Steps since the drives last had a command of their own tick (0: one came for this step);
-    /// meanwhile they extrapolate the last one, and after their watchdog time they hold.
-    pub silent_steps: u32,
-    /// Simulation only, the truth the controller never reads: the kinds of fault injected so
-    /// far, [`crate::injected`] bits (0 = none).
-    pub injected: u32,
-    /// Simulation only: the cables an injected fault acts on, bit k for ΔL(k+1).
-    pub injected_cables: u32,
-}
+    /// `/arm/cable_state`, from the (simulated) drives: what the 30 cable axes measure.
+    CableState("cable_state") {
+        /// `seq` of the [`CableCommand`] the drives followed at this step (the latest at or
+        /// before `stamp_ns`, which is the drives' own mission time).
+        command_seq: u64 in "",
+        /// Measured cable length changes ΔL1…ΔL30, positive = longer (m).
+        dl: [f64; 30] as cables in "m",
+        /// Measured cable rates (m/s).
+        rate: [f64; 30] as cables in "m/s",
+        /// Measured cable tensions (N).
+        tension: [f64; 30] as cables in "N",
+        /// Drive fault bits, [`crate::cable_fault`] (0 = none).
+        faults: u32 in "",
+        /// The axes those faults are on, bit k for ΔL(k+1) (the watchdog is on none).
+        fault_cables: u32 in "",
+        /// What the drives are doing, a [`crate::drive_mode`] code.
+        mode: u32 in "",
+        /// Steps since the drives last had a command of their own tick (0: one came for this
+        /// step); meanwhile they extrapolate the last one, and after their watchdog time they
+        /// hold.
+        silent_steps: u32 in "",
+        /// Simulation only, the truth the controller never reads: the kinds of fault injected
+        /// so far, [`crate::injected`] bits (0 = none).
+        injected: u32 in "",
+        /// Simulation only: the cables an injected fault acts on, bit k for ΔL(k+1).
+        injected_cables: u32 in "",
+    }
 
-/// `/arm/joint_estimate`, from the decoupler: the joint angles solved from the measured cables.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, ZeroCopySend)]
-#[type_name("cablearm/JointEstimate")]
-pub struct JointEstimate {
-    /// Sequence number of this sample on its publisher, from 0 (set by [`crate::Publisher`]).
-    pub seq: u64,
-    /// Mission time since start (ns).
-    pub stamp_ns: u64,
-    /// Wall-clock time the sample was sent, for latency (set by [`crate::Publisher`]).
-    pub publish_time: Time,
-    /// `seq` of the [`CableState`] this estimate was solved from.
-    pub state_seq: u64,
-    /// Estimated joint angles α1, ψ1, …, α10, ψ10 (rad).
-    pub q: [f64; ANGLES],
-    /// Tip position from the estimated angles, world frame (m).
-    pub tip: [f64; 3],
-    /// Distance from the estimated tip to the planned tip at the same mission time (m).
-    pub tip_error: f64,
-    /// Least distance from the body to any obstacle surface, minus the body radius (m).
-    pub clearance: f64,
-    /// Largest distance of a measured cable from the plan's at the same mission time (m).
-    pub cable_error: f64,
-}
+    /// `/arm/joint_estimate`, from the decoupler: the joint angles solved from the measured
+    /// cables.
+    JointEstimate("joint_estimate") {
+        /// `seq` of the [`CableState`] this estimate was solved from.
+        state_seq: u64 in "",
+        /// Estimated joint angles α1, ψ1, …, α10, ψ10 (rad).
+        q: [f64; 20] as angles in "rad",
+        /// Tip position from the estimated angles, world frame (m).
+        tip: [f64; 3] as axes in "m",
+        /// Distance from the estimated tip to the planned tip at the same mission time (m).
+        tip_error: f64 in "m",
+        /// Least distance from the body to any obstacle surface, minus the body radius (m).
+        clearance: f64 in "m",
+        /// Largest distance of a measured cable from the plan's at the same mission time (m).
+        cable_error: f64 in "m",
+    }
 
-/// `/arm/status`, from every process: its state, its heartbeat and its last fault.
-#[repr(C)]
-#[derive(Debug, Clone, Copy, Pod, Zeroable, ZeroCopySend)]
-#[type_name("cablearm/Status")]
-pub struct Status {
-    /// Sequence number of this sample on its publisher, from 0 (set by [`crate::Publisher`]).
-    pub seq: u64,
-    /// Mission time since start (ns).
-    pub stamp_ns: u64,
-    /// Wall-clock time the sample was sent, for latency (set by [`crate::Publisher`]).
-    pub publish_time: Time,
-    /// Which process reports, a [`crate::Process`] code.
-    pub process: u32,
-    /// Its state, a [`crate::ProcessState`] code.
-    pub state: u32,
-    /// Its current fault, a [`crate::fault`] code (0 = none).
-    pub fault: u32,
-    /// What the fault is about (e.g. the 1-based joint or cable number, or the drive fault bits),
-    /// 0 when nothing applies; see each [`crate::fault`] code.
-    pub detail: u32,
-    /// The number going with the fault, e.g. the offending value, in the SI unit of that
-    /// quantity (0 when none).
-    pub value: f64,
-    /// Heartbeat count of the process, from 0.
-    pub heartbeat: u64,
-}
-
-/// The five streams on the bus.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-pub enum Stream {
-    /// `/arm/joint_target` ([`JointTarget`], planner).
-    JointTarget,
-    /// `/arm/cable_command` ([`CableCommand`], decoupler).
-    CableCommand,
-    /// `/arm/cable_state` ([`CableState`], driver-sim).
-    CableState,
-    /// `/arm/joint_estimate` ([`JointEstimate`], decoupler).
-    JointEstimate,
-    /// `/arm/status` ([`Status`], every process).
-    Status,
+    /// `/arm/status`, from every process: its state, its heartbeat and its last fault.
+    Status("status") {
+        /// Which process reports, a [`crate::Process`] code.
+        process: u32 in "",
+        /// Its state, a [`crate::ProcessState`] code.
+        state: u32 in "",
+        /// Its current fault, a [`crate::fault`] code (0 = none).
+        fault: u32 in "",
+        /// What the fault is about (e.g. the 1-based joint or cable number, or the drive fault
+        /// bits), 0 when nothing applies; see each [`crate::fault`] code.
+        detail: u32 in "",
+        /// The number going with the fault, e.g. the offending value, in the SI unit of that
+        /// quantity (0 when none).
+        value: f64 in "",
+        /// Heartbeat count of the process, from 0.
+        heartbeat: u64 in "",
+    }
 }
 
 impl Stream {
-    /// All streams, in pipeline order.
-    pub const ALL: [Stream; 5] = [
-        Stream::JointTarget,
-        Stream::CableCommand,
-        Stream::CableState,
-        Stream::JointEstimate,
-        Stream::Status,
-    ];
-
-    /// The position of the stream in [`Stream::ALL`], for tables with a slot per stream.
-    pub const fn index(self) -> usize {
-        match self {
-            Stream::JointTarget => 0,
-            Stream::CableCommand => 1,
-            Stream::CableState => 2,
-            Stream::JointEstimate => 3,
-            Stream::Status => 4,
-        }
-    }
-
-    /// The topic, also the iceoryx2 service name and the MCAP channel topic (e.g. `/arm/joint_target`).
-    pub const fn topic(self) -> &'static str {
-        match self {
-            Stream::JointTarget => "/arm/joint_target",
-            Stream::CableCommand => "/arm/cable_command",
-            Stream::CableState => "/arm/cable_state",
-            Stream::JointEstimate => "/arm/joint_estimate",
-            Stream::Status => "/arm/status",
-        }
-    }
-
-    /// The ros2msg schema name (e.g. `cablearm/msg/JointTarget`).
-    pub const fn schema_name(self) -> &'static str {
-        match self {
-            Stream::JointTarget => "cablearm/msg/JointTarget",
-            Stream::CableCommand => "cablearm/msg/CableCommand",
-            Stream::CableState => "cablearm/msg/CableState",
-            Stream::JointEstimate => "cablearm/msg/JointEstimate",
-            Stream::Status => "cablearm/msg/Status",
-        }
-    }
-
-    /// The ros2msg schema text: top-level fields first, then each nested type after a line of
-    /// 80 `=` and a `MSG: pkg/msg/Type` line.
-    pub const fn schema_text(self) -> &'static str {
-        match self {
-            Stream::JointTarget => schema::JOINT_TARGET,
-            Stream::CableCommand => schema::CABLE_COMMAND,
-            Stream::CableState => schema::CABLE_STATE,
-            Stream::JointEstimate => schema::JOINT_ESTIMATE,
-            Stream::Status => schema::STATUS,
-        }
-    }
-
-    /// Size of one sample, which is also its CDR body (bytes).
-    pub const fn size(self) -> usize {
-        match self {
-            Stream::JointTarget => size_of::<JointTarget>(),
-            Stream::CableCommand => size_of::<CableCommand>(),
-            Stream::CableState => size_of::<CableState>(),
-            Stream::JointEstimate => size_of::<JointEstimate>(),
-            Stream::Status => size_of::<Status>(),
-        }
-    }
-
     /// The stream with this topic, if any.
     pub fn from_topic(topic: &str) -> Option<Stream> {
         Stream::ALL.into_iter().find(|s| s.topic() == topic)
@@ -312,46 +193,56 @@ pub trait Sample: Pod + ZeroCopySend + Debug + Send {
     fn set_header(&mut self, seq: u64, publish_time: Time);
 }
 
-macro_rules! sample {
-    ($ty:ident, $size:expr) => {
-        impl Sample for $ty {
-            const STREAM: Stream = Stream::$ty;
-            fn seq(&self) -> u64 {
-                self.seq
-            }
-            fn stamp_ns(&self) -> u64 {
-                self.stamp_ns
-            }
-            fn publish_time(&self) -> Time {
-                self.publish_time
-            }
-            fn set_header(&mut self, seq: u64, publish_time: Time) {
-                self.seq = seq;
-                self.publish_time = publish_time;
-            }
-        }
-
-        const _: () = assert!(size_of::<$ty>() == $size, "sample size changed");
-        const _: () = assert!(
-            size_of::<$ty>() == schema::cdr_size(Stream::$ty.schema_text()),
-            "sample size differs from the sum of its schema's field sizes"
-        );
-        const _: () = assert!(core::mem::align_of::<$ty>() == 8);
-    };
-}
-
-sample!(JointTarget, 376);
-sample!(CableCommand, 760);
-sample!(CableState, 776);
-sample!(JointEstimate, 240);
-sample!(Status, 56);
-
 const _: () = assert!(size_of::<Time>() == 8 && core::mem::align_of::<Time>() == 4);
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use core::mem::offset_of;
+
+    #[test]
+    fn the_field_tables_cover_each_sample_in_order() {
+        for s in Stream::ALL {
+            let mut at = 0;
+            for f in s.fields() {
+                assert_eq!(f.offset, at, "{s} {}", f.name);
+                at += f.size();
+            }
+            assert_eq!(at, s.size(), "{s}");
+            assert_eq!(
+                &s.fields()[..3].iter().map(|f| f.name).collect::<Vec<_>>(),
+                &["seq", "stamp_ns", "publish_time"]
+            );
+        }
+    }
+
+    #[test]
+    fn a_field_reads_its_element_out_of_the_sample_bytes() {
+        let mut e = JointEstimate::zeroed();
+        e.q[19] = -0.25;
+        e.tip[2] = 1.5;
+        e.publish_time = Time { sec: 7, nanosec: 9 };
+        let d = Decoded::JointEstimate(e);
+        let field = |n: &str| {
+            *Stream::JointEstimate
+                .fields()
+                .iter()
+                .find(|f| f.name == n)
+                .unwrap()
+        };
+        assert_eq!(
+            field("q").get(d.bytes(), 19),
+            Some(crate::Value::F64(-0.25))
+        );
+        assert_eq!(field("q").get(d.bytes(), 20), None);
+        assert_eq!(field("tip").get(d.bytes(), 2), Some(crate::Value::F64(1.5)));
+        assert_eq!(field("tip").element_name(2), "tip_z");
+        assert_eq!(field("q").element_name(0), "q_Theta1");
+        assert_eq!(
+            field("publish_time").get(d.bytes(), 0),
+            Some(crate::Value::Time(Time { sec: 7, nanosec: 9 }))
+        );
+    }
 
     #[test]
     fn a_stream_s_index_is_its_place_in_all() {
@@ -391,6 +282,7 @@ mod tests {
     fn topics_are_unique_and_found() {
         for s in Stream::ALL {
             assert_eq!(Stream::from_topic(s.topic()), Some(s));
+            assert_eq!(s.topic(), format!("/arm/{}", s.name()));
             assert!(s.schema_name().starts_with("cablearm/msg/"));
         }
         assert_eq!(Stream::from_topic("/arm/nothing"), None);

@@ -1,91 +1,10 @@
-//! The ros2msg schema texts of the streams, and a compile-time reading of them.
+//! A compile-time reading of ros2msg schema texts (the streams' own are generated from their
+//! declarations: [`crate::Stream::schema_text`]).
 //!
-//! [`cdr_size`] walks a schema text the way a CDR reader does (every primitive aligned to its
-//! size from the body start, nested types spelled out after a line of 80 `=`) and fails the build
-//! if any field would need padding; the sample types assert their `size_of` against it.
-
-/// The separator line before each nested type, then `MSG: builtin_interfaces/Time` and its fields.
-macro_rules! time_section {
-    () => {
-        "================================================================================\n\
-         MSG: builtin_interfaces/Time\n\
-         int32 sec\n\
-         uint32 nanosec\n"
-    };
-}
-
-/// Schema of `cablearm/msg/JointTarget` (ros2msg).
-pub const JOINT_TARGET: &str = concat!(
-    "uint64 seq\n",
-    "uint64 stamp_ns\n",
-    "builtin_interfaces/Time publish_time\n",
-    "float64[20] q\n",
-    "float64[20] qd\n",
-    "float64[3] tip_target\n",
-    "uint32 segment\n",
-    "uint32 flags\n",
-    time_section!()
-);
-
-/// Schema of `cablearm/msg/CableCommand` (ros2msg).
-pub const CABLE_COMMAND: &str = concat!(
-    "uint64 seq\n",
-    "uint64 stamp_ns\n",
-    "builtin_interfaces/Time publish_time\n",
-    "uint64 target_seq\n",
-    "float64[30] dl\n",
-    "float64[30] rate\n",
-    "float64[30] offset\n",
-    "uint32 mode\n",
-    "uint32 fault\n",
-    time_section!()
-);
-
-/// Schema of `cablearm/msg/CableState` (ros2msg).
-pub const CABLE_STATE: &str = concat!(
-    "uint64 seq\n",
-    "uint64 stamp_ns\n",
-    "builtin_interfaces/Time publish_time\n",
-    "uint64 command_seq\n",
-    "float64[30] dl\n",
-    "float64[30] rate\n",
-    "float64[30] tension\n",
-    "uint32 faults\n",
-    "uint32 fault_cables\n",
-    "uint32 mode\n",
-    "uint32 silent_steps\n",
-    "uint32 injected\n",
-    "uint32 injected_cables\n",
-    time_section!()
-);
-
-/// Schema of `cablearm/msg/JointEstimate` (ros2msg).
-pub const JOINT_ESTIMATE: &str = concat!(
-    "uint64 seq\n",
-    "uint64 stamp_ns\n",
-    "builtin_interfaces/Time publish_time\n",
-    "uint64 state_seq\n",
-    "float64[20] q\n",
-    "float64[3] tip\n",
-    "float64 tip_error\n",
-    "float64 clearance\n",
-    "float64 cable_error\n",
-    time_section!()
-);
-
-/// Schema of `cablearm/msg/Status` (ros2msg).
-pub const STATUS: &str = concat!(
-    "uint64 seq\n",
-    "uint64 stamp_ns\n",
-    "builtin_interfaces/Time publish_time\n",
-    "uint32 process\n",
-    "uint32 state\n",
-    "uint32 fault\n",
-    "uint32 detail\n",
-    "float64 value\n",
-    "uint64 heartbeat\n",
-    time_section!()
-);
+//! [`cdr_size`] and [`field_offset`] walk a schema text the way a CDR reader does (every
+//! primitive aligned to its size from the body start, nested types spelled out after a line of
+//! 80 `=`) and fail the build if any field would need padding; every sample type asserts its
+//! `size_of` and each field's `offset_of` against them.
 
 /// CDR body size of a schema's top-level message (bytes), evaluated at compile time when used in
 /// a `const`. Panics (a build error in a `const`) if a field would need alignment padding, a type
@@ -111,57 +30,112 @@ const fn section_end(t: &[u8], start: usize) -> usize {
 const fn layout(t: &[u8], start: usize, end: usize, mut off: usize) -> usize {
     let mut i = start;
     while i < end {
-        let mut eol = i;
-        while eol < end && t[eol] != b'\n' {
-            eol += 1;
-        }
-        if eol > i && t[i] != b'#' {
-            // "<type>[<n>] <name>" or "<type> <name>"
-            let mut sp = i;
-            while sp < eol && t[sp] != b' ' {
-                sp += 1;
-            }
-            if sp == eol {
-                panic!("schema line without a field name");
-            }
-            let mut br = i;
-            while br < sp && t[br] != b'[' {
-                br += 1;
-            }
-            let count = if br < sp {
-                if t[sp - 1] != b']' || sp - 1 == br + 1 {
-                    panic!("malformed array length in schema");
-                }
-                let mut n = 0;
-                let mut k = br + 1;
-                while k < sp - 1 {
-                    let d = t[k];
-                    if d < b'0' || d > b'9' {
-                        panic!("only fixed-size arrays are allowed in a bus schema");
-                    }
-                    n = n * 10 + (d - b'0') as usize;
-                    k += 1;
-                }
-                n
-            } else {
-                1
-            };
-            let size = primitive_size(t, i, br);
-            let mut c = 0;
-            while c < count {
-                if size > 0 {
-                    if !off.is_multiple_of(size) {
-                        panic!("schema field needs padding: reorder the fields");
-                    }
-                    off += size;
-                } else {
-                    let body = nested_section(t, i, br);
-                    off = layout(t, body, section_end(t, body), off);
-                }
-                c += 1;
-            }
-        }
+        let eol = line_end(t, i, end);
+        off = lay_line(t, i, eol, off);
         i = eol + 1;
+    }
+    off
+}
+
+/// Body offset (bytes) of the top-level field `name` of a schema text; panics (a build error in
+/// a `const`) if there is none or the layout needs padding.
+pub const fn field_offset(text: &str, name: &str) -> usize {
+    let (t, want) = (text.as_bytes(), name.as_bytes());
+    let end = section_end(t, 0);
+    let (mut i, mut off) = (0, 0);
+    while i < end {
+        let eol = line_end(t, i, end);
+        if eol > i && t[i] != b'#' {
+            let sp = name_start(t, i, eol);
+            if eq(t, sp + 1, eol, want) {
+                return aligned_start(t, i, eol, off);
+            }
+        }
+        off = lay_line(t, i, eol, off);
+        i = eol + 1;
+    }
+    panic!("field not in the schema text");
+}
+
+/// The end of the line starting at `i` (its `\n`, or `end`).
+const fn line_end(t: &[u8], i: usize, end: usize) -> usize {
+    let mut eol = i;
+    while eol < end && t[eol] != b'\n' {
+        eol += 1;
+    }
+    eol
+}
+
+/// The space between a field line's type and its name.
+const fn name_start(t: &[u8], i: usize, eol: usize) -> usize {
+    let mut sp = i;
+    while sp < eol && t[sp] != b' ' {
+        sp += 1;
+    }
+    if sp == eol {
+        panic!("schema line without a field name");
+    }
+    sp
+}
+
+/// Where the field on line `t[i..eol]` starts when laid out from `off`: `off` itself, since no
+/// padding is allowed (a primitive must already be aligned, a nested type starts with its first
+/// field).
+const fn aligned_start(t: &[u8], i: usize, eol: usize, off: usize) -> usize {
+    let sp = name_start(t, i, eol);
+    let mut br = i;
+    while br < sp && t[br] != b'[' {
+        br += 1;
+    }
+    let size = primitive_size(t, i, br);
+    if size > 0 && !off.is_multiple_of(size) {
+        panic!("schema field needs padding: reorder the fields");
+    }
+    off
+}
+
+/// Lays out the field on line `t[i..eol]` (`<type>[<n>] <name>` or `<type> <name>`, or a blank
+/// or comment line) from body offset `off`; returns the offset after it.
+const fn lay_line(t: &[u8], i: usize, eol: usize, mut off: usize) -> usize {
+    if eol == i || t[i] == b'#' {
+        return off;
+    }
+    let sp = name_start(t, i, eol);
+    let mut br = i;
+    while br < sp && t[br] != b'[' {
+        br += 1;
+    }
+    let count = if br < sp {
+        if t[sp - 1] != b']' || sp - 1 == br + 1 {
+            panic!("malformed array length in schema");
+        }
+        let mut n = 0;
+        let mut k = br + 1;
+        while k < sp - 1 {
+            let d = t[k];
+            if d < b'0' || d > b'9' {
+                panic!("only fixed-size arrays are allowed in a bus schema");
+            }
+            n = n * 10 + (d - b'0') as usize;
+            k += 1;
+        }
+        n
+    } else {
+        1
+    };
+    let size = primitive_size(t, i, br);
+    let mut c = 0;
+    while c < count {
+        if size > 0 {
+            if !off.is_multiple_of(size) {
+                panic!("schema field needs padding: reorder the fields");
+            }
+            off += size;
+        } else {
+            let body = nested_section(t, i, br);
+            off = layout(t, body, section_end(t, body), off);
+        }
+        c += 1;
     }
     off
 }
@@ -262,8 +236,8 @@ mod tests {
             cdr_size("uint8 a\nuint8 b\nuint16 c\nuint32 d\nfloat64 e\n"),
             16
         );
-        assert_eq!(cdr_size(JOINT_TARGET), 376);
-        assert_eq!(cdr_size(STATUS), 56);
+        assert_eq!(cdr_size(crate::JointTarget::SCHEMA_TEXT), 376);
+        assert_eq!(cdr_size(crate::Status::SCHEMA_TEXT), 56);
         let nested = concat!(
             "uint32 a\n",
             "pkg/Pair[2] p\n",
@@ -273,6 +247,24 @@ mod tests {
             "uint32 y\n"
         );
         assert_eq!(cdr_size(nested), 20);
+    }
+
+    #[test]
+    fn offsets_from_text() {
+        let text = "uint32 a\nuint32 b\nfloat64[2] c\nuint64 d\n";
+        assert_eq!(field_offset(text, "a"), 0);
+        assert_eq!(field_offset(text, "b"), 4);
+        assert_eq!(field_offset(text, "c"), 8);
+        assert_eq!(field_offset(text, "d"), 24);
+        let t = crate::CableState::SCHEMA_TEXT;
+        assert_eq!(field_offset(t, "publish_time"), 16);
+        assert_eq!(field_offset(t, "faults"), 752);
+    }
+
+    #[test]
+    #[should_panic(expected = "not in the schema")]
+    fn an_absent_field_is_refused() {
+        field_offset("uint32 a\n", "b");
     }
 
     #[test]
@@ -289,13 +281,7 @@ mod tests {
 
     #[test]
     fn separator_is_80_equals() {
-        for text in [
-            JOINT_TARGET,
-            CABLE_COMMAND,
-            CABLE_STATE,
-            JOINT_ESTIMATE,
-            STATUS,
-        ] {
+        for text in crate::Stream::ALL.map(crate::Stream::schema_text) {
             let sep: Vec<&str> = text.lines().filter(|l| l.starts_with('=')).collect();
             assert_eq!(sep, vec!["=".repeat(80)]);
             assert!(text.contains("\nMSG: builtin_interfaces/Time\nint32 sec\nuint32 nanosec\n"));
