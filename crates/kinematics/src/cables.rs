@@ -4,6 +4,7 @@
 //! `ΔL(3k−2+m) = Σ_{i=1..k} f(αi, ψi, βk + m·2π/3) − k·d`, m = 0, 1, 2.
 //! The inverse goes joint by joint: with joints 1…k−1 known, their share is subtracted and joint k's
 //! two angles follow from its three cables by least squares (Gauss–Newton).
+//! See docs/model.md for the cable order and azimuths.
 
 use crate::joint::{all_trig, JointTrig};
 use crate::{

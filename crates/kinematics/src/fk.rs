@@ -4,6 +4,7 @@
 //! The world has the base at the origin and the chain's local +z along world +x (base frame
 //! `Rot(Y, +90°)`). Module i is `Trans(0,0,d/2) · Rot(X, αi) · Rot(Y, ψi) · Trans(0,0,d/2) ·
 //! Trans(0,0, pitch − d)`: disk A of joint i, the joint centre Q_i, disk B, then the rigid link.
+//! See docs/model.md.
 
 use crate::joint::all_trig;
 use crate::{Angles, RobotParams, TipJacobian, JOINTS};

@@ -3,6 +3,7 @@
 //! Frame `{i}` sits on the centre of disk i, `{i+1}` on the centre of disk i+1, the joint centre Q
 //! half way between them. `{i} → {i+1} = Trans(0,0,d/2) · Rot(X, α) · Rot(Y, ψ) · Trans(0,0,d/2)`.
 //! A cable runs from the hole at radius `r`, azimuth `β` on disk i to the same hole on disk i+1.
+//! See docs/model.md.
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
 

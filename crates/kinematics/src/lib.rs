@@ -3,7 +3,7 @@
 //! Pure math: no I/O, no bus, no allocation on the hot paths. Everything is SI (metres, radians,
 //! seconds); conversion to millimetres and degrees happens only at the edges (CLI, reports).
 //!
-//! Conventions (ARCHITECTURE.md has them all):
+//! Conventions (docs/model.md has them all, with the defaults and the reference vectors):
 //! - joint angles `q = [α1, ψ1, α2, ψ2, …, α10, ψ10]`, the paper's `Theta1 … Theta20`;
 //! - cable changes `ΔL1 … ΔL30`, joint k owning `ΔL(3k−2) … ΔL(3k)` at azimuths
 //!   `βk, βk + 2π/3, βk + 4π/3`, positive when the cable got longer;

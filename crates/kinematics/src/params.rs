@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// The robot as written in a TOML file, in millimetres and degrees (as in the paper).
-/// Every key is optional and defaults to the value in ARCHITECTURE.md; unknown keys are refused.
+/// Every key is optional and defaults to the value in docs/model.md; unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotConfig {

@@ -14,6 +14,7 @@
 //! 1-Lipschitz) and a geometric bound that is exact for the flat and cylindrical parts and
 //! second-order tight near the rims, so a near segment costs a few dozen point evaluations.
 //! Everything is SI (metres); the configuration alone is in millimetres.
+//! See docs/model.md for the tank's defaults.
 
 use crate::KinError;
 use nalgebra::Vector3;
