@@ -15,7 +15,7 @@ use kinematics::{Angles, RobotParams};
 use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use std::hint::black_box;
 
-/// A bent pose well inside the limits: reference vector 1 (ARCHITECTURE.md).
+/// A bent pose well inside the limits: reference vector 1 (docs/model.md).
 fn pose() -> Angles {
     Angles::from_fn(|j, _| 0.3 * (0.7 * j as f64 + 0.2).sin())
 }

@@ -220,7 +220,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn defaults_are_model_md() {
+    fn defaults_are_the_documented_model() {
         let p = RobotParams::default();
         assert_eq!(p.pitch(), 0.2);
         assert_eq!(p.disk_gap(), 0.04);

@@ -2,7 +2,7 @@
 //!
 //! # The bound
 //!
-//! The solve goes joint by joint (ARCHITECTURE.md): with joints 1…k−1 solved as q̂_i = q_i + δq_i, their
+//! The solve goes joint by joint (docs/model.md): with joints 1…k−1 solved as q̂_i = q_i + δq_i, their
 //! share is subtracted from joint k's three cables and joint k's two angles are the least-squares
 //! fit. Write J_ki for the 3×2 block of the cable Jacobian ∂ΔL/∂q at the pose (rows: joint k's
 //! cables, columns: joint i's angles) and n_k for the noise on joint k's cables. To first order

@@ -1,6 +1,6 @@
 //! Forward kinematics against a second, independent formulation: the product of exponentials.
 //!
-//! Everything here is built from the geometry of ARCHITECTURE.md, not from the crate's chain walk:
+//! Everything here is built from the geometry of docs/model.md, not from the crate's chain walk:
 //! - the base frame is Rot(Y, +90°), made here by Rodrigues' formula (local z → world x, local x →
 //!   world −z, local y → world y);
 //! - at the zero pose joint i (1-based) has its centre Q_i = (pitch·(i−1) + d/2, 0, 0);
@@ -143,7 +143,7 @@ fn max_abs3(m: &Matrix3<f64>) -> f64 {
     m.abs().max()
 }
 
-/// The screws come out as ARCHITECTURE.md describes them in words.
+/// The screws come out as docs/model.md describes them in words.
 #[test]
 fn the_screws_are_the_described_axes() {
     let p = RobotParams::default();
@@ -162,7 +162,7 @@ fn the_screws_are_the_described_axes() {
 /// The independent formulation reproduces the reference vectors' tips (given to 1e-9 mm), so it
 /// is a fair referee for the crate.
 #[test]
-fn poe_gives_the_model_md_tips() {
+fn poe_gives_the_reference_tips() {
     let p = RobotParams::default();
     let poe = Poe::new(&p);
     let v1 = Angles::from_fn(|j, _| 0.3 * (0.7 * j as f64 + 0.2).sin());

@@ -1,4 +1,4 @@
-//! The two reference vectors (ARCHITECTURE.md), on the default geometry.
+//! The two reference vectors (docs/model.md), on the default geometry.
 
 use kinematics::cables::{cables_to_joints, joints_to_cables, DecoupleOptions};
 use kinematics::fk::forward;

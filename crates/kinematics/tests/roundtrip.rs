@@ -1,4 +1,4 @@
-//! Joints → cables → joints round trip of the decoupling solve (ARCHITECTURE.md: the solve goes joint by
+//! Joints → cables → joints round trip of the decoupling solve (docs/model.md: the solve goes joint by
 //! joint, three cables for two angles, least squares), over poses drawn uniformly within the ±45°
 //! joint limits: from the solver's own small-angle start and from arbitrary starts within the
 //! limits. A consistent cable set must give the pose back to 1e-12 rad with a residual ≤ 1e-12 m.
