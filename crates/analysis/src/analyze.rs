@@ -6,7 +6,7 @@
 use std::collections::BTreeMap;
 use std::io::Read;
 
-use bus::{cable_fault, fault, Process, Stream, ANGLES, CABLES};
+use bus::{cable_fault, fault, PerStream, Process, Stream, ANGLES, CABLES};
 
 use crate::histogram::Histogram;
 use crate::read::{Completeness, Event, McapReader, MessageRef};
@@ -248,7 +248,7 @@ pub struct Analyzer {
     clearance: Option<(f64, u64, [f64; 3])>,
     stop: StopWatch,
     injected: Injected,
-    streams: [StreamAcc; 5],
+    streams: PerStream<StreamAcc>,
     hop: Hop,
     attachments: u64,
     metadata_records: u64,
@@ -280,7 +280,7 @@ impl Analyzer {
             clearance: None,
             stop: StopWatch::new(),
             injected: Injected::new(),
-            streams: std::array::from_fn(|_| StreamAcc::new()),
+            streams: PerStream::from_fn(|_| StreamAcc::new()),
             hop: Hop::new(),
             attachments: 0,
             metadata_records: 0,
@@ -302,7 +302,7 @@ impl Analyzer {
         let Some(stream) = ch.stream else {
             return;
         };
-        let acc = &mut self.streams[stream.index()];
+        let acc = &mut self.streams[stream];
         acc.messages += 1;
         let sample = match Decoded::decode(stream, m.data) {
             Ok(s) => s,
@@ -444,7 +444,7 @@ impl Analyzer {
         };
         let mut streams = Vec::new();
         for stream in Stream::ALL {
-            let acc = &self.streams[stream.index()];
+            let acc = &self.streams[stream];
             let Some(topic) = acc.topic.clone() else {
                 continue;
             };
@@ -500,7 +500,7 @@ impl Analyzer {
             cable: cable_name(e.1),
             t_s: seconds(e.2),
         };
-        let has = |s: Stream| self.streams[s.index()].topic.is_some();
+        let has = |s: Stream| self.streams[s].topic.is_some();
         let names = self.segment_names(&mut warnings);
         let tracking_by_segment = self
             .tracking
@@ -682,7 +682,7 @@ impl Sink for Analyzer {
             Event::Schema(_) => {}
             Event::Channel(c) => {
                 if let Some(stream) = c.stream {
-                    let acc = &mut self.streams[stream.index()];
+                    let acc = &mut self.streams[stream];
                     if acc.topic.is_none() {
                         acc.topic = Some(c.topic.clone());
                     }

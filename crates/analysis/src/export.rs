@@ -33,19 +33,14 @@
 //! | `publish_time_sec` | i32 | when it was sent, wall clock: whole seconds since the Unix epoch (s) |
 //! | `publish_time_nanosec` | u32 | … and nanoseconds within that second (ns) |
 //!
-//! then the fields of the sample in their order, arrays flattened with the paper's names
-//! (`Theta1` … `Theta20` for α1, ψ1, …, α10, ψ10; `DeltaL1` … `DeltaL30`) and vectors with
-//! `_x`, `_y`, `_z` (world frame):
+//! then the fields of the sample in the order its stream declares them (`bus::samples`, where
+//! each field has its unit and meaning), arrays flattened with the paper's names (`q_Theta1` …
+//! `q_Theta20` for α1, ψ1, …, α10, ψ10; `dl_DeltaL1` … `dl_DeltaL30`) and vectors with `_x`,
+//! `_y`, `_z` (world frame). [`columns`] lists a table's columns with their types and units;
+//! codes and bits are `u32` (`status.process`, `bus::fault` codes, `bus::cable_fault` bits, …),
+//! sequence numbers `u64`, everything else `f64`.
 //!
-//! | table | columns |
-//! | --- | --- |
-//! | `joint_target` | `q_Theta1` … `q_Theta20` (rad), `qd_Theta1` … `qd_Theta20` (rad/s), `tip_target_x`, `tip_target_y`, `tip_target_z` (m), `segment` (u32, the mission segment from 0; names in the `run` metadata's `segments`), `flags` (u32, `bus::target_flag` bits) |
-//! | `cable_command` | `target_seq` (u64), `dl_DeltaL1` … `dl_DeltaL30` (m, positive = longer), `rate_DeltaL1` … `rate_DeltaL30` (m/s, the velocity feed-forward), `offset_DeltaL1` … `offset_DeltaL30` (m, the feedback's correction), `mode` (u32, `bus::command_mode`), `fault` (u32, the `bus::fault` code behind a hold) |
-//! | `cable_state` | `command_seq` (u64), `dl_DeltaL1` … `dl_DeltaL30` (m), `rate_DeltaL1` … `rate_DeltaL30` (m/s), `tension_DeltaL1` … `tension_DeltaL30` (N), `faults` (u32, `bus::cable_fault` bits), `fault_cables` (u32, the cables those faults are on, bit k for `DeltaL{k+1}`), `mode` (u32, `bus::drive_mode`), `silent_steps` (u32, steps since a command last arrived), `injected` (u32, `bus::injected` bits: simulation truth), `injected_cables` (u32, bit k for `DeltaL{k+1}`) |
-//! | `joint_estimate` | `state_seq` (u64), `q_Theta1` … `q_Theta20` (rad), `tip_x`, `tip_y`, `tip_z` (m), `tip_error` (m), `clearance` (m), `cable_error` (m) |
-//! | `status` | `process`, `state`, `fault`, `detail` (u32 codes: `bus::Process`, `bus::ProcessState`, `bus::fault`), `value` (f64, the SI unit of the faulty quantity), `heartbeat` (u64) |
-//!
-//! Columns whose type is not given are f64. In Parquet the types are the Arrow types of the
+//! In Parquet the types are the Arrow types of the
 //! table (unsigned integers with Parquet's unsigned logical types), no column is nullable,
 //! each field carries its unit in the field metadata key `unit`, and the pages are
 //! zstd-compressed (level 1), so every value is kept bit for bit. In CSV the first line is the
@@ -59,9 +54,7 @@ use std::sync::Arc;
 
 use arrow_array::{ArrayRef, Float64Array, Int32Array, RecordBatch, UInt32Array, UInt64Array};
 use arrow_schema::{DataType, Field, Schema, SchemaRef};
-use bus::{
-    CableCommand, CableState, JointEstimate, JointTarget, Sample, Status, Stream, ANGLES, CABLES,
-};
+use bus::{PerStream, Stream, CABLES};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::{Compression, ZstdLevel};
 use parquet::file::properties::WriterProperties;
@@ -69,7 +62,7 @@ use parquet::file::properties::WriterProperties;
 use crate::analyze::Sink;
 use crate::error::one_line;
 use crate::read::{Event, MessageRef};
-use crate::sample::{cable_name, joint_name, Decoded};
+use crate::sample::Decoded;
 use crate::AnalysisError;
 
 /// The crates the files are written with, for reading them back with the same versions.
@@ -192,21 +185,21 @@ impl Value {
 enum Name {
     /// As it stands.
     Plain(&'static str),
-    /// `{prefix}_Theta{i+1}`.
-    Joint(&'static str, usize),
-    /// `{prefix}_DeltaL{i+1}`.
-    Cable(&'static str, usize),
-    /// `{prefix}_x`, `_y`, `_z`.
-    Axis(&'static str, usize),
+    /// Element `i` of a sample field: its own name, or `{field}_{element}` for arrays.
+    Element(&'static bus::Field, usize),
+    /// The seconds of a time field: `{field}_sec`.
+    Sec(&'static str),
+    /// The nanoseconds of a time field: `{field}_nanosec`.
+    Nanosec(&'static str),
 }
 
 impl Name {
     fn render(self) -> String {
         match self {
             Name::Plain(n) => n.to_string(),
-            Name::Joint(p, i) => format!("{p}_{}", joint_name(i)),
-            Name::Cable(p, i) => format!("{p}_{}", cable_name(i)),
-            Name::Axis(p, i) => format!("{p}_{}", ["x", "y", "z"].get(i).unwrap_or(&"?")),
+            Name::Element(f, i) => f.element_name(i),
+            Name::Sec(n) => format!("{n}_sec"),
+            Name::Nanosec(n) => format!("{n}_nanosec"),
         }
     }
 }
@@ -214,113 +207,43 @@ impl Name {
 /// What a row's fields are handed to, in column order.
 trait Fields {
     fn put(&mut self, name: Name, unit: &'static str, value: Value);
-
-    fn joints(&mut self, prefix: &'static str, unit: &'static str, values: &[f64; ANGLES]) {
-        for (i, &v) in values.iter().enumerate() {
-            self.put(Name::Joint(prefix, i), unit, Value::F64(v));
-        }
-    }
-
-    fn cables(&mut self, prefix: &'static str, unit: &'static str, values: &[f64; CABLES]) {
-        for (i, &v) in values.iter().enumerate() {
-            self.put(Name::Cable(prefix, i), unit, Value::F64(v));
-        }
-    }
-
-    fn vector(&mut self, prefix: &'static str, unit: &'static str, values: &[f64; 3]) {
-        for (i, &v) in values.iter().enumerate() {
-            self.put(Name::Axis(prefix, i), unit, Value::F64(v));
-        }
-    }
 }
 
-/// The common columns, from the message and the sample's header.
-fn header<S: Sample>(m: (u64, u64), s: &S, f: &mut impl Fields) {
+/// Hands every column of one row to `f`: `m` is the message's (log time, publish time) in ns.
+/// After the two columns of the message come the sample's fields as its stream declares them,
+/// every element of an array its own column and a time two (whole seconds, nanoseconds).
+fn fields(m: (u64, u64), d: &Decoded, f: &mut impl Fields) {
     let (log_time, publish_time) = m;
-    let sent = s.publish_time();
     f.put(Name::Plain("log_time_ns"), "ns", Value::U64(log_time));
     f.put(
         Name::Plain("t_s"),
         "s",
         Value::F64(publish_time as f64 / 1e9),
     );
-    f.put(Name::Plain("seq"), "", Value::U64(s.seq()));
-    f.put(Name::Plain("stamp_ns"), "ns", Value::U64(s.stamp_ns()));
-    f.put(Name::Plain("publish_time_sec"), "s", Value::I32(sent.sec));
-    f.put(
-        Name::Plain("publish_time_nanosec"),
-        "ns",
-        Value::U32(sent.nanosec),
-    );
-}
-
-/// Hands every column of one row to `f`: `m` is the message's (log time, publish time) in ns.
-fn fields(m: (u64, u64), d: &Decoded, f: &mut impl Fields) {
-    match d {
-        Decoded::JointTarget(s) => {
-            header(m, s, f);
-            f.joints("q", "rad", &s.q);
-            f.joints("qd", "rad/s", &s.qd);
-            f.vector("tip_target", "m", &s.tip_target);
-            f.put(Name::Plain("segment"), "", Value::U32(s.segment));
-            f.put(Name::Plain("flags"), "", Value::U32(s.flags));
+    let bytes = d.bytes();
+    for field in d.stream().fields() {
+        for i in 0..field.len() {
+            match field.get(bytes, i) {
+                Some(bus::Value::U64(v)) => {
+                    f.put(Name::Element(field, i), field.unit, Value::U64(v))
+                }
+                Some(bus::Value::U32(v)) => {
+                    f.put(Name::Element(field, i), field.unit, Value::U32(v))
+                }
+                Some(bus::Value::I32(v)) => {
+                    f.put(Name::Element(field, i), field.unit, Value::I32(v))
+                }
+                Some(bus::Value::F64(v)) => {
+                    f.put(Name::Element(field, i), field.unit, Value::F64(v))
+                }
+                Some(bus::Value::Time(t)) => {
+                    f.put(Name::Sec(field.name), "s", Value::I32(t.sec));
+                    f.put(Name::Nanosec(field.name), "ns", Value::U32(t.nanosec));
+                }
+                // A decoded sample has every byte its fields name.
+                None => {}
+            }
         }
-        Decoded::CableCommand(s) => {
-            header(m, s, f);
-            f.put(Name::Plain("target_seq"), "", Value::U64(s.target_seq));
-            f.cables("dl", "m", &s.dl);
-            f.cables("rate", "m/s", &s.rate);
-            f.cables("offset", "m", &s.offset);
-            f.put(Name::Plain("mode"), "", Value::U32(s.mode));
-            f.put(Name::Plain("fault"), "", Value::U32(s.fault));
-        }
-        Decoded::CableState(s) => {
-            header(m, s, f);
-            f.put(Name::Plain("command_seq"), "", Value::U64(s.command_seq));
-            f.cables("dl", "m", &s.dl);
-            f.cables("rate", "m/s", &s.rate);
-            f.cables("tension", "N", &s.tension);
-            f.put(Name::Plain("faults"), "", Value::U32(s.faults));
-            f.put(Name::Plain("fault_cables"), "", Value::U32(s.fault_cables));
-            f.put(Name::Plain("mode"), "", Value::U32(s.mode));
-            f.put(Name::Plain("silent_steps"), "", Value::U32(s.silent_steps));
-            f.put(Name::Plain("injected"), "", Value::U32(s.injected));
-            f.put(
-                Name::Plain("injected_cables"),
-                "",
-                Value::U32(s.injected_cables),
-            );
-        }
-        Decoded::JointEstimate(s) => {
-            header(m, s, f);
-            f.put(Name::Plain("state_seq"), "", Value::U64(s.state_seq));
-            f.joints("q", "rad", &s.q);
-            f.vector("tip", "m", &s.tip);
-            f.put(Name::Plain("tip_error"), "m", Value::F64(s.tip_error));
-            f.put(Name::Plain("clearance"), "m", Value::F64(s.clearance));
-            f.put(Name::Plain("cable_error"), "m", Value::F64(s.cable_error));
-        }
-        Decoded::Status(s) => {
-            header(m, s, f);
-            f.put(Name::Plain("process"), "", Value::U32(s.process));
-            f.put(Name::Plain("state"), "", Value::U32(s.state));
-            f.put(Name::Plain("fault"), "", Value::U32(s.fault));
-            f.put(Name::Plain("detail"), "", Value::U32(s.detail));
-            f.put(Name::Plain("value"), "", Value::F64(s.value));
-            f.put(Name::Plain("heartbeat"), "", Value::U64(s.heartbeat));
-        }
-    }
-}
-
-/// A sample of `stream` with every field zero (to walk its columns).
-fn zeroed(stream: Stream) -> Decoded {
-    use bytemuck::Zeroable;
-    match stream {
-        Stream::JointTarget => Decoded::JointTarget(JointTarget::zeroed()),
-        Stream::CableCommand => Decoded::CableCommand(CableCommand::zeroed()),
-        Stream::CableState => Decoded::CableState(CableState::zeroed()),
-        Stream::JointEstimate => Decoded::JointEstimate(JointEstimate::zeroed()),
-        Stream::Status => Decoded::Status(Status::zeroed()),
     }
 }
 
@@ -337,7 +260,7 @@ pub fn columns(stream: Stream) -> Vec<Column> {
         }
     }
     let mut names = Names(Vec::new());
-    fields((0, 0), &zeroed(stream), &mut names);
+    fields((0, 0), &Decoded::zeroed(stream), &mut names);
     names.0
 }
 
@@ -650,7 +573,7 @@ pub struct Exporter {
     limits: ParquetLimits,
     /// Slot per stream, in [`Stream::ALL`]'s order; a file is created when the stream's first
     /// channel is read.
-    tables: [Option<Table>; 5],
+    tables: PerStream<Option<Table>>,
 }
 
 impl Exporter {
@@ -673,7 +596,7 @@ impl Exporter {
             dir,
             format,
             limits,
-            tables: std::array::from_fn(|_| None),
+            tables: PerStream::from_fn(|_| None),
         })
     }
 
@@ -738,7 +661,7 @@ impl Sink for Exporter {
         match event {
             Event::Channel(c) => {
                 if let Some(stream) = c.stream {
-                    let table = &mut self.tables[stream.index()];
+                    let table = &mut self.tables[stream];
                     if table.is_none() {
                         *table = Some(Table::create(&self.dir, stream, self.format, self.limits)?);
                     }
@@ -748,7 +671,7 @@ impl Sink for Exporter {
                 let Some(stream) = m.channel.stream else {
                     return Ok(());
                 };
-                let Some(table) = self.tables[stream.index()].as_mut() else {
+                let Some(table) = self.tables[stream].as_mut() else {
                     return Ok(());
                 };
                 match Decoded::decode(stream, m.data) {
@@ -765,6 +688,7 @@ impl Sink for Exporter {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use bus::ANGLES;
 
     #[test]
     fn columns_follow_the_samples_and_fit_a_row() {

@@ -286,6 +286,13 @@ macro_rules! streams {
                 })
             }
 
+            /// A sample of `stream` with every field zero.
+            pub fn zeroed(stream: Stream) -> Decoded {
+                match stream {
+                    $(Stream::$name => Decoded::$name(Zeroable::zeroed()),)*
+                }
+            }
+
             /// The stream it came on.
             pub const fn stream(&self) -> Stream {
                 match self {

@@ -52,8 +52,8 @@ pub use codes::{
 pub use field::{Elements, Field, FieldType, Value};
 pub use per_stream::PerStream;
 pub use samples::{
-    CableCommand, CableState, Decoded, JointEstimate, JointTarget, Sample, Status, Stream, Time,
-    ANGLES, CABLES,
+    angle_name, cable_name, CableCommand, CableState, Decoded, JointEstimate, JointTarget, Sample,
+    Status, Stream, Time, ANGLES, CABLES,
 };
 pub use wait::{
     stop_requested, tight_timer_slack, wait_any, Ended, Listens, WaitOutcome, Waiter, Wake,

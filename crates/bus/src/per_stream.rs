@@ -45,6 +45,15 @@ impl<T> PerStream<T> {
     }
 }
 
+impl<T> IntoIterator for PerStream<T> {
+    type Item = T;
+    type IntoIter = core::array::IntoIter<T, { Stream::COUNT }>;
+    /// The values, in [`Stream::ALL`]'s order.
+    fn into_iter(self) -> Self::IntoIter {
+        self.0.into_iter()
+    }
+}
+
 impl<T: Default> Default for PerStream<T> {
     fn default() -> Self {
         PerStream::from_fn(|_| T::default())

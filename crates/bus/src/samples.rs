@@ -20,7 +20,7 @@ use iceoryx2::prelude::ZeroCopySend;
 
 use crate::schema;
 
-pub use kinematics::{ANGLES, CABLES};
+pub use kinematics::{angle_name, cable_name, ANGLES, CABLES};
 
 /// A wall-clock time, laid out as ROS 2 `builtin_interfaces/Time`: seconds and nanoseconds since
 /// the Unix epoch.
