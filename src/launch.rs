@@ -9,7 +9,8 @@
 
 use crate::cli::{input_error, StopError, STOP_EXIT_CODE};
 use anyhow::{bail, Context, Result};
-use bus::{Bus, JointEstimate, Stream};
+use bus::topology::{self, readers_before, Role, TOPOLOGY};
+use bus::{Bus, JointEstimate, PerStream, Stream};
 use launcher::{describe, ChildSpec, Ending, StopSignal, Supervisor};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
@@ -100,7 +101,7 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
             .chain(extra.iter().cloned())
             .collect(),
         // The recorder's once-a-second JSON lines would bury the launcher's own report.
-        quiet: name == "monitor",
+        quiet: name == bus::Process::Monitor.name(),
     };
     let mut monitor_args = vec![
         "--run".to_string(),
@@ -143,19 +144,32 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     // replace ours; registered after them, ours runs first and then hands the signal on.
     let stop = StopSignal::register()?;
     let statuses = bus.observer_with_buffer::<bus::Status>(Stream::Status, bus::MAX_BUFFER)?;
-    let mut sup = Supervisor::start(&[spec("driver-sim", &common), spec("decoupler", &common)])?;
-    wait_until_ready(&bus, &mut sup, &stop, &statuses, &CONTROL_READERS, false)?;
-    sup.spawn(&spec("monitor", &monitor_args))?;
-    wait_until_ready(&bus, &mut sup, &stop, &statuses, &RUN_READERS, true)?;
-    // Unread from here on, it would still cost every status writer a notification and an
-    // overflow per sample.
-    drop(statuses);
     let mut planner_args = common.clone();
     planner_args.push("--launched".into());
     if args.lockstep {
         planner_args.push("--recorder-ack".into());
     }
-    sup.spawn(&spec("planner", &planner_args))?;
+    // The set in the topology's order, each process once every one before it reads what it
+    // reads (and has announced itself, where it does).
+    let mut sup = Supervisor::start(&[])?;
+    let mut statuses = Some(statuses);
+    for (k, node) in TOPOLOGY.iter().enumerate() {
+        if let Some(st) = statuses.as_ref().filter(|_| k > 0) {
+            let announced = TOPOLOGY[..k].iter().any(|n| n.announces());
+            wait_until_ready(&bus, &mut sup, &stop, st, &readers_before(k), announced)?;
+        }
+        let extra = match node.role {
+            Role::Control => &common,
+            Role::Recorder => &monitor_args,
+            Role::Source => {
+                // Unread from here on, it would still cost every status writer a
+                // notification and an overflow per sample.
+                statuses = None;
+                &planner_args
+            }
+        };
+        sup.spawn(&spec(node.process.name(), extra))?;
+    }
     let duration = mission.duration();
     eprintln!(
         "cablearm: run {id}, {} mission of {duration:.0} s at {:.0} Hz, recording to {}",
@@ -208,17 +222,28 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
             scheduling_line(&sup, realtime.is_some(), args.no_realtime)
         );
     }
-    // The control path in `control`'s order, then the recorder for as long as its file grows,
-    // then anything left.
-    let stop_set = |sup: &mut Supervisor, control: &[&str]| {
-        for name in control {
-            sup.stop_while_progressing(name, GRACE, || 0);
+    // The topology's stop order: the control path, then the recorder for as long as its file
+    // grows, then anything left (a child that has ended already is skipped).
+    let stop_set = |sup: &mut Supervisor| {
+        for process in topology::stop_order() {
+            let recorder = TOPOLOGY
+                .iter()
+                .any(|n| n.process == process && n.role == Role::Recorder);
+            if recorder {
+                sup.stop_while_progressing(process.name(), RECORDER_STALL, || {
+                    std::fs::metadata(&record).map_or(0, |m| m.len())
+                });
+            } else {
+                sup.stop_while_progressing(process.name(), GRACE, || 0);
+            }
         }
-        sup.stop_while_progressing("monitor", RECORDER_STALL, || {
-            std::fs::metadata(&record).map_or(0, |m| m.len())
-        });
         sup.shutdown(&[], GRACE);
     };
+    // The source's end ends the run.
+    let source = TOPOLOGY
+        .iter()
+        .find(|n| n.role == Role::Source)
+        .map_or("", |n| n.process.name());
     let mut stopped = false;
     // Once the set is down: what a killed child left on the bus goes too, so nothing of the run
     // stays (the launcher's own node, the last, then removes the run's last file).
@@ -229,23 +254,23 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
         }
     };
     match ending {
-        Ending::Exited { name, status } if name == "planner" && status.success() => {
-            stop_set(&mut sup, &["decoupler", "driver-sim"]);
+        Ending::Exited { name, status } if name == source && status.success() => {
+            stop_set(&mut sup);
         }
         // The supervisor stopped the arm, and the planner ended the mission.
         Ending::Exited { name, status }
-            if name == "planner" && status.code() == Some(STOP_EXIT_CODE.into()) =>
+            if name == source && status.code() == Some(STOP_EXIT_CODE.into()) =>
         {
-            stop_set(&mut sup, &["decoupler", "driver-sim"]);
+            stop_set(&mut sup);
             stopped = true;
         }
         Ending::Exited { name, status } => {
-            stop_set(&mut sup, &["planner", "decoupler", "driver-sim"]);
+            stop_set(&mut sup);
             tidy(&bus);
             bail!("the {name} {}; the others were stopped", describe(&status));
         }
         Ending::Stopped | Ending::TimedOut => {
-            stop_set(&mut sup, &["planner", "decoupler", "driver-sim"]);
+            stop_set(&mut sup);
             eprintln!("cablearm: stopped by signal; the recording is closed");
         }
     }
@@ -286,7 +311,7 @@ fn scheduling_line(sup: &Supervisor, requested: bool, refused_by_flag: bool) -> 
     let mut granted = Vec::new();
     let mut normal = Vec::new();
     for (name, pid) in sup.pids() {
-        let name = if name == "monitor" {
+        let name = if name == bus::Process::Monitor.name() {
             "recorder".into()
         } else {
             name
@@ -400,54 +425,35 @@ impl Drop for PrivateDir {
     }
 }
 
-/// Readers each stream needs before the recorder starts: the decoupler reads targets and
-/// states, the drives read commands (target, command, state, estimate, status).
-const CONTROL_READERS: [usize; 5] = [1, 1, 1, 0, 0];
-/// Readers each stream needs before the planner starts: the control path and the recorder.
-const RUN_READERS: [usize; 5] = [2, 2, 2, 1, 1];
-
-/// Waits until every stream has `need` readers (in [`Stream::ALL`]'s order) and, if
-/// `recorder`, the recorder has announced itself; fails if a child ends first or it takes too
-/// long. Monitors attached from outside may count among the readers; the announcement is what
-/// makes sure the recorder is one of them.
+/// Waits until every stream has `need` readers and, if `recorder`, the recorder has announced
+/// itself; fails if a child ends first or it takes too long. Monitors attached from outside may
+/// count among the readers; the announcement is what makes sure the recorder is one of them.
 fn wait_until_ready(
     bus: &Bus,
     sup: &mut Supervisor,
     stop: &StopSignal,
     statuses: &bus::Subscriber<bus::Status>,
-    need: &[usize; 5],
+    need: &PerStream<usize>,
     recorder: bool,
 ) -> Result<()> {
     let recorder_pid = sup
         .pids()
         .into_iter()
-        .find(|(n, _)| n == "monitor")
+        .find(|(n, _)| n == bus::Process::Monitor.name())
         .map(|(_, p)| p)
         .unwrap_or(0);
     let mut announced = false;
-    let probes = (
-        bus.publisher::<bus::JointTarget>(Stream::JointTarget)?,
-        bus.publisher::<bus::CableCommand>(Stream::CableCommand)?,
-        bus.publisher::<bus::CableState>(Stream::CableState)?,
-        bus.publisher::<bus::JointEstimate>(Stream::JointEstimate)?,
-        bus.publisher::<bus::Status>(Stream::Status)?,
-    );
+    let probes = bus.reader_probes()?;
     let started = Instant::now();
     loop {
-        let counts = [
-            (Stream::JointTarget, probes.0.subscribers(), need[0]),
-            (Stream::CableCommand, probes.1.subscribers(), need[1]),
-            (Stream::CableState, probes.2.subscribers(), need[2]),
-            (Stream::JointEstimate, probes.3.subscribers(), need[3]),
-            (Stream::Status, probes.4.subscribers(), need[4]),
-        ];
+        let have = probes.readers();
         while let Some(s) = statuses.try_recv() {
             announced |= s.process == bus::Process::Monitor.code() && s.detail == recorder_pid;
         }
-        let mut missing: Vec<String> = counts
+        let mut missing: Vec<String> = need
             .iter()
-            .filter(|(_, have, need)| have < need)
-            .map(|(s, have, need)| format!("{} has {have} of {need} readers", s.topic()))
+            .filter(|(s, need)| have[*s] < **need)
+            .map(|(s, need)| format!("{} has {} of {need} readers", s.topic(), have[s]))
             .collect();
         if recorder && !announced {
             missing.push("the recorder has not announced itself".into());

@@ -265,6 +265,17 @@ macro_rules! streams {
             }
         }
 
+        impl $crate::Bus {
+            /// One publisher per stream that never publishes, to count each stream's readers
+            /// (e.g. to wait until a process has subscribed).
+            pub fn reader_probes(&self) -> Result<$crate::ReaderProbes, $crate::BusError> {
+                Ok($crate::ReaderProbes($crate::PerStream::new([$(
+                    Box::new(self.publisher::<$name>(Stream::$name)?)
+                        as Box<dyn $crate::field::CountsReaders>,
+                )*])))
+            }
+        }
+
         /// A sample of any stream, decoded from its CDR payload (SI units, as on the bus).
         #[derive(Debug, Clone, Copy)]
         // One lives on the stack per message; boxing the large variants would allocate per

@@ -38,6 +38,7 @@ pub mod report;
 pub mod runs;
 pub mod samples;
 pub mod schema;
+pub mod topology;
 mod wait;
 
 pub use access::User;
@@ -49,7 +50,7 @@ pub use cdr::{cdr_payload, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING
 pub use codes::{
     cable_fault, command_mode, drive_mode, fault, injected, target_flag, Process, ProcessState,
 };
-pub use field::{Elements, Field, FieldType, Value};
+pub use field::{Elements, Field, FieldType, ReaderProbes, Value};
 pub use per_stream::PerStream;
 pub use samples::{
     angle_name, cable_name, CableCommand, CableState, Decoded, JointEstimate, JointTarget, Sample,
