@@ -148,89 +148,81 @@ impl core::fmt::Display for ProcessState {
     }
 }
 
-/// Fault codes of [`crate::Status::fault`] (0 = none), with what `detail` and `value` carry.
-pub mod fault {
-    /// No fault.
-    pub const NONE: u32 = 0;
-    /// A joint target was rejected: a non-finite number. `detail` = 1-based angle number (0 for
-    /// the tip target).
-    pub const TARGET_NON_FINITE: u32 = 1;
-    /// A joint target was rejected: an angle beyond its joint limit. `detail` = 1-based angle
-    /// number, `value` = the angle (rad).
-    pub const TARGET_BEYOND_LIMIT: u32 = 2;
-    /// A joint target was rejected: its cables would move faster than the drives can follow, or
-    /// it came out of order. `detail` = 1-based cable number, `value` = the cable speed asked
-    /// for (m/s); for a target out of order `detail` = 0 and `value` = its stamp (s).
-    pub const TARGET_TOO_FAST: u32 = 3;
-    /// An input went stale: no fresh sample within the watchdog time. `detail` = index of the
-    /// silent stream in [`crate::Stream::ALL`], `value` = time since the last one (s).
-    pub const WATCHDOG: u32 = 4;
-    /// The decoupling solve failed (measured cables no pose can produce). `detail` = 1-based
-    /// joint number, `value` = the misfit (m).
-    pub const DECOUPLING_FAILED: u32 = 5;
-    /// A child process died. `detail` = its [`crate::Process`] code, `value` = its exit code, or
-    /// minus the signal number that killed it.
-    pub const CHILD_DIED: u32 = 6;
-    /// The drives report a fault. `detail` = the [`crate::CableState::faults`] bits
-    /// ([`crate::cable_fault`]), `value` = the 1-based number of the first cable they are on
-    /// (0 for none, as the watchdog).
-    pub const DRIVE_FAULT: u32 = 7;
-    /// The measured body came closer to an obstacle than allowed. `detail` = the body link
-    /// (0 = base to Q1, i = Qi to Qi+1, 10 = Q10 to the tip), `value` = the clearance (m).
-    pub const CLEARANCE: u32 = 8;
-    /// The measured tip strayed too far from the plan. `value` = the tip error (m).
-    pub const TRACKING: u32 = 9;
-    /// Samples were lost on an input (sequence gaps). `detail` = index of the stream in
-    /// [`crate::Stream::ALL`], `value` = samples lost.
-    pub const SAMPLES_LOST: u32 = 10;
-    /// Startup failed (bus, configuration, plan). No detail.
-    pub const STARTUP_FAILED: u32 = 11;
-    /// An internal error (a bug). No detail.
-    pub const INTERNAL: u32 = 12;
-    /// A cable does not move although its command does (a stuck axis). `detail` = 1-based cable
-    /// number, `value` = how far it is from the plan (m, plan minus measured).
-    pub const CABLE_STUCK: u32 = 13;
-    /// A cable jumped away from its command within one step (it slipped). `detail` = 1-based
-    /// cable number, `value` = the jump (m).
-    pub const CABLE_SLIPPED: u32 = 14;
-    /// A cable moves, but not as commanded: it is too far from the plan (a slow or failing
-    /// axis). `detail` = 1-based cable number, `value` = how far (m, plan minus measured).
-    pub const CABLE_FOLLOWING: u32 = 15;
-    /// After a protective stop the arm has come to rest and is held. `value` = the time from the
-    /// stop to rest (s).
-    pub const ARM_HELD: u32 = 16;
-    /// A joint target was rejected: its cables would go beyond the drives' stroke. `detail` =
-    /// 1-based cable number, `value` = the cable change asked for (m).
-    pub const TARGET_BEYOND_STROKE: u32 = 17;
-
-    /// Every code with its name, in code order.
-    pub const ALL: [(u32, &str); 18] = [
-        (NONE, "none"),
-        (TARGET_NON_FINITE, "target non-finite"),
-        (TARGET_BEYOND_LIMIT, "target beyond joint limit"),
-        (TARGET_TOO_FAST, "target too fast for the drives"),
-        (WATCHDOG, "watchdog"),
-        (DECOUPLING_FAILED, "decoupling failed"),
-        (CHILD_DIED, "child died"),
-        (DRIVE_FAULT, "drive fault"),
-        (CLEARANCE, "clearance"),
-        (TRACKING, "tracking"),
-        (SAMPLES_LOST, "samples lost"),
-        (STARTUP_FAILED, "startup failed"),
-        (INTERNAL, "internal error"),
-        (CABLE_STUCK, "cable stuck"),
-        (CABLE_SLIPPED, "cable slipped"),
-        (CABLE_FOLLOWING, "cable not following"),
-        (ARM_HELD, "arm held"),
-        (TARGET_BEYOND_STROKE, "target beyond the stroke"),
-    ];
-
-    /// The name of a fault code (`"unknown"` for a code not listed).
-    pub fn name(code: u32) -> &'static str {
-        ALL.iter()
-            .find(|(c, _)| *c == code)
-            .map_or("unknown", |(_, n)| n)
+impl From<Fault> for u32 {
+    fn from(f: Fault) -> u32 {
+        f.code()
     }
+}
+
+impl TryFrom<u32> for Fault {
+    type Error = u32;
+    /// The fault with this code; the unknown code back as the error.
+    fn try_from(code: u32) -> Result<Fault, u32> {
+        Fault::from_code(code).ok_or(code)
+    }
+}
+
+impl core::fmt::Display for Fault {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// Declares every fault once: the [`Fault`] enum, its codes and names, and the `u32` constants
+/// of [`fault`] the samples carry.
+macro_rules! faults {
+    ($(
+        $(#[doc = $doc:literal])*
+        $variant:ident / $konst:ident = $code:literal, $name:literal;
+    )*) => {
+        /// A fault a process reports in [`crate::Status::fault`] (and a hold in
+        /// [`crate::CableCommand::fault`]), with what `detail` and `value` carry.
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        #[repr(u32)]
+        pub enum Fault {
+            $($(#[doc = $doc])* $variant = $code,)*
+        }
+
+        impl Fault {
+            /// Every fault, in code order.
+            pub const ALL: &'static [Fault] = &[$(Fault::$variant),*];
+
+            /// The `u32` code.
+            pub const fn code(self) -> u32 {
+                self as u32
+            }
+
+            /// The fault with this code, if any.
+            pub const fn from_code(code: u32) -> Option<Fault> {
+                match code {
+                    $($code => Some(Fault::$variant),)*
+                    _ => None,
+                }
+            }
+
+            /// Its name, e.g. `cable stuck`.
+            pub const fn name(self) -> &'static str {
+                match self {
+                    $(Fault::$variant => $name,)*
+                }
+            }
+        }
+
+        /// Fault codes of [`crate::Status::fault`] (0 = none), as the samples carry them: the
+        /// codes of [`Fault`].
+        pub mod fault {
+            use super::Fault;
+            $(
+                $(#[doc = $doc])*
+                pub const $konst: u32 = Fault::$variant.code();
+            )*
+
+            /// Every code with its name, in code order.
+            pub const ALL: [(u32, &str); Fault::ALL.len()] = [$(($konst, $name)),*];
+            /// The name of a fault code (`"unknown"` for a code not listed).
+            pub fn name(code: u32) -> &'static str {
+                Fault::from_code(code).map_or("unknown", Fault::name)
+            }
 
     /// One line in the paper's units saying what a status with this fault, `detail` and
     /// `value` reports, e.g. "DeltaL14 stuck, 0.052 mm off its plan".
@@ -297,6 +289,63 @@ pub mod fault {
             },
         }
     }
+        }
+    };
+}
+
+faults! {
+    /// No fault.
+    None / NONE = 0, "none";
+    /// A joint target was rejected: a non-finite number. `detail` = 1-based angle number (0 for
+    /// the tip target).
+    TargetNonFinite / TARGET_NON_FINITE = 1, "target non-finite";
+    /// A joint target was rejected: an angle beyond its joint limit. `detail` = 1-based angle
+    /// number, `value` = the angle (rad).
+    TargetBeyondLimit / TARGET_BEYOND_LIMIT = 2, "target beyond joint limit";
+    /// A joint target was rejected: its cables would move faster than the drives can follow, or
+    /// it came out of order. `detail` = 1-based cable number, `value` = the cable speed asked
+    /// for (m/s); for a target out of order `detail` = 0 and `value` = its stamp (s).
+    TargetTooFast / TARGET_TOO_FAST = 3, "target too fast for the drives";
+    /// An input went stale: no fresh sample within the watchdog time. `detail` = index of the
+    /// silent stream in [`crate::Stream::ALL`], `value` = time since the last one (s).
+    Watchdog / WATCHDOG = 4, "watchdog";
+    /// The decoupling solve failed (measured cables no pose can produce). `detail` = 1-based
+    /// joint number, `value` = the misfit (m).
+    DecouplingFailed / DECOUPLING_FAILED = 5, "decoupling failed";
+    /// A child process died. `detail` = its [`crate::Process`] code, `value` = its exit code, or
+    /// minus the signal number that killed it.
+    ChildDied / CHILD_DIED = 6, "child died";
+    /// The drives report a fault. `detail` = the [`crate::CableState::faults`] bits
+    /// ([`crate::cable_fault`]), `value` = the 1-based number of the first cable they are on
+    /// (0 for none, as the watchdog).
+    DriveFault / DRIVE_FAULT = 7, "drive fault";
+    /// The measured body came closer to an obstacle than allowed. `detail` = the body link
+    /// (0 = base to Q1, i = Qi to Qi+1, 10 = Q10 to the tip), `value` = the clearance (m).
+    Clearance / CLEARANCE = 8, "clearance";
+    /// The measured tip strayed too far from the plan. `value` = the tip error (m).
+    Tracking / TRACKING = 9, "tracking";
+    /// Samples were lost on an input (sequence gaps). `detail` = index of the stream in
+    /// [`crate::Stream::ALL`], `value` = samples lost.
+    SamplesLost / SAMPLES_LOST = 10, "samples lost";
+    /// Startup failed (bus, configuration, plan). No detail.
+    StartupFailed / STARTUP_FAILED = 11, "startup failed";
+    /// An internal error (a bug). No detail.
+    Internal / INTERNAL = 12, "internal error";
+    /// A cable does not move although its command does (a stuck axis). `detail` = 1-based cable
+    /// number, `value` = how far it is from the plan (m, plan minus measured).
+    CableStuck / CABLE_STUCK = 13, "cable stuck";
+    /// A cable jumped away from its command within one step (it slipped). `detail` = 1-based
+    /// cable number, `value` = the jump (m).
+    CableSlipped / CABLE_SLIPPED = 14, "cable slipped";
+    /// A cable moves, but not as commanded: it is too far from the plan (a slow or failing
+    /// axis). `detail` = 1-based cable number, `value` = how far (m, plan minus measured).
+    CableFollowing / CABLE_FOLLOWING = 15, "cable not following";
+    /// After a protective stop the arm has come to rest and is held. `value` = the time from the
+    /// stop to rest (s).
+    ArmHeld / ARM_HELD = 16, "arm held";
+    /// A joint target was rejected: its cables would go beyond the drives' stroke. `detail` =
+    /// 1-based cable number, `value` = the cable change asked for (m).
+    TargetBeyondStroke / TARGET_BEYOND_STROKE = 17, "target beyond the stroke";
 }
 
 /// What a [`crate::CableCommand`] asks of the drives ([`crate::CableCommand::mode`]).
@@ -398,6 +447,16 @@ mod tests {
             assert_eq!(ProcessState::from_code(c).map(u32::from), Some(c));
         }
         assert_eq!(ProcessState::try_from(7), Err(7));
+    }
+
+    #[test]
+    fn faults_round_trip_through_their_codes() {
+        for f in Fault::ALL {
+            assert_eq!(Fault::try_from(f.code()), Ok(*f));
+            assert_eq!(fault::name(f.code()), f.name());
+        }
+        assert_eq!(Fault::try_from(999), Err(999));
+        assert_eq!(fault::ALL.len(), Fault::ALL.len());
     }
 
     #[test]

@@ -48,7 +48,8 @@ pub use bus::{
 };
 pub use cdr::{cdr_payload, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
 pub use codes::{
-    cable_fault, command_mode, drive_mode, fault, injected, target_flag, Process, ProcessState,
+    cable_fault, command_mode, drive_mode, fault, injected, target_flag, Fault, Process,
+    ProcessState,
 };
 pub use field::{Elements, Field, FieldType, ReaderProbes, Value};
 pub use per_stream::PerStream;
