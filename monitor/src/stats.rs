@@ -2,9 +2,10 @@
 
 use std::collections::BTreeMap;
 
+use bus::histogram::Histogram;
 use bus::{
-    cable_fault, fault, CableState, JointEstimate, Process, ProcessState, Status, Stream, Time,
-    ANGLES, CABLES,
+    cable_fault, fault, CableState, JointEstimate, PerStream, Process, ProcessState, Status,
+    Stream, Time, ANGLES, CABLES,
 };
 use serde::Serialize;
 
@@ -36,80 +37,14 @@ impl Faults {
     }
 }
 
-/// Latencies of a whole run without keeping every value: a log-linear histogram in
-/// nanoseconds, exact below 128 ns, then 64 buckets per power of two (error below 1.6 %).
-/// The maximum is kept exactly.
-#[derive(Debug, Clone)]
-struct Histogram {
-    counts: Vec<u64>,
-    n: u64,
-    max: u64,
-}
-
-/// Sub-buckets per power of two (as a power of two).
-const SUB_BITS: u32 = 6;
-/// Values below this have a bucket each.
-const LINEAR: u64 = 2 << SUB_BITS;
-/// Buckets needed for any u64.
-const BUCKETS: usize = LINEAR as usize + (64 - SUB_BITS as usize - 1) * (1 << SUB_BITS);
-
-impl Histogram {
-    fn new() -> Histogram {
-        Histogram {
-            counts: vec![0; BUCKETS],
-            n: 0,
-            max: 0,
-        }
-    }
-
-    fn bucket(v: u64) -> usize {
-        if v < LINEAR {
-            return v as usize;
-        }
-        let e = 63 - v.leading_zeros(); // >= SUB_BITS + 1
-        let shift = e - SUB_BITS;
-        let top = (v >> shift) - (1 << SUB_BITS); // 0..64
-        LINEAR as usize + ((e - SUB_BITS - 1) as usize) * (1 << SUB_BITS) + top as usize
-    }
-
-    /// The middle of bucket `i`.
-    fn value(i: usize) -> f64 {
-        if (i as u64) < LINEAR {
-            return i as f64;
-        }
-        let k = i - LINEAR as usize;
-        let e = (k >> SUB_BITS) as u32 + SUB_BITS + 1;
-        let shift = e - SUB_BITS;
-        let low = ((1u64 << SUB_BITS) + (k as u64 & ((1 << SUB_BITS) - 1))) << shift;
-        low as f64 + ((1u64 << shift) as f64 - 1.0) / 2.0
-    }
-
-    fn add(&mut self, v: u64) {
-        self.counts[Self::bucket(v)] += 1;
-        self.n += 1;
-        self.max = self.max.max(v);
-    }
-
-    /// The value of nearest rank `q` (0..=1), in ns; at most the exact maximum.
-    fn quantile(&self, q: f64) -> f64 {
-        let rank = rank(q, self.n as usize) as u64 + 1;
-        let mut seen = 0;
-        for (i, c) in self.counts.iter().enumerate() {
-            seen += c;
-            if seen >= rank {
-                return Self::value(i).min(self.max as f64);
-            }
-        }
-        self.max as f64
-    }
-
-    fn latency(&self) -> Option<Latency> {
-        (self.n > 0).then(|| Latency {
-            p50: self.quantile(0.50) / 1e3,
-            p99: self.quantile(0.99) / 1e3,
-            max: self.max as f64 / 1e3,
-        })
-    }
+/// Percentiles (µs) of a whole run's latencies, from the shared histogram (ns).
+fn run_latency(h: &Histogram) -> Option<Latency> {
+    let us = |ns: Option<u64>| ns.map_or(0.0, |v| v as f64 / 1e3);
+    (!h.is_empty()).then(|| Latency {
+        p50: us(h.quantile(0.50)),
+        p99: us(h.quantile(0.99)),
+        max: us(h.max()),
+    })
 }
 
 /// Index (0-based) of the nearest-rank `q` quantile among `n` sorted values (`n` > 0).
@@ -142,7 +77,7 @@ struct StreamStats {
 /// Everything the monitor counts, fed one sample at a time.
 #[derive(Debug, Clone)]
 pub(crate) struct Stats {
-    streams: [StreamStats; 5],
+    streams: PerStream<StreamStats>,
     tip_error_last: Option<f64>,
     tip_error_max: Option<f64>,
     clearance_last: Option<f64>,
@@ -213,7 +148,7 @@ impl Stats {
             run: Histogram::new(),
         };
         Stats {
-            streams: core::array::from_fn(|_| stream.clone()),
+            streams: PerStream::from_fn(|_| stream.clone()),
             tip_error_last: None,
             tip_error_max: None,
             clearance_last: None,
@@ -231,9 +166,9 @@ impl Stats {
     /// epoch). A sample stamped later than it arrived (a clock step) counts as 0 latency.
     pub(crate) fn arrived(&mut self, stream: Stream, sent: Time, received_ns: u64) {
         let latency = (received_ns as i64).saturating_sub(sent.as_nanos()).max(0) as u64;
-        let s = &mut self.streams[stream.index()];
+        let s = &mut self.streams[stream];
         s.window.push(latency);
-        s.run.add(latency);
+        s.run.record(latency);
     }
 
     pub(crate) fn estimate(&mut self, e: &JointEstimate) {
@@ -328,19 +263,19 @@ impl Stats {
 
     /// Latency over the whole run of `stream`.
     pub(crate) fn run_latency(&self, stream: Stream) -> Option<Latency> {
-        self.streams[stream.index()].run.latency()
+        run_latency(&self.streams[stream].run)
     }
 
     /// The line of each stream for a report covering `period_s` seconds, and starts a new window.
     pub(crate) fn take_window(
         &mut self,
-        counts: &[Counts; 5],
+        counts: &[Counts; Stream::COUNT],
         period_s: f64,
     ) -> BTreeMap<String, StreamLine> {
         Stream::ALL
             .into_iter()
             .map(|stream| {
-                let s = &mut self.streams[stream.index()];
+                let s = &mut self.streams[stream];
                 let n = s.window.len();
                 let line = StreamLine {
                     received: counts[stream.index()].received,
@@ -351,7 +286,7 @@ impl Stats {
                     },
                     gaps: counts[stream.index()].gaps,
                     latency_us: window_latency(&mut s.window),
-                    latency_run_us: s.run.latency(),
+                    latency_run_us: run_latency(&s.run),
                 };
                 s.window.clear();
                 (stream.topic().to_string(), line)
@@ -366,27 +301,13 @@ mod tests {
     use bytemuck::Zeroable;
 
     #[test]
-    fn histogram_buckets_are_ordered_and_close() {
-        let mut last = 0;
-        for v in (0..5000u64).chain([1 << 20, 123_456_789, u64::MAX / 3, u64::MAX]) {
-            let b = Histogram::bucket(v);
-            assert!(b >= last && b < BUCKETS, "{v}");
-            last = b;
-            let mid = Histogram::value(b);
-            let err = (mid - v as f64).abs() / (v as f64).max(1.0);
-            assert!(err < 1.0 / 64.0, "{v}: bucket middle {mid}");
-        }
-        assert_eq!(Histogram::bucket(u64::MAX), BUCKETS - 1);
-    }
-
-    #[test]
     fn percentiles_of_a_known_set() {
         let mut h = Histogram::new();
         let mut w: Vec<u64> = (1..=100).rev().map(|v| v * 1000).collect();
         for &v in &w {
-            h.add(v);
+            h.record(v);
         }
-        let run = h.latency().unwrap();
+        let run = run_latency(&h).unwrap();
         let window = window_latency(&mut w).unwrap();
         assert_eq!(
             window,
@@ -396,14 +317,14 @@ mod tests {
                 max: 100.0
             }
         );
-        assert!((run.p50 - 50.0).abs() < 50.0 / 64.0, "{run:?}");
-        assert!((run.p99 - 99.0).abs() < 99.0 / 64.0, "{run:?}");
+        assert!((run.p50 - 50.0).abs() < 50.0 / 128.0, "{run:?}");
+        assert!((run.p99 - 99.0).abs() < 99.0 / 128.0, "{run:?}");
         assert_eq!(run.max, 100.0);
         assert!(window_latency(&mut []).is_none());
-        assert!(Histogram::new().latency().is_none());
+        assert!(run_latency(&Histogram::new()).is_none());
         let mut one = Histogram::new();
-        one.add(7_000);
-        assert_eq!(one.latency().unwrap().p99, 7.0);
+        one.record(7_000);
+        assert_eq!(run_latency(&one).unwrap().p99, 7.0);
     }
 
     #[test]
@@ -510,7 +431,7 @@ mod tests {
         let counts = [Counts {
             received: 3,
             gaps: 1,
-        }; 5];
+        }; Stream::COUNT];
         let lines = st.take_window(&counts, 2.0);
         let s = &lines["/arm/status"];
         assert_eq!((s.received, s.gaps, s.rate_hz), (3, 1, 1.5));

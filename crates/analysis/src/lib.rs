@@ -83,7 +83,8 @@ mod analyze;
 mod bytes;
 mod error;
 pub mod export;
-pub mod histogram;
+/// The latency histogram, shared with the live monitor.
+pub use bus::histogram;
 pub mod output;
 pub mod read;
 pub mod recover;

@@ -33,6 +33,7 @@ mod bus;
 pub mod cdr;
 pub mod codes;
 pub mod field;
+pub mod histogram;
 mod per_stream;
 pub mod report;
 pub mod runs;

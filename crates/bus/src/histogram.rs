@@ -1,5 +1,6 @@
 //! Percentiles over any number of values in fixed memory: a log-linear histogram of
-//! non-negative integers (here latencies in ns).
+//! non-negative integers (here latencies in ns), the one both the live monitor and the offline
+//! analysis report percentiles from.
 //!
 //! Values below 256 have a bucket each (exact). Above, every power of two is split into 128
 //! equal buckets, so a bucket is at most 1/128 of its lower bound wide; a percentile is
