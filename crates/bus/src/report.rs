@@ -13,6 +13,7 @@ use crate::samples::{Status, Stream};
 pub const HEARTBEAT_NS: u64 = 100_000_000;
 
 /// Publishes one process's status samples, counting heartbeats.
+#[derive(Debug)]
 pub struct Reporter {
     publisher: Publisher<Status>,
     process: Process,
@@ -66,6 +67,19 @@ impl Reporter {
         self.report(stamp_ns, fault, detail, value)
     }
 
+    /// A failure the process stops on: moves to [`ProcessState::Fault`] and reports `fault` (a
+    /// `crate::fault` code) with its detail and value.
+    pub fn failed(
+        &mut self,
+        stamp_ns: u64,
+        fault: u32,
+        detail: u32,
+        value: f64,
+    ) -> Result<(), BusError> {
+        self.state = ProcessState::Fault;
+        self.report(stamp_ns, fault, detail, value)
+    }
+
     /// A heartbeat: the current state, no fault.
     pub fn beat(&mut self, stamp_ns: u64) -> Result<(), BusError> {
         self.report(stamp_ns, 0, 0, 0.0)
@@ -102,4 +116,80 @@ impl Reporter {
         self.last_ns = Some(self.last_ns.map_or(stamp_ns, |l| l.max(stamp_ns)));
         Ok(())
     }
+}
+
+/// The recorder's side of two handshakes on `/arm/status`, and what a reader makes of them:
+/// the whole of that protocol is here.
+///
+/// - The announcement ([`RecorderReports::announce`]), once the recorder reads every stream:
+///   `process` = monitor, `state` = running, `detail` = its process id, `value` = NaN (it
+///   acknowledges no estimate). A launcher starts the planner only after it.
+/// - An acknowledgement per joint estimate written ([`RecorderReports::written`], sent by
+///   [`RecorderReports::flush`]): `process` = monitor, `state` = running, `heartbeat` =
+///   estimates received so far, `value` = the estimate's `seq`, `stamp_ns` = its stamp. A
+///   lockstep planner reads them back with [`acknowledged`].
+#[derive(Debug)]
+pub struct RecorderReports {
+    publisher: Publisher<Status>,
+    ack: bool,
+    /// Estimates written and not yet acknowledged: seq, stamp (ns), estimates so far.
+    pending: Vec<(u64, u64, u64)>,
+    sent: u64,
+}
+
+impl RecorderReports {
+    /// Opens `/arm/status` for the recorder's reports; with `ack`, it acknowledges estimates.
+    pub fn open(bus: &Bus, ack: bool) -> Result<Self, BusError> {
+        Ok(Self {
+            publisher: bus.publisher::<Status>(Stream::Status)?,
+            ack,
+            pending: Vec::new(),
+            sent: 0,
+        })
+    }
+
+    /// Says that every stream is subscribed.
+    pub fn announce(&mut self) -> Result<(), BusError> {
+        self.publisher.publish(|s| {
+            s.process = Process::Monitor.code();
+            s.state = ProcessState::Running.code();
+            s.detail = std::process::id();
+            s.value = f64::NAN;
+        })?;
+        Ok(())
+    }
+
+    /// The estimate `seq` stamped `stamp_ns` (ns), the `count`th received, has been written:
+    /// acknowledged at the next [`RecorderReports::flush`] (with `ack`).
+    pub fn written(&mut self, seq: u64, stamp_ns: u64, count: u64) {
+        if self.ack {
+            self.pending.push((seq, stamp_ns, count));
+        }
+    }
+
+    /// Publishes the acknowledgements of the estimates written since the last call, in order.
+    pub fn flush(&mut self) -> Result<(), BusError> {
+        for (seq, stamp_ns, count) in self.pending.drain(..) {
+            self.publisher.publish(|s| {
+                s.stamp_ns = stamp_ns;
+                s.process = Process::Monitor.code();
+                s.state = ProcessState::Running.code();
+                s.heartbeat = count;
+                s.value = seq as f64;
+            })?;
+            self.sent += 1;
+        }
+        Ok(())
+    }
+
+    /// Acknowledgements published so far.
+    pub fn acks(&self) -> u64 {
+        self.sent
+    }
+}
+
+/// The `seq` of the last joint estimate the recorder has written, if `s` is its
+/// acknowledgement ([`RecorderReports`]).
+pub fn acknowledged(s: &Status) -> Option<u64> {
+    (s.process == Process::Monitor.code() && s.value.is_finite()).then_some(s.value as u64)
 }
