@@ -12,7 +12,7 @@ mod plot;
 use std::process::ExitCode;
 
 fn main() -> ExitCode {
-    cli::init_logging();
+    node::init_logging();
     match cli::run() {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -12,11 +12,6 @@ struct Cli {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match decoupler::run_args(&cli.args) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    node::init_logging();
+    node::exit(decoupler::run_args(&cli.args), |_| 1)
 }

@@ -13,15 +13,8 @@ struct Cli {
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
-    match cli.args.options().and_then(|o| monitor::run(&o)) {
-        Ok(_) => std::process::ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("error: {e}");
-            // As every cablearm command: bad input exits with 2.
-            match e.is_input() {
-                true => std::process::ExitCode::from(2),
-                false => std::process::ExitCode::FAILURE,
-            }
-        }
-    }
+    node::init_logging();
+    let result = cli.args.options().and_then(|o| monitor::run(&o).map(drop));
+    // As every cablearm command: bad input exits with 2.
+    node::exit(result, |e| if e.is_input() { 2 } else { 1 })
 }

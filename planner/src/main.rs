@@ -15,16 +15,13 @@ struct Cli {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    match planner::run_args(&cli.args, cli.recorder_ack) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e @ planner::ProcessError::ProtectiveStop(_)) => {
+    node::init_logging();
+    node::exit(
+        planner::run_args(&cli.args, cli.recorder_ack),
+        |e| match e {
             // Exit code 3, as `cablearm planner` gives.
-            eprintln!("error: {e}");
-            ExitCode::from(3)
-        }
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::FAILURE
-        }
-    }
+            planner::ProcessError::ProtectiveStop(_) => 3,
+            _ => 1,
+        },
+    )
 }

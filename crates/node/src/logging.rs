@@ -1,0 +1,27 @@
+//! The logging of every cablearm binary, and the end of a standalone one.
+
+use std::fmt::Display;
+use std::process::ExitCode;
+
+/// Logs through `tracing` to stderr, filtered by `RUST_LOG` (default `warn`). A second call
+/// changes nothing.
+pub fn init_logging() {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("warn"));
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .try_init();
+}
+
+/// How a standalone process binary ends: success, or `error: …` on stderr (one line) and the
+/// exit code `code` gives for the error.
+pub fn exit<E: Display>(result: Result<(), E>, code: impl FnOnce(&E) -> u8) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(code(&e))
+        }
+    }
+}
