@@ -6,6 +6,10 @@
 //! tick to tick, must stay within the drives' limits less the share `[control] headroom` keeps
 //! for the feedback. A plan that breaks a limit anywhere is refused with the segment and the
 //! reason.
+//!
+//! What passed is what the planner process sends: each tick carries the reference it was
+//! checked against (its tip target), and [`Plan::sent_rates`] gives its joint rates from the
+//! ticks themselves, so nothing is resolved a second time.
 
 use crate::mission::Mission;
 use crate::resolver::{Resolver, ResolverGains};
@@ -30,6 +34,9 @@ pub struct PlanTick {
     pub qd: Angles,
     /// Tip position of `q`, m.
     pub tip: Vector3<f64>,
+    /// The tip's reference at `t`, m: what `tip` was checked against, and the tip target the
+    /// planner process sends with the tick.
+    pub reference: Vector3<f64>,
     /// Index of the mission segment running then.
     pub segment: usize,
 }
@@ -39,6 +46,20 @@ pub struct PlanTick {
 pub struct Plan {
     pub ticks: Vec<PlanTick>,
     pub summary: Summary,
+}
+
+impl Plan {
+    /// The joint rates sent with tick `k`, rad/s: the central difference of the ticks around
+    /// it (second order at the tick's time, where the resolver's own `qd` is the tick's
+    /// backward difference); the plan starts and ends at rest.
+    pub fn sent_rates(&self, k: usize) -> Angles {
+        let (ticks, rate) = (&self.ticks, self.summary.rate_hz);
+        match (k.checked_sub(1), ticks.get(k + 1)) {
+            (Some(b), Some(a)) => (a.q - ticks[b].q) * (rate / 2.0),
+            (Some(b), None) => (ticks[k].q - ticks[b].q) * rate,
+            _ => Angles::zeros(),
+        }
+    }
 }
 
 /// An extreme value: where and when.
@@ -136,7 +157,66 @@ pub fn plan(sc: &Scenario, rate_hz: f64) -> Result<Plan, PlanError> {
 pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Plan, PlanError> {
     scenario::check_rate("--rate", rate_hz).map_err(PlanError::Rate)?;
     let mission = Mission::new(sc)?;
-    // Bounded before anything is held: the whole plan lives in memory.
+    check_length(&mission, rate_hz)?;
+    check_reach(sc, &mission)?;
+    let robot = &sc.robot;
+    let max_tip_error_mm = sc.config.limits.max_tip_error_mm;
+    let dt = 1.0 / rate_hz;
+    let n = (mission.duration() * rate_hz).round() as usize;
+    let mut resolver = Resolver::new(robot.clone(), sc.tank.clone(), gains, mission.start_q);
+    let mut ticks = Vec::with_capacity(n + 1);
+    let mut costs = Vec::with_capacity(n);
+    ticks.push(PlanTick {
+        t: 0.0,
+        q: mission.start_q,
+        qd: Angles::zeros(),
+        tip: forward(robot, &mission.start_q).tip.origin,
+        reference: mission.reference(0.0).pos,
+        segment: 0,
+    });
+    let mut checker = Checker::new(sc, &mission);
+    let mut cables = CableRates::new(sc, rate_hz, joints_to_cables(robot, &mission.start_q));
+    checker.check(&ticks[0], 0.0)?;
+    for k in 1..=n {
+        // Times from the tick count, not accumulated: no drift, exact at whole milliseconds.
+        let t = k as f64 / rate_hz;
+        let prev = ticks[k - 1];
+        let next = mission.reference(t).pos;
+        let started = Instant::now();
+        let tick = resolver.step(&prev.reference, &next, dt);
+        costs.push(started.elapsed().as_secs_f64() * 1e6);
+        let pt = PlanTick {
+            t,
+            q: tick.q,
+            qd: tick.qd,
+            tip: kinematics::fk::tip(robot, &tick.q).origin,
+            reference: next,
+            segment: mission.segment_at(t),
+        };
+        // The instant half way to this tick, then the tick itself.
+        let mid_t = (k as f64 - 0.5) / rate_hz;
+        let mid_q = (prev.q + pt.q) * 0.5;
+        let mid = PlanTick {
+            t: mid_t,
+            q: mid_q,
+            qd: pt.qd,
+            tip: kinematics::fk::tip(robot, &mid_q).origin,
+            reference: mission.reference(mid_t).pos,
+            segment: pt.segment,
+        };
+        checker.check(&mid, max_tip_error_mm)?;
+        checker.check(&pt, max_tip_error_mm)?;
+        cables
+            .step(k, &joints_to_cables(robot, &pt.q))
+            .map_err(|reason| checker.fail(t, reason))?;
+        ticks.push(pt);
+    }
+    let summary = summary(&mission, rate_hz, ticks.len(), &checker, &cables, costs);
+    Ok(Plan { ticks, summary })
+}
+
+/// Bounded before anything is held: the whole plan lives in memory.
+fn check_length(mission: &Mission, rate_hz: f64) -> Result<(), PlanError> {
     let seconds = mission.duration();
     let ticks = (seconds * rate_hz).ceil() + 1.0;
     if ticks > scenario::MAX_TICKS as f64 {
@@ -146,8 +226,12 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
             ticks,
         });
     }
+    Ok(())
+}
+
+/// Reach: a point farther from the base than the arm is long cannot be touched.
+fn check_reach(sc: &Scenario, mission: &Mission) -> Result<(), PlanError> {
     let robot = &sc.robot;
-    // Reach: a point farther from the base than the arm is long cannot be touched.
     for s in &mission.segments {
         for k in 0..=16 {
             let p = s.segment.path().point(k as f64 / 16.0);
@@ -166,100 +250,23 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
             }
         }
     }
-    let limits = &sc.config.limits;
-    let dt = 1.0 / rate_hz;
-    let n = (mission.duration() * rate_hz).round() as usize;
-    let mut resolver = Resolver::new(robot.clone(), sc.tank.clone(), gains, mission.start_q);
-    let mut ticks = Vec::with_capacity(n + 1);
-    let mut costs = Vec::with_capacity(n);
-    let tip0 = forward(robot, &mission.start_q).tip.origin;
-    ticks.push(PlanTick {
-        t: 0.0,
-        q: mission.start_q,
-        qd: Angles::zeros(),
-        tip: tip0,
-        segment: 0,
-    });
-    let mut checker = Checker::new(sc, &mission);
-    let mut last_cables = joints_to_cables(robot, &mission.start_q);
-    // The drives' limits, less what the feedback keeps.
-    let share = 1.0 - sc.config.control.headroom;
-    let drives = &sc.config.drives;
-    let speed_limit = drives.max_speed_mm_s * 1e-3 * share;
-    let accel_limit = drives.max_accel_mm_s2 * 1e-3 * share;
-    let mut last_speed = CableChanges::zeros();
-    let mut max_cable_speed = 0.0f64;
-    let mut max_cable_accel = 0.0f64;
-    checker.check(&ticks[0], 0.0)?;
-    for k in 1..=n {
-        // Times from the tick count, not accumulated: no drift, exact at whole milliseconds.
-        let t = k as f64 / rate_hz;
-        let now = mission.reference((k - 1) as f64 / rate_hz).pos;
-        let next = mission.reference(t).pos;
-        let started = Instant::now();
-        let tick = resolver.step(&now, &next, dt);
-        costs.push(started.elapsed().as_secs_f64() * 1e6);
-        let tip = kinematics::fk::tip(robot, &tick.q).origin;
-        let pt = PlanTick {
-            t,
-            q: tick.q,
-            qd: tick.qd,
-            tip,
-            segment: mission.segment_at(t),
-        };
-        // The instant half way to this tick, then the tick itself.
-        let prev = ticks[k - 1];
-        let mid = PlanTick {
-            t: (k as f64 - 0.5) / rate_hz,
-            q: (prev.q + pt.q) * 0.5,
-            qd: pt.qd,
-            tip: kinematics::fk::tip(robot, &((prev.q + pt.q) * 0.5)).origin,
-            segment: pt.segment,
-        };
-        checker.check(&mid, limits.max_tip_error_mm)?;
-        checker.check(&pt, limits.max_tip_error_mm)?;
-        let cables = joints_to_cables(robot, &pt.q);
-        let speed = (cables - last_cables) * rate_hz;
-        let accel = (speed - last_speed) * rate_hz;
-        let (fast, hard) = (speed.iamax(), accel.iamax());
-        max_cable_speed = max_cable_speed.max(speed[fast].abs());
-        if speed[fast].abs() > speed_limit {
-            return Err(checker.fail(
-                t,
-                format!(
-                    "{} moves at {:.2} mm/s, beyond {:.0} % of the drives' {} mm/s (the rest is kept for feedback)",
-                    cable_name(fast),
-                    speed[fast].abs() * 1e3,
-                    share * 1e2,
-                    drives.max_speed_mm_s
-                ),
-            ));
-        }
-        // From the second tick on: the first speed starts from rest.
-        if k >= 2 {
-            max_cable_accel = max_cable_accel.max(accel[hard].abs());
-            if accel[hard].abs() > accel_limit {
-                return Err(checker.fail(
-                    t,
-                    format!(
-                        "{} accelerates at {:.1} mm/s², beyond {:.0} % of the drives' {} mm/s² (the rest is kept for feedback)",
-                        cable_name(hard),
-                        accel[hard].abs() * 1e3,
-                        share * 1e2,
-                        drives.max_accel_mm_s2
-                    ),
-                ));
-            }
-        }
-        last_speed = speed;
-        last_cables = cables;
-        ticks.push(pt);
-    }
+    Ok(())
+}
+
+/// The summary of a plan of `ticks` ticks that passed every check.
+fn summary(
+    mission: &Mission,
+    rate_hz: f64,
+    ticks: usize,
+    checker: &Checker<'_>,
+    cables: &CableRates<'_>,
+    mut costs: Vec<f64>,
+) -> Summary {
     costs.sort_by(f64::total_cmp);
     let pick = |q: f64| costs[((costs.len() - 1) as f64 * q).round() as usize];
-    let summary = Summary {
+    Summary {
         duration_s: mission.duration(),
-        ticks: ticks.len(),
+        ticks,
         rate_hz,
         max_tip_error_mm: checker.max_tip_error * 1e3,
         max_tip_error_t_s: checker.max_tip_error_t,
@@ -269,15 +276,82 @@ pub fn plan_with(sc: &Scenario, rate_hz: f64, gains: ResolverGains) -> Result<Pl
         joint_range_deg: checker.joints.range(),
         cable_range_mm: checker.cables.range(),
         max_joint_speed_deg_s: checker.max_speed.to_degrees(),
-        max_cable_speed_mm_s: max_cable_speed * 1e3,
-        max_cable_accel_mm_s2: max_cable_accel * 1e3,
+        max_cable_speed_mm_s: cables.max_speed * 1e3,
+        max_cable_accel_mm_s2: cables.max_accel * 1e3,
         planning_cost: Cost {
             median_us: pick(0.5),
             p99_us: pick(0.99),
             max_us: pick(1.0),
         },
-    };
-    Ok(Plan { ticks, summary })
+    }
+}
+
+/// Every cable's speed and acceleration from tick to tick, against the drives' limits less
+/// what the feedback keeps.
+struct CableRates<'a> {
+    drives: &'a scenario::DriveConfig,
+    rate_hz: f64,
+    /// The share of the drives' limits the plan may use.
+    share: f64,
+    /// m/s and m/s².
+    speed_limit: f64,
+    accel_limit: f64,
+    last_cables: CableChanges,
+    last_speed: CableChanges,
+    max_speed: f64,
+    max_accel: f64,
+}
+
+impl<'a> CableRates<'a> {
+    fn new(sc: &'a Scenario, rate_hz: f64, start: CableChanges) -> Self {
+        let share = 1.0 - sc.config.control.headroom;
+        let drives = &sc.config.drives;
+        Self {
+            drives,
+            rate_hz,
+            share,
+            speed_limit: drives.max_speed_mm_s * 1e-3 * share,
+            accel_limit: drives.max_accel_mm_s2 * 1e-3 * share,
+            last_cables: start,
+            last_speed: CableChanges::zeros(),
+            max_speed: 0.0,
+            max_accel: 0.0,
+        }
+    }
+
+    /// Tick `k`'s cables: the reason, if they move too fast or accelerate too hard.
+    fn step(&mut self, k: usize, cables: &CableChanges) -> Result<(), String> {
+        let (rate_hz, share) = (self.rate_hz, self.share);
+        let speed = (cables - self.last_cables) * rate_hz;
+        let accel = (speed - self.last_speed) * rate_hz;
+        let (fast, hard) = (speed.iamax(), accel.iamax());
+        self.max_speed = self.max_speed.max(speed[fast].abs());
+        if speed[fast].abs() > self.speed_limit {
+            return Err(format!(
+                "{} moves at {:.2} mm/s, beyond {:.0} % of the drives' {} mm/s (the rest is kept for feedback)",
+                cable_name(fast),
+                speed[fast].abs() * 1e3,
+                share * 1e2,
+                self.drives.max_speed_mm_s
+            ));
+        }
+        // From the second tick on: the first speed starts from rest.
+        if k >= 2 {
+            self.max_accel = self.max_accel.max(accel[hard].abs());
+            if accel[hard].abs() > self.accel_limit {
+                return Err(format!(
+                    "{} accelerates at {:.1} mm/s², beyond {:.0} % of the drives' {} mm/s² (the rest is kept for feedback)",
+                    cable_name(hard),
+                    accel[hard].abs() * 1e3,
+                    share * 1e2,
+                    self.drives.max_accel_mm_s2
+                ));
+            }
+        }
+        self.last_speed = speed;
+        self.last_cables = *cables;
+        Ok(())
+    }
 }
 
 /// Running extremes of a family of named values.
@@ -366,15 +440,26 @@ impl<'a> Checker<'a> {
         }
     }
 
+    /// Checks one instant of the plan (a tick, or half way between two): its tip against the
+    /// reference within `max_tip_error_mm` (from the first tick on), its joints, its cables,
+    /// its clearance to the tank and to itself.
     fn check(&mut self, tick: &PlanTick, max_tip_error_mm: f64) -> Result<(), PlanError> {
-        let sc = self.sc;
-        let limits = &sc.config.limits;
-        let t = tick.t;
         if tick.q.iter().any(|v| !v.is_finite()) {
-            return Err(self.fail(t, "the joint targets are not finite".into()));
+            return Err(self.fail(tick.t, "the joint targets are not finite".into()));
         }
-        let reference = self.mission.reference(t).pos;
-        let err = (tick.tip - reference).norm();
+        self.check_tip(tick, max_tip_error_mm)?;
+        self.check_joints(tick)?;
+        self.max_speed = self.max_speed.max(tick.qd.abs().max());
+        self.check_cables(tick)?;
+        let frames = forward(&self.sc.robot, &tick.q);
+        let body = frames.body_polyline();
+        self.check_tank(tick.t, &body)?;
+        self.check_self(tick.t, &body)
+    }
+
+    fn check_tip(&mut self, tick: &PlanTick, max_tip_error_mm: f64) -> Result<(), PlanError> {
+        let t = tick.t;
+        let err = (tick.tip - tick.reference).norm();
         if err > self.max_tip_error {
             self.max_tip_error = err;
             self.max_tip_error_t = t;
@@ -388,41 +473,55 @@ impl<'a> Checker<'a> {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    fn check_joints(&mut self, tick: &PlanTick) -> Result<(), PlanError> {
+        let max_angle_deg = self.sc.config.limits.max_angle_deg;
         for (j, v) in tick.q.iter().enumerate() {
             let deg = v.to_degrees();
-            self.joints.add(deg, || angle_name(j), t);
-            if deg.abs() > limits.max_angle_deg {
+            self.joints.add(deg, || angle_name(j), tick.t);
+            if deg.abs() > max_angle_deg {
                 return Err(self.fail(
-                    t,
+                    tick.t,
                     format!(
-                        "{} reaches {deg:.3}°, beyond ±{}°",
-                        angle_name(j),
-                        limits.max_angle_deg
+                        "{} reaches {deg:.3}°, beyond ±{max_angle_deg}°",
+                        angle_name(j)
                     ),
                 ));
             }
         }
-        self.max_speed = self.max_speed.max(tick.qd.abs().max());
-        let dl = joints_to_cables(&sc.robot, &tick.q);
+        Ok(())
+    }
+
+    fn check_cables(&mut self, tick: &PlanTick) -> Result<(), PlanError> {
+        let stroke_mm = self.sc.config.limits.cable_stroke_mm;
+        let dl = joints_to_cables(&self.sc.robot, &tick.q);
         for c in 0..CABLES {
             let mm = dl[c] * 1e3;
-            self.cables.add(mm, || cable_name(c), t);
-            if mm.abs() > limits.cable_stroke_mm {
+            self.cables.add(mm, || cable_name(c), tick.t);
+            if mm.abs() > stroke_mm {
                 return Err(self.fail(
-                    t,
+                    tick.t,
                     format!(
-                        "{} reaches {mm:.3} mm, beyond the stroke of ±{} mm",
-                        cable_name(c),
-                        limits.cable_stroke_mm
+                        "{} reaches {mm:.3} mm, beyond the stroke of ±{stroke_mm} mm",
+                        cable_name(c)
                     ),
                 ));
             }
         }
-        let frames = forward(&sc.robot, &tick.q);
+        Ok(())
+    }
+
+    /// The body's clearance to the tank at `t`.
+    fn check_tank(&mut self, t: f64, body: &[Vector3<f64>]) -> Result<(), PlanError> {
+        let sc = self.sc;
+        let min_mm = sc.config.limits.min_clearance_mm;
         let c = sc
             .tank
-            .clearance(&frames.body_polyline(), sc.robot.body_radius())
+            .clearance(body, sc.robot.body_radius())
             .map_err(|e| self.fail(t, e.to_string()))?;
+        let point_mm = c.body_point * 1e3;
         if c.value * 1e3 < self.min_clearance.value_mm {
             self.min_clearance = ClearanceReport {
                 value_mm: c.value * 1e3,
@@ -432,41 +531,41 @@ impl<'a> Checker<'a> {
                     .clone(),
                 link: c.segment,
                 surface: c.surface.name().to_string(),
-                point_mm: [
-                    c.body_point.x * 1e3,
-                    c.body_point.y * 1e3,
-                    c.body_point.z * 1e3,
-                ],
+                point_mm: [point_mm.x, point_mm.y, point_mm.z],
             };
         }
-        if c.value * 1e3 < limits.min_clearance_mm {
+        if c.value * 1e3 < min_mm {
             return Err(self.fail(
                 t,
                 format!(
-                    "the body comes within {:.3} mm of the {} (link {}, at ({:.1}, {:.1}, {:.1}) mm), less than {} mm",
+                    "the body comes within {:.3} mm of the {} (link {}, at ({:.1}, {:.1}, {:.1}) mm), less than {min_mm} mm",
                     c.value * 1e3,
                     c.surface.name(),
                     c.segment,
-                    c.body_point.x * 1e3,
-                    c.body_point.y * 1e3,
-                    c.body_point.z * 1e3,
-                    limits.min_clearance_mm
+                    point_mm.x,
+                    point_mm.y,
+                    point_mm.z,
                 ),
             ));
         }
-        let own = self_clearance(&frames.body_polyline(), sc.robot.body_radius());
+        Ok(())
+    }
+
+    /// The body's clearance to itself at `t`.
+    fn check_self(&mut self, t: f64, body: &[Vector3<f64>]) -> Result<(), PlanError> {
+        let min_mm = self.sc.config.limits.min_clearance_mm;
+        let own = self_clearance(body, self.sc.robot.body_radius());
         if own.value < self.min_self.0 {
             self.min_self = (own.value, t);
         }
-        if own.value * 1e3 < limits.min_clearance_mm {
+        if own.value * 1e3 < min_mm {
             return Err(self.fail(
                 t,
                 format!(
-                    "the body comes within {:.3} mm of itself (links {} and {}), less than {} mm",
+                    "the body comes within {:.3} mm of itself (links {} and {}), less than {min_mm} mm",
                     own.value * 1e3,
                     own.links.0,
                     own.links.1,
-                    limits.min_clearance_mm
                 ),
             ));
         }

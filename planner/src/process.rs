@@ -7,14 +7,12 @@
 //! coming back (and, with `recorder_ack`, of the recorder's acknowledgements), so no reader ever
 //! overflows; every stage takes its samples in order, so the run is deterministic.
 
-use crate::mission::Mission;
-use crate::plan::{plan, PlanTick};
+use crate::plan::plan;
 use bus::report::Reporter;
 use bus::{
     fault, stop_requested, target_flag, wait_any, Bus, JointEstimate, JointTarget, Listens,
     Process, ProcessState, Status, Stream, WaitOutcome,
 };
-use kinematics::Angles;
 use std::time::{Duration, Instant};
 
 /// In lockstep, how many targets may be in flight ahead of the slowest reader (below the
@@ -111,16 +109,6 @@ pub enum ProcessError {
     ProtectiveStop(StopReport),
 }
 
-/// The joint rates at tick `k`: the central difference of the ticks around it (the plan
-/// starts and ends at rest).
-fn rates(ticks: &[PlanTick], k: usize, rate: f64) -> Angles {
-    match (k.checked_sub(1), ticks.get(k + 1)) {
-        (Some(b), Some(a)) => (a.q - ticks[b].q) * (rate / 2.0),
-        (Some(b), None) => (ticks[k].q - ticks[b].q) * rate,
-        _ => Angles::zeros(),
-    }
-}
-
 /// Runs the mission once, then returns (or earlier on SIGINT/SIGTERM, or on a protective
 /// stop).
 pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), ProcessError> {
@@ -134,7 +122,6 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
         checked.summary.ticks,
         checked.summary.min_clearance.value_mm
     );
-    let mission = Mission::new(&sc).map_err(crate::plan::PlanError::from)?;
     // After the plan: checking it is a burst of computation the rest of the machine should
     // share in; sending it is what must keep time.
     if let Some(priority) = args.realtime_priority(&sc, scenario::RealtimeRole::Planner) {
@@ -212,13 +199,12 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
             break;
         }
         let stamp_ns = scenario::tick_stamp_ns(k as u64, rate);
-        let qd = rates(ticks, k, rate);
-        let tip = mission.reference(tick.t).pos;
+        let qd = checked.sent_rates(k);
         targets.publish(|s| {
             s.stamp_ns = stamp_ns;
             s.q.copy_from_slice(tick.q.as_slice());
             s.qd.copy_from_slice(qd.as_slice());
-            s.tip_target.copy_from_slice(tip.as_slice());
+            s.tip_target.copy_from_slice(tick.reference.as_slice());
             s.segment = tick.segment as u32;
             s.flags = if k + 1 == n { target_flag::LAST } else { 0 };
         })?;
