@@ -1,18 +1,25 @@
-//! The planner process: the mission checked whole before anything moves, then resolved online,
-//! one joint target per control tick.
+//! The planner process: the mission checked whole before anything moves, then its ticks sent,
+//! one joint target per control tick: the ticks the check accepted, with the reference each was
+//! checked against as its tip target.
 //!
 //! Real time: a target every 1/rate s, on deadlines measured from the start (no drift), each
 //! `[control] lead_ms` before its own mission time. Lockstep:
 //! as fast as the slowest stage, never more than a window of targets ahead of the estimates
 //! coming back (and, with `recorder_ack`, of the recorder's acknowledgements), so no reader ever
 //! overflows; every stage takes its samples in order, so the run is deterministic.
+//!
+//! On a protective stop it stops sending, reports `stopping`, waits for the supervisor's
+//! `arm held` (in lockstep also for the recorder to have written every estimate) and ends with
+//! [`ProcessError::ProtectiveStop`].
 
-use crate::plan::plan;
-use bus::report::Reporter;
+use crate::plan::{plan, Plan};
+use bus::report::acknowledged;
 use bus::{
-    fault, stop_requested, target_flag, wait_any, Bus, JointEstimate, JointTarget, Listens,
-    Process, ProcessState, Status, Stream, WaitOutcome,
+    fault, target_flag, Bus, JointEstimate, JointTarget, Process, ProcessState, Publisher, Status,
+    Stream, Subscriber, Waiter,
 };
+use node::{Context, Ended, Event, Handler, Schedule, Setup};
+use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
 
 /// In lockstep, how many targets may be in flight ahead of the slowest reader (below the
@@ -22,6 +29,9 @@ const WINDOW: u64 = 16;
 /// After a protective stop, how long to wait for the supervisor to report the arm held, s of
 /// wall time.
 const HELD_TIMEOUT_S: f64 = 5.0;
+
+/// While waiting for the arm to be held: how often to look again with nothing new.
+const HELD_POLL: Duration = Duration::from_millis(20);
 
 /// A protective stop the supervisor reported: its fault code, detail and value, and when.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,8 +68,8 @@ struct Heard {
 
 impl Heard {
     fn take(&mut self, s: &Status) {
-        if s.process == Process::Monitor.code() && s.value.is_finite() {
-            self.recorded = Some(s.value as u64);
+        if let Some(seq) = acknowledged(s) {
+            self.recorded = Some(seq);
         }
         if s.process == Process::Decoupler.code() && s.state == ProcessState::ProtectiveStop.code()
         {
@@ -77,24 +87,6 @@ impl Heard {
     }
 }
 
-/// Takes in the estimates and statuses that have arrived: the seq of the last estimate, and
-/// what the statuses say.
-fn drain(
-    estimates: Option<&bus::Subscriber<JointEstimate>>,
-    statuses: &bus::Subscriber<Status>,
-    estimated: &mut Option<u64>,
-    heard: &mut Heard,
-) {
-    if let Some(estimates) = estimates {
-        while let Some(e) = estimates.try_recv() {
-            *estimated = Some(e.seq);
-        }
-    }
-    while let Some(s) = statuses.try_recv() {
-        heard.take(&s);
-    }
-}
-
 /// Why the process stopped with an error.
 #[derive(Debug, thiserror::Error)]
 pub enum ProcessError {
@@ -109,145 +101,304 @@ pub enum ProcessError {
     ProtectiveStop(StopReport),
 }
 
-/// Runs the mission once, then returns (or earlier on SIGINT/SIGTERM, or on a protective
-/// stop).
-pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), ProcessError> {
-    let sc = args.load()?;
-    let rate = args.rate;
-    // Said before anything moves: a mission that cannot be done is refused here. What was
-    // checked is what is sent.
-    let checked = plan(&sc, rate)?;
-    tracing::info!(
-        "mission checked: {} ticks, least clearance {:.3} mm",
-        checked.summary.ticks,
-        checked.summary.min_clearance.value_mm
-    );
-    // After the plan: checking it is a burst of computation the rest of the machine should
-    // share in; sending it is what must keep time.
-    if let Some(priority) = args.realtime_priority(&sc, scenario::RealtimeRole::Planner) {
-        realtime::enter("planner", priority, true);
+/// What the process sends, and how.
+struct Config {
+    /// The checked plan.
+    plan: Plan,
+    lockstep: bool,
+    /// Lockstep: also keep within the window of the recorder's acknowledgements.
+    recorder_ack: bool,
+    /// How long before its mission time each target goes out (real time), s.
+    lead: f64,
+}
+
+/// What the planner reads: the estimates (lockstep only) and the statuses.
+struct Inputs {
+    estimates: Option<Subscriber<JointEstimate>>,
+    statuses: Subscriber<Status>,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Phase {
+    /// Sending the plan's ticks (in lockstep, then waiting for the last ones to come back).
+    Sending,
+    /// After a protective stop, since this instant: waiting for the arm to be held.
+    Holding(Instant),
+    Done,
+}
+
+/// The planner as the node harness runs it.
+struct Planner {
+    config: Config,
+    targets: Publisher<JointTarget>,
+    phase: Phase,
+    /// When sending started (real time: the deadlines count from it).
+    started: Instant,
+    /// Targets sent (the next tick's index).
+    sent: u64,
+    /// The seq of the last estimate come back (lockstep).
+    estimated: Option<u64>,
+    heard: Heard,
+}
+
+impl Planner {
+    fn ticks(&self) -> u64 {
+        self.config.plan.ticks.len() as u64
     }
-    let bus = Bus::open(&args.run, "planner")?;
-    let mut targets = bus.publisher::<JointTarget>(Stream::JointTarget)?;
-    // Only lockstep reads the estimates back. The statuses say when the supervisor stops the
-    // arm; in real time they are only polled at each tick, so they wake nothing.
-    let estimates = if args.lockstep {
-        Some(bus.subscriber_with_buffer::<JointEstimate>(Stream::JointEstimate, bus::MAX_BUFFER)?)
-    } else {
-        None
-    };
-    let statuses = if args.lockstep {
-        bus.subscriber_with_buffer::<Status>(Stream::Status, bus::MAX_BUFFER)?
-    } else {
-        bus.observer_with_buffer::<Status>(Stream::Status, bus::MAX_BUFFER)?
-    };
-    let mut report = Reporter::new(&bus, Process::Planner)?;
-    report.state(ProcessState::Running, 0)?;
-    let ticks = &checked.ticks;
-    let n = ticks.len();
-    if !args.lockstep {
-        // The ticks are timed sleeps: wake at the deadline, not up to 50 µs after it.
-        bus::tight_timer_slack();
-    }
-    let lead = sc.config.control.lead_ms * 1e-3;
-    let start = Instant::now();
-    let mut estimated = None::<u64>;
-    let mut heard = Heard::default();
-    let mut sent = 0u64;
-    // Waits for an estimate or a status; true on SIGINT or SIGTERM.
-    let wait = |estimates: Option<&bus::Subscriber<JointEstimate>>, timeout| {
-        let subs: Vec<&dyn Listens> = match estimates {
-            Some(e) => vec![e, &statuses],
-            None => vec![&statuses],
-        };
-        wait_any(&subs, timeout).map(|o| matches!(o, WaitOutcome::Signal))
-    };
-    for (k, tick) in ticks.iter().enumerate() {
-        if stop_requested() {
-            break;
-        }
-        if !args.lockstep {
-            // Each target goes out `lead` ahead of its time; the drives hold it until then.
-            // Sleep in the node, so SIGINT or SIGTERM ends the run at once.
-            let due = start + Duration::from_secs_f64((tick.t - lead).max(0.0));
-            if let Some(wait) = due.checked_duration_since(Instant::now()) {
-                if !bus.sleep(wait) {
-                    break;
-                }
-            }
-            drain(None, &statuses, &mut estimated, &mut heard);
-        } else {
-            // Flow control: at most WINDOW targets ahead of the pipeline's estimates and of the
-            // recorder's acknowledgements, well inside every reader's buffer, so nothing is
-            // ever dropped. Every stage handles its samples in order, so the run stays
-            // deterministic however the stages interleave.
-            let k = k as u64;
-            let behind = |seen: Option<u64>| seen.map_or(k, |s| k.saturating_sub(s + 1));
-            loop {
-                drain(estimates.as_ref(), &statuses, &mut estimated, &mut heard);
-                let free = behind(estimated) < WINDOW
-                    && (!recorder_ack || behind(heard.recorded) < WINDOW);
-                if free || stop_requested() || heard.stop.is_some() {
-                    break;
-                }
-                if wait(estimates.as_ref(), Duration::from_millis(100))? {
-                    break;
-                }
+
+    /// Takes in the estimates and statuses that have arrived: the seq of the last estimate, and
+    /// what the statuses say.
+    fn drain(&mut self, inputs: &Inputs) {
+        if let Some(estimates) = &inputs.estimates {
+            while let Some(e) = estimates.try_recv() {
+                self.estimated = Some(e.seq);
             }
         }
-        if heard.stop.is_some() {
-            break;
+        while let Some(s) = inputs.statuses.try_recv() {
+            self.heard.take(&s);
         }
-        let stamp_ns = scenario::tick_stamp_ns(k as u64, rate);
-        let qd = checked.sent_rates(k);
-        targets.publish(|s| {
+    }
+
+    /// Sends the next tick of the plan.
+    fn send(&mut self, ctx: &mut Context) -> Result<(), ProcessError> {
+        let plan = &self.config.plan;
+        let k = self.sent as usize;
+        let tick = &plan.ticks[k];
+        let stamp_ns = scenario::tick_stamp_ns(self.sent, plan.summary.rate_hz);
+        let qd = plan.sent_rates(k);
+        let last = k + 1 == plan.ticks.len();
+        self.targets.publish(|s| {
             s.stamp_ns = stamp_ns;
             s.q.copy_from_slice(tick.q.as_slice());
             s.qd.copy_from_slice(qd.as_slice());
             s.tip_target.copy_from_slice(tick.reference.as_slice());
             s.segment = tick.segment as u32;
-            s.flags = if k + 1 == n { target_flag::LAST } else { 0 };
+            s.flags = if last { target_flag::LAST } else { 0 };
         })?;
-        sent += 1;
-        report.beat_due(stamp_ns)?;
+        self.sent += 1;
+        ctx.beat_due(stamp_ns)?;
+        Ok(())
     }
-    let end_ns = scenario::tick_stamp_ns(sent, rate);
-    if let Some(e) = estimates.as_ref().filter(|_| n > 0 && heard.stop.is_none()) {
-        // The last targets are still in flight: wait for them to come back and be recorded.
-        let last = n as u64 - 1;
+
+    /// Real time, at a tick's deadline: the statuses polled (a stop ends the sending), then the
+    /// tick.
+    fn on_deadline(
+        &mut self,
+        inputs: &Inputs,
+        ctx: &mut Context,
+    ) -> Result<ControlFlow<()>, ProcessError> {
+        self.drain(inputs);
+        if self.heard.stop.is_some() {
+            return self.sent_all(inputs, ctx);
+        }
+        self.send(ctx)?;
+        if self.sent == self.ticks() {
+            return self.sent_all(inputs, ctx);
+        }
+        Ok(ControlFlow::Continue(()))
+    }
+
+    /// Lockstep: flow control. At most WINDOW targets ahead of the pipeline's estimates and of
+    /// the recorder's acknowledgements, well inside every reader's buffer, so nothing is ever
+    /// dropped. Every stage handles its samples in order, so the run stays deterministic however
+    /// the stages interleave. Once every tick is out, the last ones come back and are recorded.
+    fn in_lockstep(
+        &mut self,
+        inputs: &Inputs,
+        ctx: &mut Context,
+    ) -> Result<ControlFlow<()>, ProcessError> {
         loop {
-            drain(Some(e), &statuses, &mut estimated, &mut heard);
-            let done = estimated.is_some_and(|e| e >= last)
-                && (!recorder_ack || heard.recorded.is_some_and(|r| r >= last));
-            if done || stop_requested() || heard.stop.is_some() {
-                break;
+            self.drain(inputs);
+            if self.heard.stop.is_some() {
+                return self.sent_all(inputs, ctx);
             }
-            if wait(Some(e), Duration::from_millis(100))? {
-                break;
+            let n = self.ticks();
+            if self.sent == n {
+                let last = n.saturating_sub(1);
+                let back = self.estimated.is_some_and(|e| e >= last)
+                    && (!self.config.recorder_ack
+                        || self.heard.recorded.is_some_and(|r| r >= last));
+                return match n == 0 || back {
+                    true => self.sent_all(inputs, ctx),
+                    false => Ok(ControlFlow::Continue(())),
+                };
             }
+            let k = self.sent;
+            let behind = |seen: Option<u64>| seen.map_or(k, |s| k.saturating_sub(s + 1));
+            let free = behind(self.estimated) < WINDOW
+                && (!self.config.recorder_ack || behind(self.heard.recorded) < WINDOW);
+            if !free {
+                return Ok(ControlFlow::Continue(()));
+            }
+            self.send(ctx)?;
         }
     }
-    if heard.stop.is_some() {
-        // Stopped: wait until the supervisor has the arm held (and, in lockstep, the recorder
-        // has written every estimate), so the run ends with the stop recorded whole.
-        let waited = Instant::now();
-        report.state(ProcessState::Stopping, end_ns)?;
-        loop {
-            drain(estimates.as_ref(), &statuses, &mut estimated, &mut heard);
-            let recorded = !recorder_ack || heard.recorded >= estimated;
-            if (heard.held && recorded)
-                || stop_requested()
-                || waited.elapsed().as_secs_f64() > HELD_TIMEOUT_S
-            {
-                break;
-            }
-            if wait(estimates.as_ref(), Duration::from_millis(20))? {
-                break;
-            }
+
+    /// The sending is over: done, or after a stop, waiting until the supervisor has the arm held
+    /// (and, in lockstep, the recorder has written every estimate), so the run ends with the
+    /// stop recorded whole.
+    fn sent_all(
+        &mut self,
+        inputs: &Inputs,
+        ctx: &mut Context,
+    ) -> Result<ControlFlow<()>, ProcessError> {
+        self.phase = Phase::Done;
+        if self.heard.stop.is_some() {
+            ctx.state(ProcessState::Stopping, self.final_stamp_ns())?;
+            self.phase = Phase::Holding(Instant::now());
+            // Held already, perhaps: then the phase is over before it starts.
+            let _ = self.on_holding(inputs);
+        }
+        Ok(ControlFlow::Break(()))
+    }
+
+    /// While holding: whether the wait is over.
+    fn on_holding(&mut self, inputs: &Inputs) -> ControlFlow<()> {
+        let Phase::Holding(since) = self.phase else {
+            return ControlFlow::Break(());
+        };
+        self.drain(inputs);
+        let recorded = !self.config.recorder_ack || self.heard.recorded >= self.estimated;
+        if (self.heard.held && recorded) || since.elapsed().as_secs_f64() > HELD_TIMEOUT_S {
+            self.phase = Phase::Done;
+            return ControlFlow::Break(());
+        }
+        ControlFlow::Continue(())
+    }
+}
+
+impl Handler for Planner {
+    type Config = Config;
+    type Inputs = Inputs;
+    /// The protective stop that ended the mission, if one did.
+    type Output = Option<StopReport>;
+    type Error = ProcessError;
+
+    fn start(config: Config, bus: &Bus, _realtime: bool) -> Result<(Self, Inputs), ProcessError> {
+        let targets = bus.publisher::<JointTarget>(Stream::JointTarget)?;
+        // Only lockstep reads the estimates back. The statuses say when the supervisor stops the
+        // arm; in real time they are only polled at each tick, so they wake nothing.
+        let estimates = match config.lockstep {
+            true => Some(bus.subscriber_with_buffer(Stream::JointEstimate, bus::MAX_BUFFER)?),
+            false => None,
+        };
+        let statuses = match config.lockstep {
+            true => bus.subscriber_with_buffer(Stream::Status, bus::MAX_BUFFER)?,
+            false => bus.observer_with_buffer(Stream::Status, bus::MAX_BUFFER)?,
+        };
+        let phase = match config.plan.ticks.is_empty() {
+            true => Phase::Done,
+            false => Phase::Sending,
+        };
+        let planner = Planner {
+            config,
+            targets,
+            phase,
+            started: Instant::now(),
+            sent: 0,
+            estimated: None,
+            heard: Heard::default(),
+        };
+        Ok((
+            planner,
+            Inputs {
+                estimates,
+                statuses,
+            },
+        ))
+    }
+
+    fn begin(&mut self, inputs: &Inputs, ctx: &mut Context) -> Result<(), ProcessError> {
+        self.started = Instant::now();
+        if self.config.lockstep {
+            // The first window goes out before anything can come back (what comes next is in
+            // the phase).
+            let _ = self.in_lockstep(inputs, ctx)?;
+        }
+        Ok(())
+    }
+
+    fn schedule(&self) -> Schedule {
+        match self.phase {
+            Phase::Sending if !self.config.lockstep => Schedule::Clock,
+            Phase::Sending | Phase::Holding(_) => Schedule::Events,
+            Phase::Done => Schedule::Done,
         }
     }
-    report.state(ProcessState::Stopped, end_ns)?;
-    match heard.stop {
+
+    fn watch<'a>(&self, inputs: &'a Inputs, waiter: &mut Waiter<'a>) {
+        if let Some(e) = &inputs.estimates {
+            waiter.watch(e);
+        }
+        waiter.watch(&inputs.statuses);
+        if let Phase::Holding(_) = self.phase {
+            waiter.set_interval(HELD_POLL);
+        }
+    }
+
+    /// Each target goes out `lead` ahead of its time; the drives hold it until then.
+    fn due(&self) -> Instant {
+        let t = self
+            .config
+            .plan
+            .ticks
+            .get(self.sent as usize)
+            .map_or(0.0, |t| t.t);
+        self.started + Duration::from_secs_f64((t - self.config.lead).max(0.0))
+    }
+
+    fn process(
+        &mut self,
+        inputs: &Inputs,
+        _event: Event,
+        ctx: &mut Context,
+    ) -> Result<ControlFlow<()>, ProcessError> {
+        match self.phase {
+            Phase::Sending if self.config.lockstep => self.in_lockstep(inputs, ctx),
+            Phase::Sending => self.on_deadline(inputs, ctx),
+            Phase::Holding(_) => Ok(self.on_holding(inputs)),
+            Phase::Done => Ok(ControlFlow::Break(())),
+        }
+    }
+
+    fn finish(
+        &mut self,
+        _inputs: &Inputs,
+        ended: Result<Ended, ProcessError>,
+        _ctx: &mut Context,
+    ) -> Result<Option<StopReport>, ProcessError> {
+        ended.map(|_| self.heard.stop)
+    }
+
+    /// The end of what was sent: the stamp of the tick after the last one.
+    fn final_stamp_ns(&self) -> u64 {
+        scenario::tick_stamp_ns(self.sent, self.config.plan.summary.rate_hz)
+    }
+}
+
+/// Runs the mission once, then returns (or earlier on SIGINT/SIGTERM, or on a protective
+/// stop).
+pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), ProcessError> {
+    let sc = args.load()?;
+    // Said before anything moves: a mission that cannot be done is refused here. What was
+    // checked is what is sent.
+    let checked = plan(&sc, args.rate)?;
+    tracing::info!(
+        "mission checked: {} ticks, least clearance {:.3} mm",
+        checked.summary.ticks,
+        checked.summary.min_clearance.value_mm
+    );
+    // Real time after the plan: checking it is a burst of computation the rest of the machine
+    // should share in; sending it is what must keep time.
+    let setup = Setup::new(Process::Planner, &args.run)
+        .realtime(args.realtime_priority(&sc, scenario::RealtimeRole::Planner));
+    let config = Config {
+        plan: checked,
+        lockstep: args.lockstep,
+        recorder_ack,
+        lead: sc.config.control.lead_ms * 1e-3,
+    };
+    match node::run::<Planner>(&setup, config)? {
         Some(stop) => Err(ProcessError::ProtectiveStop(stop)),
         None => Ok(()),
     }
