@@ -20,15 +20,17 @@
 //! the same every time.
 
 use crate::control::{Controller, DriveLimits, PlanMemory, PlanPoint};
+use crate::maps::Estimate;
 use crate::maps::{CableFilter, Estimator, Guard, Rejection};
 use crate::supervisor::{Observation, Supervisor, Trip};
-use bus::report::Reporter;
 use bus::{
     command_mode, drive_mode, fault, target_flag, Bus, CableCommand, CableState, JointEstimate,
-    JointTarget, Process, ProcessState, Stream, Waiter, Wake,
+    JointTarget, Process, Publisher, Stream, Subscriber, Waiter,
 };
 use kinematics::{Angles, CableChanges, KinError};
 use nalgebra::Vector3;
+use node::{Context, Ended, Event, Handler, Schedule, Setup};
+use scenario::Scenario;
 use std::collections::VecDeque;
 use std::ops::ControlFlow;
 use std::time::{Duration, Instant};
@@ -71,6 +73,21 @@ fn fault_of(r: &Rejection) -> (u32, u32, f64) {
     }
 }
 
+/// The measured pose as the supervisor judges it: the body's clearance and link and the tip's
+/// error, or why the cables fit no pose (the joint, the misfit in m).
+fn pose_of(
+    estimate: &Result<Estimate, KinError>,
+    tip_error: Option<f64>,
+) -> Result<(f64, u32, Option<f64>), (u32, f64)> {
+    match estimate {
+        Ok(e) => Ok((e.clearance, e.link as u32, tip_error)),
+        Err(KinError::Inconsistent {
+            joint, residual_mm, ..
+        }) => Err((*joint as u32, residual_mm * 1e-3)),
+        Err(_) => Err((0, f64::NAN)),
+    }
+}
+
 /// The number at the end of `Theta5` or `DeltaL14`.
 fn index_of(name: &str) -> u32 {
     name.trim_start_matches(|c: char| !c.is_ascii_digit())
@@ -88,8 +105,26 @@ struct Stopped {
     reported: bool,
 }
 
+/// What the decoupler reads: the targets and the measured cable states.
+struct Inputs {
+    targets: Subscriber<JointTarget>,
+    states: Subscriber<CableState>,
+}
+
+/// Indices of [`Inputs`] in the waiter.
+const TARGETS: usize = 0;
+const STATES: usize = 1;
+
+/// What the decoupler is made from.
+struct Config {
+    sc: Scenario,
+    lockstep: bool,
+    /// Control rate, Hz.
+    rate: f64,
+}
+
 /// The process's working state between wake-ups.
-struct Node {
+struct Decoupler {
     lockstep: bool,
     rate: f64,
     guard: Guard,
@@ -98,9 +133,8 @@ struct Node {
     controller: Controller,
     supervisor: Supervisor,
     plan: PlanMemory,
-    commands: bus::Publisher<CableCommand>,
-    estimates: bus::Publisher<JointEstimate>,
-    report: Reporter,
+    commands: Publisher<CableCommand>,
+    estimates: Publisher<JointEstimate>,
     /// Lockstep: targets waiting for the drives to answer the command before.
     pending: VecDeque<JointTarget>,
     /// Lockstep: commands sent that the drives have not answered yet.
@@ -118,12 +152,49 @@ struct Node {
     failures: u64,
 }
 
-impl Node {
+impl Decoupler {
+    fn new(config: &Config, bus: &Bus) -> Result<Decoupler, ProcessError> {
+        let sc = &config.sc;
+        let drives = &sc.config.drives;
+        let limits = DriveLimits {
+            speed: drives.max_speed_mm_s * 1e-3,
+            accel: drives.max_accel_mm_s2 * 1e-3,
+        };
+        // In lockstep the targets come in order, not ahead of their time.
+        let lead = match config.lockstep {
+            true => 0.0,
+            false => sc.config.control.lead_ms * 1e-3,
+        };
+        let dt = 1.0 / config.rate;
+        Ok(Decoupler {
+            lockstep: config.lockstep,
+            rate: config.rate,
+            guard: Guard::new(sc.robot.clone(), limits.speed, drives.stroke_mm * 1e-3),
+            filter: CableFilter::new(sc.config.control.cable_filter_ms * 1e-3, dt),
+            estimator: Estimator::new(sc.robot.clone(), sc.tank.clone(), TOLERANCE),
+            controller: Controller::new(&sc.config.control, limits, dt),
+            supervisor: Supervisor::new(&sc.config.limits, lead),
+            plan: PlanMemory::new(),
+            commands: bus.publisher::<CableCommand>(Stream::CableCommand)?,
+            estimates: bus.publisher::<JointEstimate>(Stream::JointEstimate)?,
+            pending: VecDeque::new(),
+            in_flight: 0,
+            last_target: None,
+            last_state_tick: None,
+            last_estimate: None,
+            target_seen: None,
+            state_seen: None,
+            finished: false,
+            stopped: None,
+            failures: 0,
+        })
+    }
+
     fn dt(&self) -> f64 {
         1.0 / self.rate
     }
 
-    fn on_target(&mut self, t: JointTarget) -> Result<(), ProcessError> {
+    fn on_target(&mut self, t: JointTarget, ctx: &mut Context) -> Result<(), ProcessError> {
         self.target_seen = Some(Instant::now());
         if self.stopped.is_some() {
             return Ok(());
@@ -131,13 +202,13 @@ impl Node {
         if self.lockstep {
             // Taken in order, one command in flight at a time (`pump`).
             self.pending.push_back(t);
-            return self.pump();
+            return self.pump(ctx);
         }
-        self.take(t)
+        self.take(t, ctx)
     }
 
     /// A target's turn: the guard, then its command; or the stop.
-    fn take(&mut self, t: JointTarget) -> Result<(), ProcessError> {
+    fn take(&mut self, t: JointTarget, ctx: &mut Context) -> Result<(), ProcessError> {
         let q = Angles::from_column_slice(&t.q);
         let qd = Angles::from_column_slice(&t.qd);
         match self.guard.command(&q, &qd, t.stamp_ns) {
@@ -150,7 +221,7 @@ impl Node {
                 });
                 self.finished |= t.flags & target_flag::LAST != 0;
                 self.last_target = Some(t);
-                self.send(&t)
+                self.send(&t, ctx)
             }
             Err(r) => {
                 tracing::warn!("target {} refused: {r}", t.seq);
@@ -162,7 +233,7 @@ impl Node {
                     stamp_ns: t.stamp_ns,
                 };
                 match self.supervisor.trip(trip) {
-                    Some(trip) => self.stop(trip),
+                    Some(trip) => self.stop(trip, ctx),
                     None => Ok(()),
                 }
             }
@@ -170,7 +241,7 @@ impl Node {
     }
 
     /// The command of a target: its plan plus the feedback.
-    fn send(&mut self, t: &JointTarget) -> Result<(), ProcessError> {
+    fn send(&mut self, t: &JointTarget, ctx: &mut Context) -> Result<(), ProcessError> {
         let tick = scenario::stamp_tick(t.stamp_ns, self.rate);
         let Some(plan) = self.plan.at(tick, self.dt()) else {
             return Ok(());
@@ -185,12 +256,12 @@ impl Node {
             c.mode = command_mode::TRACK;
         })?;
         self.in_flight += 1;
-        self.report.beat_due(t.stamp_ns)?;
+        ctx.beat_due(t.stamp_ns)?;
         Ok(())
     }
 
     /// A hold command, for the tick after the last state.
-    fn hold(&mut self) -> Result<(), ProcessError> {
+    fn hold(&mut self, ctx: &mut Context) -> Result<(), ProcessError> {
         let Some(stop) = self.stopped else {
             return Ok(());
         };
@@ -206,12 +277,12 @@ impl Node {
             c.fault = stop.trip.fault;
         })?;
         self.in_flight += 1;
-        self.report.beat_due(stamp_ns)?;
+        ctx.beat_due(stamp_ns)?;
         Ok(())
     }
 
     /// Lockstep: sends what may go now, one command in flight at a time.
-    fn pump(&mut self) -> Result<(), ProcessError> {
+    fn pump(&mut self, ctx: &mut Context) -> Result<(), ProcessError> {
         if !self.lockstep {
             return Ok(());
         }
@@ -220,12 +291,12 @@ impl Node {
                 Some(s) => {
                     let done = s.reported;
                     if !done {
-                        self.hold()?;
+                        self.hold(ctx)?;
                     }
                     break;
                 }
                 None => match self.pending.pop_front() {
-                    Some(t) => self.take(t)?,
+                    Some(t) => self.take(t, ctx)?,
                     None => break,
                 },
             }
@@ -233,7 +304,7 @@ impl Node {
         Ok(())
     }
 
-    fn stop(&mut self, trip: Trip) -> Result<(), ProcessError> {
+    fn stop(&mut self, trip: Trip, ctx: &mut Context) -> Result<(), ProcessError> {
         // On /arm/status, which the launcher and every monitor report: a log line at info.
         tracing::info!(
             "protective stop at {:.3} s: {}",
@@ -246,15 +317,16 @@ impl Node {
             reported: false,
         });
         self.pending.clear();
-        self.report
-            .stop(trip.stamp_ns, trip.fault, trip.detail, trip.value)?;
+        ctx.protective_stop(trip.stamp_ns, trip.fault, trip.detail, trip.value)?;
         if !self.lockstep {
-            self.hold()?;
+            self.hold(ctx)?;
         }
         Ok(())
     }
 
-    fn on_state(&mut self, s: CableState) -> Result<(), ProcessError> {
+    /// A measured state: the cables filtered and solved back to the pose, the supervisor's
+    /// judgement, the feedback, the estimate sent; after a stop, whether the arm is held.
+    fn on_state(&mut self, s: CableState, ctx: &mut Context) -> Result<(), ProcessError> {
         self.state_seen = Some(Instant::now());
         self.in_flight = self.in_flight.saturating_sub(1);
         let tick = scenario::stamp_tick(s.stamp_ns, self.rate);
@@ -271,36 +343,49 @@ impl Node {
             (Ok(e), Some(p)) => Some((e.tip - p.tip).norm()),
             _ => None,
         };
-        // How far the drives are past the newest target, while the mission runs.
-        let plan_gap = match self.plan.latest() {
-            Some(latest) if !self.finished && tick > latest => (tick - latest) as f64 * self.dt(),
-            _ => 0.0,
-        };
         let obs = Observation {
-            plan_gap,
+            plan_gap: self.plan_gap(tick),
             stamp_ns: s.stamp_ns,
             drive_faults: s.faults,
             fault_cables: s.fault_cables,
             dl,
             rate,
             plan: plan.map(|p| (p.dl, p.rate)),
-            pose: match &estimate {
-                Ok(e) => Ok((e.clearance, e.link as u32, tip_error)),
-                Err(KinError::Inconsistent {
-                    joint, residual_mm, ..
-                }) => Err((*joint as u32, residual_mm * 1e-3)),
-                Err(_) => Err((0, f64::NAN)),
-            },
+            pose: pose_of(&estimate, tip_error),
         };
         if let Some(trip) = self.supervisor.observe(&obs) {
-            self.stop(trip)?;
+            self.stop(trip, ctx)?;
         } else if self.stopped.is_none() {
             if let Some(e) = &error {
                 self.controller.measured(e);
             }
         }
         let cable_error = plan.map_or(0.0, |p| (p.dl - dl).abs().max());
-        let est = match estimate {
+        let est = self.estimate_of(&s, estimate, tip_error, cable_error);
+        self.estimates.send(&est)?;
+        self.last_estimate = Some(est);
+        self.after_stop(&s, tick, ctx)?;
+        self.pump(ctx)
+    }
+
+    /// How far the drives at `tick` are past the newest target while the mission runs, s.
+    fn plan_gap(&self, tick: u64) -> f64 {
+        match self.plan.latest() {
+            Some(latest) if !self.finished && tick > latest => (tick - latest) as f64 * self.dt(),
+            _ => 0.0,
+        }
+    }
+
+    /// The estimate of state `s`: its pose, or, where the cables fit none, the last good pose
+    /// marked with this state's seq.
+    fn estimate_of(
+        &mut self,
+        s: &CableState,
+        estimate: Result<Estimate, KinError>,
+        tip_error: Option<f64>,
+        cable_error: f64,
+    ) -> JointEstimate {
+        match estimate {
             Ok(e) => {
                 let mut out = JointEstimate {
                     state_seq: s.seq,
@@ -332,34 +417,42 @@ impl Node {
                 out.cable_error = cable_error;
                 out
             }
-        };
-        self.estimates.send(&est)?;
-        self.last_estimate = Some(est);
-        if let Some(mut stop) = self.stopped {
-            if s.mode == drive_mode::HELD {
-                let from = *stop.held_from.get_or_insert(tick);
-                if !stop.reported && tick >= from + HELD_TICKS {
-                    stop.reported = true;
-                    let to_rest = from
-                        .saturating_sub(scenario::stamp_tick(stop.trip.stamp_ns, self.rate))
-                        as f64
-                        * self.dt();
-                    tracing::info!("the arm is held, {:.0} ms after the stop", to_rest * 1e3);
-                    self.report.fault(s.stamp_ns, fault::ARM_HELD, 0, to_rest)?;
-                }
-            } else {
-                stop.held_from = None;
-            }
-            self.stopped = Some(stop);
-            if !self.lockstep {
-                self.hold()?;
-            }
         }
-        self.pump()
+    }
+
+    /// After a stop: the arm is reported held once the drives have held still for
+    /// [`HELD_TICKS`]; in real time every state is answered with a hold.
+    fn after_stop(
+        &mut self,
+        s: &CableState,
+        tick: u64,
+        ctx: &mut Context,
+    ) -> Result<(), ProcessError> {
+        let Some(mut stop) = self.stopped else {
+            return Ok(());
+        };
+        if s.mode == drive_mode::HELD {
+            let from = *stop.held_from.get_or_insert(tick);
+            if !stop.reported && tick >= from + HELD_TICKS {
+                stop.reported = true;
+                let to_rest =
+                    from.saturating_sub(scenario::stamp_tick(stop.trip.stamp_ns, self.rate)) as f64
+                        * self.dt();
+                tracing::info!("the arm is held, {:.0} ms after the stop", to_rest * 1e3);
+                ctx.fault(s.stamp_ns, fault::ARM_HELD, 0, to_rest)?;
+            }
+        } else {
+            stop.held_from = None;
+        }
+        self.stopped = Some(stop);
+        if !self.lockstep {
+            self.hold(ctx)?;
+        }
+        Ok(())
     }
 
     /// Real time: the cable states have had nothing for a while.
-    fn on_silence(&mut self) -> Result<(), ProcessError> {
+    fn on_silence(&mut self, ctx: &mut Context) -> Result<(), ProcessError> {
         // Only while a mission runs: from its first target to its last.
         let (Some(seen), Some(_)) = (self.state_seen, self.target_seen) else {
             return Ok(());
@@ -375,106 +468,101 @@ impl Node {
             self.supervisor
                 .silent(Stream::CableState.index() as u32, silent, stamp_ns)
         {
-            self.stop(trip)?;
+            self.stop(trip, ctx)?;
         }
         Ok(())
+    }
+
+    /// Every state that has arrived; whether there was one.
+    fn take_states(&mut self, inputs: &Inputs, ctx: &mut Context) -> Result<bool, ProcessError> {
+        let mut got = false;
+        while let Some(s) = inputs.states.try_recv() {
+            got = true;
+            self.on_state(s, ctx)?;
+        }
+        Ok(got)
+    }
+}
+
+impl Handler for Decoupler {
+    type Config = Config;
+    type Inputs = Inputs;
+    type Output = ();
+    type Error = ProcessError;
+
+    fn start(config: Config, bus: &Bus, _realtime: bool) -> Result<(Self, Inputs), ProcessError> {
+        // The largest buffers: a decoupler descheduled for a few ticks catches up, it does not
+        // lose targets.
+        let inputs = Inputs {
+            targets: bus.subscriber_with_buffer(Stream::JointTarget, bus::MAX_BUFFER)?,
+            states: bus.subscriber_with_buffer(Stream::CableState, bus::MAX_BUFFER)?,
+        };
+        Ok((Decoupler::new(&config, bus)?, inputs))
+    }
+
+    fn schedule(&self) -> Schedule {
+        Schedule::Events
+    }
+
+    fn watch<'a>(&self, inputs: &'a Inputs, waiter: &mut Waiter<'a>) {
+        // Silent targets show as the plan running out under the drives (`Supervisor::observe`);
+        // silent cable states, in real time, as a deadline missed.
+        waiter.watch(&inputs.targets);
+        if self.lockstep {
+            waiter.watch(&inputs.states);
+        } else {
+            let stale = Duration::from_secs_f64(self.supervisor.stale_after());
+            waiter.watch_with_deadline(&inputs.states, stale);
+        }
+    }
+
+    fn process(
+        &mut self,
+        inputs: &Inputs,
+        event: Event,
+        ctx: &mut Context,
+    ) -> Result<ControlFlow<()>, ProcessError> {
+        match event {
+            Event::Data(TARGETS) => {
+                while let Some(t) = inputs.targets.try_recv() {
+                    self.on_target(t, ctx)?;
+                }
+            }
+            Event::Data(STATES) => {
+                self.take_states(inputs, ctx)?;
+            }
+            // Whatever came meanwhile first: the decoupler itself may have been held off the
+            // processor, not the drives.
+            Event::Missed(STATES) => {
+                let got = self.take_states(inputs, ctx)?;
+                if !got {
+                    self.on_silence(ctx)?;
+                }
+            }
+            _ => {}
+        }
+        Ok(ControlFlow::Continue(()))
+    }
+
+    fn finish(
+        &mut self,
+        _inputs: &Inputs,
+        ended: Result<Ended, ProcessError>,
+        _ctx: &mut Context,
+    ) -> Result<(), ProcessError> {
+        ended.map(drop)
     }
 }
 
 /// Runs until SIGINT or SIGTERM.
 pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
     let sc = args.load()?;
-    if let Some(priority) = args.realtime_priority(&sc, scenario::RealtimeRole::Decoupler) {
-        realtime::enter("decoupler", priority, true);
-    }
-    let bus = Bus::open(&args.run, "decoupler")?;
-    // The largest buffers: a decoupler descheduled for a few ticks catches up, it does not lose
-    // targets.
-    let targets =
-        bus.subscriber_with_buffer::<JointTarget>(Stream::JointTarget, bus::MAX_BUFFER)?;
-    let states = bus.subscriber_with_buffer::<CableState>(Stream::CableState, bus::MAX_BUFFER)?;
-    let drives = &sc.config.drives;
-    let limits = DriveLimits {
-        speed: drives.max_speed_mm_s * 1e-3,
-        accel: drives.max_accel_mm_s2 * 1e-3,
-    };
-    // In lockstep the targets come in order, not ahead of their time.
-    let lead = match args.lockstep {
-        true => 0.0,
-        false => sc.config.control.lead_ms * 1e-3,
-    };
-    let supervisor = Supervisor::new(&sc.config.limits, lead);
-    let stale = Duration::from_secs_f64(supervisor.stale_after());
-    let mut node = Node {
+    let setup = Setup::new(Process::Decoupler, &args.run)
+        .realtime(args.realtime_priority(&sc, scenario::RealtimeRole::Decoupler));
+    let config = Config {
+        sc,
         lockstep: args.lockstep,
         rate: args.rate,
-        guard: Guard::new(sc.robot.clone(), limits.speed, drives.stroke_mm * 1e-3),
-        filter: CableFilter::new(sc.config.control.cable_filter_ms * 1e-3, 1.0 / args.rate),
-        estimator: Estimator::new(sc.robot.clone(), sc.tank.clone(), TOLERANCE),
-        controller: Controller::new(&sc.config.control, limits, 1.0 / args.rate),
-        supervisor,
-        plan: PlanMemory::new(),
-        commands: bus.publisher::<CableCommand>(Stream::CableCommand)?,
-        estimates: bus.publisher::<JointEstimate>(Stream::JointEstimate)?,
-        report: Reporter::new(&bus, Process::Decoupler)?,
-        pending: VecDeque::new(),
-        in_flight: 0,
-        last_target: None,
-        last_state_tick: None,
-        last_estimate: None,
-        target_seen: None,
-        state_seen: None,
-        finished: false,
-        stopped: None,
-        failures: 0,
     };
-    let mut waiter = Waiter::new()?;
-    // Silent targets show as the plan running out under the drives (`Supervisor::observe`);
-    // silent cable states, in real time, as a deadline missed.
-    let t_idx = waiter.watch(&targets);
-    let s_idx = if args.lockstep {
-        waiter.watch(&states)
-    } else {
-        waiter.watch_with_deadline(&states, stale)
-    };
-    node.report.state(ProcessState::Running, 0)?;
-    let mut failure: Result<(), ProcessError> = Ok(());
-    waiter.run(|wake| {
-        let mut r = Ok(());
-        match wake {
-            Wake::Data(i) if i == t_idx => {
-                while let Some(t) = targets.try_recv() {
-                    r = r.and_then(|_| node.on_target(t));
-                }
-            }
-            Wake::Data(i) if i == s_idx => {
-                while let Some(s) = states.try_recv() {
-                    r = r.and_then(|_| node.on_state(s));
-                }
-            }
-            Wake::Missed(i) if i == s_idx => {
-                // Whatever came meanwhile first: the decoupler itself may have been held off
-                // the processor, not the drives.
-                let mut got = false;
-                while let Some(s) = states.try_recv() {
-                    got = true;
-                    r = r.and_then(|_| node.on_state(s));
-                }
-                if !got {
-                    r = r.and_then(|_| node.on_silence());
-                }
-            }
-            _ => {}
-        }
-        match r {
-            Ok(()) => ControlFlow::Continue(()),
-            Err(e) => {
-                failure = Err(e);
-                ControlFlow::Break(())
-            }
-        }
-    })?;
-    failure?;
-    node.report.state(ProcessState::Stopped, 0)?;
-    Ok(())
+    node::run::<Decoupler>(&setup, config)
 }
