@@ -1,0 +1,385 @@
+//! The monitor's loop, as the node harness runs it: every stream drained at each wake-up,
+//! recorded, acknowledged, counted and reported.
+
+use std::collections::BTreeMap;
+use std::io::IsTerminal;
+use std::ops::ControlFlow;
+use std::path::PathBuf;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use bus::report::RecorderReports;
+use bus::{
+    Bus, CableCommand, CableState, JointEstimate, JointTarget, Sample, Status, Stream, Subscriber,
+    Waiter, MAX_BUFFER,
+};
+use node::{Context, Ended, Event, Handler, Schedule};
+
+use crate::options::run_metadata;
+use crate::output::{view_model, Output};
+use crate::record::{Recorder, WriterPriority, WRITER_NICE};
+use crate::stats::{Counts, Stats};
+use crate::view::ViewModel;
+use crate::{
+    EndReason, Limits, MonitorError, MonitorOptions, MonitorSummary, StatsLine, StreamLine,
+    StreamSummary,
+};
+
+/// The longest the monitor sleeps: how late a flush or a report can be.
+const TICK: Duration = Duration::from_millis(100);
+/// How often statistics are reported.
+const REPORT_PERIOD: Duration = Duration::from_secs(1);
+/// The least time between two draws of the terminal view (about 10 a second): a little under
+/// [`TICK`], so that a run with nothing arriving, which wakes the monitor only every tick, is
+/// still drawn on each.
+const REDRAW_PERIOD: Duration = Duration::from_millis(90);
+
+/// What the monitor is made from: its options and the run chosen.
+pub(crate) struct Attach {
+    pub(crate) opts: MonitorOptions,
+    pub(crate) run_id: String,
+    /// Chosen through the registry: the monitor ends when the run's registration goes.
+    pub(crate) from_registry: bool,
+}
+
+/// Nanoseconds since the Unix epoch, now.
+fn wall_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
+}
+
+pub(crate) struct Subscribers {
+    joint_target: Subscriber<JointTarget>,
+    cable_command: Subscriber<CableCommand>,
+    cable_state: Subscriber<CableState>,
+    joint_estimate: Subscriber<JointEstimate>,
+    status: Subscriber<Status>,
+}
+
+impl Subscribers {
+    fn counts(&self) -> [Counts; 5] {
+        fn of<T: Sample>(s: &Subscriber<T>) -> Counts {
+            Counts {
+                received: s.received(),
+                gaps: s.gaps(),
+            }
+        }
+        let mut c = [Counts::default(); 5];
+        c[Stream::JointTarget.index()] = of(&self.joint_target);
+        c[Stream::CableCommand.index()] = of(&self.cable_command);
+        c[Stream::CableState.index()] = of(&self.cable_state);
+        c[Stream::JointEstimate.index()] = of(&self.joint_estimate);
+        c[Stream::Status.index()] = of(&self.status);
+        c
+    }
+}
+
+pub(crate) struct Monitor {
+    run_id: String,
+    from_registry: bool,
+    stats: Stats,
+    recorder: Option<Recorder>,
+    /// The announcement and the acknowledgements (with `ack` or `announce`). Kept even without
+    /// acks: a publisher that goes away takes its unread samples with it.
+    reports: Option<RecorderReports>,
+    /// Wall time when every stream was subscribed (ns since the epoch).
+    attached_ns: u64,
+    /// Joint estimates received.
+    estimates: u64,
+    out: Output,
+    started: Instant,
+    last_report: Instant,
+    /// The streams of the latest report: the view's rates and latencies.
+    last_window: BTreeMap<String, StreamLine>,
+    limits: Limits,
+    /// When the view was last drawn; `None` before the first draw.
+    last_draw: Option<Instant>,
+    /// What the "attached" line says.
+    node_name: String,
+    record: Option<PathBuf>,
+    ack: bool,
+    /// Why the loop ended (`Signal` unless it ended itself).
+    ended: EndReason,
+    done: bool,
+}
+
+impl Monitor {
+    /// One wake-up: drain, flush when due, report once a second, and about ten times a second
+    /// read the keys and draw the terminal view.
+    fn step(&mut self, subs: &Subscribers) -> Result<ControlFlow<EndReason>, MonitorError> {
+        self.drain(subs)?;
+        let now = Instant::now();
+        let period = now.duration_since(self.last_report);
+        if period >= REPORT_PERIOD {
+            self.last_report = now;
+            let line = StatsLine {
+                kind: "stats",
+                run: self.run_id.clone(),
+                elapsed_s: now.duration_since(self.started).as_secs_f64(),
+                streams: self.stats.take_window(&subs.counts(), period.as_secs_f64()),
+                tracking: self.stats.tracking(),
+                faults: self.stats.faults().clone(),
+                protective_stop: self.stats.protective_stop().cloned(),
+                acks: self.acks(),
+                recording: self.recorder.as_ref().map(|r| r.path().to_path_buf()),
+            };
+            self.out.stats(&line);
+            self.last_window = line.streams;
+            if self.from_registry && !bus::runs::active_runs().contains(&self.run_id) {
+                return Ok(ControlFlow::Break(EndReason::RunEnded));
+            }
+        }
+        let draw_due = self
+            .last_draw
+            .is_none_or(|t| now.duration_since(t) >= REDRAW_PERIOD);
+        if self.out.has_screen() && draw_due {
+            self.last_draw = Some(now);
+            if self.out.quit_requested() {
+                return Ok(ControlFlow::Break(EndReason::Quit));
+            }
+            let vm = ViewModel {
+                run: self.run_id.clone(),
+                elapsed_s: now.duration_since(self.started).as_secs_f64(),
+                recording: self.recorder.as_ref().map(|r| r.path().to_path_buf()),
+                ..view_model(&self.stats, &subs.counts(), &self.last_window, self.limits)
+            };
+            self.out.draw(&vm);
+        }
+        Ok(ControlFlow::Continue(()))
+    }
+
+    /// Reads every subscriber until it has nothing left.
+    fn drain(&mut self, subs: &Subscribers) -> Result<(), MonitorError> {
+        // One sample per stream per pass, so a busy stream cannot starve the others (whose
+        // buffers would overflow meanwhile).
+        loop {
+            let mut got = self.take(&subs.joint_target, |_, _| {})?;
+            got |= self.take(&subs.cable_command, |_, _| {})?;
+            got |= self.take(&subs.cable_state, |m, s| m.stats.cable_state(s))?;
+            got |= self.take(&subs.joint_estimate, |m, e| {
+                m.stats.estimate(e);
+                m.estimates += 1;
+                if let Some(r) = &mut m.reports {
+                    r.written(e.seq, e.stamp_ns, m.estimates);
+                }
+            })?;
+            got |= self.take(&subs.status, |m, s| m.stats.status(s))?;
+            if !got {
+                break;
+            }
+        }
+        // Acknowledge only now: in lockstep each ack lets the pipeline publish again, and
+        // acknowledging inside the loop would keep it from ever running dry.
+        self.acknowledge()
+    }
+
+    /// Receives the oldest unread sample of `sub`, if any: counts and records it, then hands it
+    /// to `then`. Returns whether there was one.
+    fn take<T: Sample>(
+        &mut self,
+        sub: &Subscriber<T>,
+        then: impl FnOnce(&mut Self, &T),
+    ) -> Result<bool, MonitorError> {
+        let Some(sample) = sub.try_recv() else {
+            return Ok(false);
+        };
+        let received = wall_ns();
+        if sample.publish_time().as_nanos() >= self.attached_ns as i64 {
+            self.stats
+                .arrived(T::STREAM, sample.publish_time(), received);
+        }
+        if let Some(r) = &mut self.recorder {
+            r.write(&sample, received)?;
+        }
+        then(self, &sample);
+        Ok(true)
+    }
+
+    /// Publishes the acks of the estimates drained, in order.
+    fn acknowledge(&mut self) -> Result<(), MonitorError> {
+        match &mut self.reports {
+            Some(r) => Ok(r.flush()?),
+            None => Ok(()),
+        }
+    }
+
+    /// Acknowledgements published so far.
+    fn acks(&self) -> u64 {
+        self.reports.as_ref().map_or(0, RecorderReports::acks)
+    }
+
+    /// Finishes the recording (with the "recording" metadata) and sums up.
+    fn finish_recording(
+        &mut self,
+        subs: &Subscribers,
+        ended: EndReason,
+    ) -> Result<MonitorSummary, MonitorError> {
+        let counts = subs.counts();
+        let mcap = match self.recorder.take() {
+            Some(r) => {
+                let mut meta = BTreeMap::from([("ended".to_string(), ended.name().to_string())]);
+                for s in Stream::ALL {
+                    let c = counts[s.index()];
+                    meta.insert(format!("{}.received", s.topic()), c.received.to_string());
+                    meta.insert(format!("{}.gaps", s.topic()), c.gaps.to_string());
+                }
+                Some(r.finish(meta)?)
+            }
+            None => None,
+        };
+        let tracking = self.stats.tracking();
+        Ok(MonitorSummary {
+            run: self.run_id.clone(),
+            ended,
+            duration_s: self.started.elapsed().as_secs_f64(),
+            streams: Stream::ALL
+                .into_iter()
+                .map(|s| {
+                    let c = counts[s.index()];
+                    let summary = StreamSummary {
+                        received: c.received,
+                        gaps: c.gaps,
+                        latency_us: self.stats.run_latency(s),
+                    };
+                    (s.topic().to_string(), summary)
+                })
+                .collect(),
+            tip_error_max_m: tracking.tip_error_max_m,
+            tip_error_rms_m: self.stats.tip_error_rms(),
+            clearance_min_m: tracking.clearance_min_m,
+            faults: self.stats.faults().clone(),
+            protective_stop: self.stats.protective_stop().cloned(),
+            acks: self.acks(),
+            mcap,
+        })
+    }
+}
+
+impl Handler for Monitor {
+    type Config = Attach;
+    type Inputs = Subscribers;
+    type Output = MonitorSummary;
+    type Error = MonitorError;
+
+    fn start(a: Attach, bus: &Bus, realtime: bool) -> Result<(Self, Subscribers), MonitorError> {
+        let opts = &a.opts;
+        let subs = Subscribers {
+            joint_target: bus.observer_with_buffer(Stream::JointTarget, MAX_BUFFER)?,
+            cable_command: bus.observer_with_buffer(Stream::CableCommand, MAX_BUFFER)?,
+            cable_state: bus.observer_with_buffer(Stream::CableState, MAX_BUFFER)?,
+            joint_estimate: bus.observer_with_buffer(Stream::JointEstimate, MAX_BUFFER)?,
+            status: bus.observer_with_buffer(Stream::Status, MAX_BUFFER)?,
+        };
+        let mut reports = match opts.ack || opts.announce {
+            true => Some(RecorderReports::open(bus, opts.ack)?),
+            false => None,
+        };
+        if let Some(r) = &mut reports {
+            // Every stream is subscribed: a launcher starts the run only once its recorder
+            // misses nothing.
+            r.announce()?;
+        }
+        // Samples published before this are history (the latest of each stream, handed to a
+        // new subscriber): recorded and counted, but their age is no delivery latency.
+        let attached_ns = wall_ns();
+        let writer = match realtime {
+            true => WriterPriority::Fifo(1),
+            false => WriterPriority::Nice(WRITER_NICE),
+        };
+        let recorder = match &opts.record {
+            Some(path) => Some(Recorder::create(
+                path,
+                run_metadata(opts, &a.run_id),
+                writer,
+            )?),
+            None => None,
+        };
+        let json = opts.headless || !std::io::stdout().is_terminal();
+        let now = Instant::now();
+        let m = Monitor {
+            run_id: a.run_id,
+            from_registry: a.from_registry,
+            stats: Stats::new(),
+            recorder,
+            reports,
+            attached_ns,
+            estimates: 0,
+            out: Output::new(json),
+            started: now,
+            last_report: now,
+            last_window: BTreeMap::new(),
+            limits: opts.limits,
+            last_draw: None,
+            node_name: opts.node_name.clone(),
+            record: opts.record.clone(),
+            ack: opts.ack,
+            ended: EndReason::Signal,
+            done: false,
+        };
+        Ok((m, subs))
+    }
+
+    fn begin(&mut self, _subs: &Subscribers, _ctx: &mut Context) -> Result<(), MonitorError> {
+        self.out.attached(
+            &self.run_id,
+            &self.node_name,
+            self.record.as_ref(),
+            self.ack,
+        );
+        Ok(())
+    }
+
+    fn schedule(&self) -> Schedule {
+        match self.done {
+            true => Schedule::Done,
+            false => Schedule::Events,
+        }
+    }
+
+    fn watch<'a>(&self, subs: &'a Subscribers, waiter: &mut Waiter<'a>) {
+        waiter.watch(&subs.joint_target);
+        waiter.watch(&subs.cable_command);
+        waiter.watch(&subs.cable_state);
+        waiter.watch(&subs.joint_estimate);
+        waiter.watch(&subs.status);
+        waiter.set_interval(TICK);
+    }
+
+    fn process(
+        &mut self,
+        subs: &Subscribers,
+        _event: Event,
+        _ctx: &mut Context,
+    ) -> Result<ControlFlow<()>, MonitorError> {
+        match self.step(subs)? {
+            ControlFlow::Continue(()) => Ok(ControlFlow::Continue(())),
+            ControlFlow::Break(reason) => {
+                self.ended = reason;
+                self.done = true;
+                Ok(ControlFlow::Break(()))
+            }
+        }
+    }
+
+    /// Takes what arrived since the last wake-up, then the last acks (to record them); finishes
+    /// the file even after a failure (it is then readable to the end), and puts the terminal
+    /// back before anything more is printed, errors included.
+    fn finish(
+        &mut self,
+        subs: &Subscribers,
+        ended: Result<Ended, MonitorError>,
+        _ctx: &mut Context,
+    ) -> Result<MonitorSummary, MonitorError> {
+        let looped = ended.and_then(|_| {
+            self.drain(subs)?;
+            while self.take(&subs.status, |m, s| m.stats.status(s))? {}
+            Ok(())
+        });
+        let finished = self.finish_recording(subs, self.ended);
+        self.out.leave_screen();
+        looped?;
+        let summary = finished?;
+        self.out.summary(&summary);
+        Ok(summary)
+    }
+}

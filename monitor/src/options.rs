@@ -1,0 +1,226 @@
+//! What the monitor is asked to do, why it cannot, and the run it attaches to.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use bus::{BusError, Process};
+
+use crate::Limits;
+
+/// What the monitor does.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MonitorOptions {
+    /// The run to attach to; `None`: the only active run ([`bus::runs::active_runs`]).
+    pub run: Option<String>,
+    /// Wait for the run to become active (or, with `run` `None`, for one run to be) instead of
+    /// refusing.
+    pub wait: bool,
+    /// Record every stream to this MCAP file (created or overwritten).
+    pub record: Option<PathBuf>,
+    /// Print JSON lines even on a terminal.
+    pub headless: bool,
+    /// Acknowledge each joint estimate on `/arm/status` (for a lockstep planner).
+    pub ack: bool,
+    /// Announce on `/arm/status` once every stream is subscribed (for a launcher); `ack`
+    /// announces too.
+    pub announce: bool,
+    /// Entries of the recording's "run" metadata record (e.g. the run id, the parameters, the
+    /// scenario TOML); a later duplicate key wins.
+    pub metadata: Vec<(String, String)>,
+    /// The iceoryx2 node name of the monitor.
+    pub node_name: String,
+    /// What the terminal view draws the joint and cable bars against.
+    pub limits: Limits,
+    /// Read the streams under `SCHED_FIFO` at this priority, memory locked (where permitted);
+    /// the file writer then runs under `SCHED_FIFO` 1, below the reads, above normal work.
+    pub realtime: Option<i32>,
+}
+
+impl Default for MonitorOptions {
+    /// Attach to the only active run, no recording, no acks, node name `monitor`, the limits
+    /// of the default scenario.
+    fn default() -> Self {
+        MonitorOptions {
+            run: None,
+            wait: false,
+            record: None,
+            headless: false,
+            ack: false,
+            announce: false,
+            metadata: Vec::new(),
+            node_name: Process::Monitor.name().into(),
+            limits: Limits::default(),
+            realtime: None,
+        }
+    }
+}
+
+/// Why the monitor could not run; each message is one line.
+#[derive(Debug, thiserror::Error)]
+pub enum MonitorError {
+    /// No run id was given and no run is registered.
+    #[error("no cablearm run is active (--wait waits for one)")]
+    NoActiveRun,
+    /// The run named is not active.
+    #[error(
+        "run {run:?} is not active ({}); --wait waits for it",
+        match active.is_empty() {
+            true => "no run is".to_string(),
+            false => format!("active: {}", active.join(", ")),
+        }
+    )]
+    RunNotActive {
+        /// The run named.
+        run: String,
+        /// The runs that are active.
+        active: Vec<String>,
+    },
+    /// No run id was given and several runs are registered.
+    #[error("{} runs are active ({}): choose one with --run ID", .0.len(), .0.join(", "))]
+    SeveralRuns(Vec<String>),
+    /// The bus failed (opening, subscribing, publishing an ack, waiting).
+    #[error(transparent)]
+    Bus(#[from] BusError),
+    /// The MCAP file could not be created or written.
+    #[error("cannot record to {}: {reason}", path.display())]
+    Record {
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        reason: String,
+    },
+    /// A `--meta-file` could not be read.
+    #[error("cannot read --meta-file {key}={}: {reason}", path.display())]
+    MetaFile {
+        /// The metadata key.
+        key: String,
+        /// The file.
+        path: PathBuf,
+        /// What failed.
+        reason: String,
+    },
+    /// The `--scenario` file could not be read or is not a valid scenario.
+    #[error("--scenario {}: {reason}", path.display())]
+    Scenario {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong with it.
+        reason: String,
+    },
+}
+
+impl MonitorError {
+    /// Whether the monitor was given bad input (a `--meta-file` or `--scenario` it cannot use, a
+    /// run that is not active or is another user's), as opposed to failing while it ran.
+    pub fn is_input(&self) -> bool {
+        matches!(
+            self,
+            MonitorError::MetaFile { .. }
+                | MonitorError::Scenario { .. }
+                | MonitorError::RunNotActive { .. }
+                | MonitorError::NoActiveRun
+                | MonitorError::SeveralRuns(_)
+                | MonitorError::Bus(BusError::NotOwner { .. } | BusError::ForeignFile { .. })
+        )
+    }
+}
+
+/// The run to attach to, and whether it was chosen through the registry (no run named): the
+/// one named once it is live, or the only active one (waiting for either with `wait`).
+pub(crate) fn attach_to(opts: &MonitorOptions) -> Result<(String, bool), MonitorError> {
+    match &opts.run {
+        Some(r) => {
+            until_live(r, opts.wait)?;
+            Ok((r.clone(), false))
+        }
+        None => loop {
+            match choose_run(bus::runs::active_runs()) {
+                Err(MonitorError::NoActiveRun) if opts.wait => std::thread::sleep(WAIT_POLL),
+                chosen => break Ok((chosen?, true)),
+            }
+        },
+    }
+}
+
+/// How often a monitor told to `wait` looks for its run.
+const WAIT_POLL: Duration = Duration::from_millis(50);
+
+/// Returns once the run `run` is live ([`bus::run_is_live`]): at once, or refusing, without
+/// `wait` (saying whose the run is when it is another user's: [`BusError::NotOwner`]).
+fn until_live(run: &str, wait: bool) -> Result<(), MonitorError> {
+    let mut said = false;
+    while !bus::run_is_live(run) {
+        if !wait {
+            // Each user's runs are their own: say so when the run named is someone else's.
+            if let Some(owner) = bus::runs::other_users_run(run) {
+                return Err(BusError::NotOwner {
+                    run_id: run.to_string(),
+                    owner,
+                }
+                .into());
+            }
+            return Err(MonitorError::RunNotActive {
+                run: run.to_string(),
+                active: bus::runs::active_runs(),
+            });
+        }
+        if !said {
+            tracing::info!("waiting for run {run:?}");
+            said = true;
+        }
+        std::thread::sleep(WAIT_POLL);
+    }
+    Ok(())
+}
+
+/// The run to attach to when none is named: the only active one.
+fn choose_run(mut active: Vec<String>) -> Result<String, MonitorError> {
+    match active.len() {
+        0 => Err(MonitorError::NoActiveRun),
+        1 => Ok(active.remove(0)),
+        _ => Err(MonitorError::SeveralRuns(active)),
+    }
+}
+
+/// The "run" metadata record: `run_id` first (replaced if the caller gives one), then the
+/// caller's entries.
+pub(crate) fn run_metadata(opts: &MonitorOptions, run_id: &str) -> BTreeMap<String, String> {
+    let mut meta = BTreeMap::from([("run_id".to_string(), run_id.to_string())]);
+    meta.extend(opts.metadata.iter().cloned());
+    meta
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_only_active_run_is_chosen() {
+        assert_eq!(choose_run(vec!["a".into()]).unwrap(), "a");
+        assert_eq!(
+            choose_run(vec![]).unwrap_err().to_string(),
+            "no cablearm run is active (--wait waits for one)"
+        );
+        assert_eq!(
+            choose_run(vec!["a".into(), "b".into()])
+                .unwrap_err()
+                .to_string(),
+            "2 runs are active (a, b): choose one with --run ID"
+        );
+    }
+
+    #[test]
+    fn run_metadata_has_the_run_id_unless_given() {
+        let mut o = MonitorOptions {
+            metadata: vec![("scenario".into(), "x = 1".into())],
+            ..MonitorOptions::default()
+        };
+        let m = run_metadata(&o, "r7");
+        assert_eq!(m["run_id"], "r7");
+        assert_eq!(m["scenario"], "x = 1");
+        o.metadata.push(("run_id".into(), "given".into()));
+        assert_eq!(run_metadata(&o, "r7")["run_id"], "given");
+        assert_eq!(MonitorOptions::default().node_name, "monitor");
+    }
+}
