@@ -6,7 +6,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// The robot as written in a TOML file, in millimetres and degrees (as in the paper).
-/// Every key is optional and defaults to the value in ARCHITECTURE.md; unknown keys are refused.
+/// Every key is optional and defaults to the value in docs/model.md; unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RobotConfig {
@@ -220,7 +220,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn defaults_are_model_md() {
+    fn defaults_are_the_documented_model() {
         let p = RobotParams::default();
         assert_eq!(p.pitch(), 0.2);
         assert_eq!(p.disk_gap(), 0.04);
