@@ -48,6 +48,7 @@ fn wall_ns() -> u64 {
         .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
 }
 
+/// Every stream, each read as an observer (woken after the control path).
 pub(crate) struct Subscribers {
     joint_target: Subscriber<JointTarget>,
     cable_command: Subscriber<CableCommand>,
@@ -74,6 +75,7 @@ impl Subscribers {
     }
 }
 
+/// The monitor between wake-ups: what it counted, what it records, where its reports go.
 pub(crate) struct Monitor {
     run_id: String,
     from_registry: bool,
