@@ -8,10 +8,7 @@ use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use bus::report::RecorderReports;
-use bus::{
-    Bus, CableCommand, CableState, JointEstimate, JointTarget, Sample, Status, Stream, Subscriber,
-    Waiter, MAX_BUFFER,
-};
+use bus::{AnyReader, Bus, Decoded, PerStream, Stream, Waiter, MAX_BUFFER};
 use node::{Context, Ended, Event, Handler, Schedule};
 
 use crate::options::run_metadata;
@@ -49,29 +46,17 @@ fn wall_ns() -> u64 {
 }
 
 /// Every stream, each read as an observer (woken after the control path).
-pub(crate) struct Subscribers {
-    joint_target: Subscriber<JointTarget>,
-    cable_command: Subscriber<CableCommand>,
-    cable_state: Subscriber<CableState>,
-    joint_estimate: Subscriber<JointEstimate>,
-    status: Subscriber<Status>,
-}
+pub(crate) struct Subscribers(PerStream<Box<dyn AnyReader>>);
 
 impl Subscribers {
-    fn counts(&self) -> [Counts; 5] {
-        fn of<T: Sample>(s: &Subscriber<T>) -> Counts {
-            Counts {
-                received: s.received(),
-                gaps: s.gaps(),
-            }
-        }
-        let mut c = [Counts::default(); 5];
-        c[Stream::JointTarget.index()] = of(&self.joint_target);
-        c[Stream::CableCommand.index()] = of(&self.cable_command);
-        c[Stream::CableState.index()] = of(&self.cable_state);
-        c[Stream::JointEstimate.index()] = of(&self.joint_estimate);
-        c[Stream::Status.index()] = of(&self.status);
-        c
+    fn counts(&self) -> [Counts; Stream::COUNT] {
+        PerStream::from_fn(|s| Counts {
+            received: self.0[s].received(),
+            gaps: self.0[s].gaps(),
+        })
+        .values()
+        .try_into()
+        .expect("one per stream")
     }
 }
 
@@ -155,17 +140,10 @@ impl Monitor {
         // One sample per stream per pass, so a busy stream cannot starve the others (whose
         // buffers would overflow meanwhile).
         loop {
-            let mut got = self.take(&subs.joint_target, |_, _| {})?;
-            got |= self.take(&subs.cable_command, |_, _| {})?;
-            got |= self.take(&subs.cable_state, |m, s| m.stats.cable_state(s))?;
-            got |= self.take(&subs.joint_estimate, |m, e| {
-                m.stats.estimate(e);
-                m.estimates += 1;
-                if let Some(r) = &mut m.reports {
-                    r.written(e.seq, e.stamp_ns, m.estimates);
-                }
-            })?;
-            got |= self.take(&subs.status, |m, s| m.stats.status(s))?;
+            let mut got = false;
+            for (_, sub) in subs.0.iter() {
+                got |= self.take(sub.as_ref())?;
+            }
             if !got {
                 break;
             }
@@ -175,25 +153,32 @@ impl Monitor {
         self.acknowledge()
     }
 
-    /// Receives the oldest unread sample of `sub`, if any: counts and records it, then hands it
-    /// to `then`. Returns whether there was one.
-    fn take<T: Sample>(
-        &mut self,
-        sub: &Subscriber<T>,
-        then: impl FnOnce(&mut Self, &T),
-    ) -> Result<bool, MonitorError> {
-        let Some(sample) = sub.try_recv() else {
+    /// Receives the oldest unread sample of `sub`, if any: counts and records it, then takes
+    /// in what it says. Returns whether there was one.
+    fn take(&mut self, sub: &dyn AnyReader) -> Result<bool, MonitorError> {
+        let Some(sample) = sub.try_recv_any() else {
             return Ok(false);
         };
         let received = wall_ns();
         if sample.publish_time().as_nanos() >= self.attached_ns as i64 {
             self.stats
-                .arrived(T::STREAM, sample.publish_time(), received);
+                .arrived(sample.stream(), sample.publish_time(), received);
         }
         if let Some(r) = &mut self.recorder {
             r.write(&sample, received)?;
         }
-        then(self, &sample);
+        match &sample {
+            Decoded::CableState(s) => self.stats.cable_state(s),
+            Decoded::JointEstimate(e) => {
+                self.stats.estimate(e);
+                self.estimates += 1;
+                if let Some(r) = &mut self.reports {
+                    r.written(e.seq, e.stamp_ns, self.estimates);
+                }
+            }
+            Decoded::Status(s) => self.stats.status(s),
+            _ => {}
+        }
         Ok(true)
     }
 
@@ -265,13 +250,7 @@ impl Handler for Monitor {
 
     fn start(a: Attach, bus: &Bus, realtime: bool) -> Result<(Self, Subscribers), MonitorError> {
         let opts = &a.opts;
-        let subs = Subscribers {
-            joint_target: bus.observer_with_buffer(Stream::JointTarget, MAX_BUFFER)?,
-            cable_command: bus.observer_with_buffer(Stream::CableCommand, MAX_BUFFER)?,
-            cable_state: bus.observer_with_buffer(Stream::CableState, MAX_BUFFER)?,
-            joint_estimate: bus.observer_with_buffer(Stream::JointEstimate, MAX_BUFFER)?,
-            status: bus.observer_with_buffer(Stream::Status, MAX_BUFFER)?,
-        };
+        let subs = Subscribers(bus.observe_all(MAX_BUFFER)?);
         let mut reports = match opts.ack || opts.announce {
             true => Some(RecorderReports::open(bus, opts.ack)?),
             false => None,
@@ -339,11 +318,9 @@ impl Handler for Monitor {
     }
 
     fn watch<'a>(&self, subs: &'a Subscribers, waiter: &mut Waiter<'a>) {
-        waiter.watch(&subs.joint_target);
-        waiter.watch(&subs.cable_command);
-        waiter.watch(&subs.cable_state);
-        waiter.watch(&subs.joint_estimate);
-        waiter.watch(&subs.status);
+        for (_, sub) in subs.0.iter() {
+            waiter.watch(sub.as_ref());
+        }
         waiter.set_interval(TICK);
     }
 
@@ -374,7 +351,7 @@ impl Handler for Monitor {
     ) -> Result<MonitorSummary, MonitorError> {
         let looped = ended.and_then(|_| {
             self.drain(subs)?;
-            while self.take(&subs.status, |m, s| m.stats.status(s))? {}
+            while self.take(subs.0[Stream::Status].as_ref())? {}
             Ok(())
         });
         let finished = self.finish_recording(subs, self.ended);

@@ -115,7 +115,7 @@ pub struct StatsLine {
 /// elapsed time and recording are left empty for the caller.
 pub(crate) fn view_model(
     stats: &Stats,
-    counts: &[Counts; 5],
+    counts: &[Counts; Stream::COUNT],
     window: &BTreeMap<String, StreamLine>,
     limits: Limits,
 ) -> ViewModel {
@@ -290,7 +290,7 @@ mod tests {
         let mut stats = Stats::new();
         let sent = bus::Time::from_nanos(1_000_000_000);
         stats.arrived(Stream::CableState, sent, 1_000_020_000);
-        let mut counts = [Counts::default(); 5];
+        let mut counts = [Counts::default(); Stream::COUNT];
         counts[Stream::CableState.index()] = Counts {
             received: 1,
             gaps: 0,

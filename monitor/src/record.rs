@@ -10,7 +10,7 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use bus::{cdr_payload, Sample, Stream, MESSAGE_ENCODING, SCHEMA_ENCODING};
+use bus::{cdr_payload_of, Decoded, PerStream, Stream, MESSAGE_ENCODING, SCHEMA_ENCODING};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 
@@ -66,8 +66,8 @@ pub(crate) struct Recorder {
 
 /// What the writer thread is asked to do.
 enum Job {
-    /// One message: the stream's index, its header and its CDR bytes.
-    Message(usize, MessageHeader, Vec<u8>),
+    /// One message: its stream, its header and its CDR bytes.
+    Message(Stream, MessageHeader, Vec<u8>),
     /// The "recording" metadata record, the summary and the footer; then the thread ends.
     Finish(BTreeMap<String, String>),
 }
@@ -76,7 +76,7 @@ enum Job {
 struct FileWriter {
     writer: Writer<BufWriter<File>>,
     path: PathBuf,
-    channels: [u16; 5],
+    channels: PerStream<u16>,
     unflushed: bool,
     last_flush: Instant,
 }
@@ -126,11 +126,7 @@ impl Recorder {
     /// message: `log_time` the receive time (made strictly increasing within the file),
     /// `publish_time` the sample's `stamp_ns`, `sequence` its `seq` (wrapping at 2³²). Fails
     /// with the writer's error once it has failed.
-    pub(crate) fn write<T: Sample>(
-        &mut self,
-        sample: &T,
-        received_ns: u64,
-    ) -> Result<(), MonitorError> {
+    pub(crate) fn write(&mut self, sample: &Decoded, received_ns: u64) -> Result<(), MonitorError> {
         let log_time = received_ns.max(self.last_log_time + 1);
         self.last_log_time = log_time;
         let header = MessageHeader {
@@ -139,7 +135,11 @@ impl Recorder {
             log_time,
             publish_time: sample.stamp_ns(),
         };
-        self.send(Job::Message(T::STREAM.index(), header, cdr_payload(sample)))
+        self.send(Job::Message(
+            sample.stream(),
+            header,
+            cdr_payload_of(sample.bytes()),
+        ))
     }
 
     fn send(&mut self, job: Job) -> Result<(), MonitorError> {
@@ -205,7 +205,7 @@ impl FileWriter {
             .profile("")
             .create(BufWriter::new(file))
             .map_err(|e| err(&e))?;
-        let mut channels = [0; 5];
+        let mut channels = PerStream::<u16>::default();
         for stream in Stream::ALL {
             let schema = writer
                 .add_schema(
@@ -214,7 +214,7 @@ impl FileWriter {
                     stream.schema_text().as_bytes(),
                 )
                 .map_err(|e| err(&e))?;
-            channels[stream.index()] = writer
+            channels[stream] = writer
                 .add_channel(schema, stream.topic(), MESSAGE_ENCODING, &BTreeMap::new())
                 .map_err(|e| err(&e))?;
         }

@@ -265,7 +265,27 @@ macro_rules! streams {
             }
         }
 
+        $(
+            impl From<$name> for Decoded {
+                fn from(s: $name) -> Decoded {
+                    Decoded::$name(s)
+                }
+            }
+        )*
+
         impl $crate::Bus {
+            /// An observer of every stream ([`crate::Bus::observer_with_buffer`], `buffer`
+            /// samples each), to take every stream alike: a monitor, a recorder, a bridge.
+            pub fn observe_all(
+                &self,
+                buffer: usize,
+            ) -> Result<$crate::PerStream<Box<dyn $crate::AnyReader>>, $crate::BusError> {
+                Ok($crate::PerStream::new([$(
+                    Box::new(self.observer_with_buffer::<$name>(Stream::$name, buffer)?)
+                        as Box<dyn $crate::AnyReader>,
+                )*]))
+            }
+
             /// One publisher per stream that never publishes, to count each stream's readers
             /// (e.g. to wait until a process has subscribed).
             pub fn reader_probes(&self) -> Result<$crate::ReaderProbes, $crate::BusError> {

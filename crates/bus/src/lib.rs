@@ -47,7 +47,7 @@ pub use bus::{
     bus_root, run_is_live, run_prefix, sweep_dead_runs, Bus, BusError, Publisher, Subscriber,
     Sweep, DEFAULT_BUFFER, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS,
 };
-pub use cdr::{cdr_payload, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
+pub use cdr::{cdr_payload, cdr_payload_of, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
 pub use codes::{
     cable_fault, command_mode, drive_mode, fault, injected, target_flag, Fault, Process,
     ProcessState,
@@ -59,7 +59,8 @@ pub use samples::{
     Status, Stream, Time, ANGLES, CABLES,
 };
 pub use wait::{
-    stop_requested, tight_timer_slack, wait_any, Ended, Listens, WaitOutcome, Waiter, Wake,
+    stop_requested, tight_timer_slack, wait_any, AnyReader, Ended, Listens, WaitOutcome, Waiter,
+    Wake,
 };
 
 /// The iceoryx2 crate this bus is built on, re-exported so callers name the same version
