@@ -19,8 +19,11 @@
 //!   simulation injected. Channels whose schema is not one of the five streams are listed and
 //!   skipped.
 //! - [`recover`]: everything readable in a damaged file, written again as a valid MCAP file.
-//! - [`Sink`]: what takes the events of one pass; the analyzer, the recovery writer and any
-//!   exporter are sinks, so they can share one pass ([`run`]).
+//! - [`PlotSink`]: what the figures of a run are drawn from (the `plots` crate draws them):
+//!   decimated series over mission time ([`decimate`]) and latencies in log-spaced bins
+//!   ([`latency_bins`]), in fixed memory.
+//! - [`Sink`]: what takes the events of one pass; the analyzer, the recovery writer, the plot
+//!   sink and any exporter are sinks, so they can share one pass ([`run`]).
 //!
 //! The crate does no bus I/O: it uses the `bus` crate only for the sample types, their schema
 //! names and their CDR decoding.
@@ -81,10 +84,13 @@
 
 mod analyze;
 mod bytes;
+pub mod decimate;
 mod error;
 pub mod export;
 pub mod histogram;
+pub mod latency_bins;
 pub mod output;
+pub mod plot_sink;
 pub mod read;
 pub mod recover;
 pub mod report;
@@ -96,6 +102,7 @@ mod tracking;
 pub use analyze::{analyze, analyze_bytes, run, Analyzer, Sink};
 pub use error::AnalysisError;
 pub use export::{ExportFormat, Exported, ExportedFile, Exporter, ParquetLimits};
+pub use plot_sink::PlotSink;
 pub use read::{
     known_stream, ChannelInfo, Completeness, Event, Incomplete, McapReader, MessageRef, Missing,
     OpenChunk, ReadOptions, SchemaInfo,
