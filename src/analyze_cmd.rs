@@ -7,11 +7,11 @@ use std::fs::File;
 use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
 use std::path::{Path, PathBuf};
 
-use crate::analyze_plots::PlotSink;
 use analysis::{
-    AnalysisError, Analyzer, ExportFormat, Exported, Exporter, McapReader, RecoverSink, Sink,
+    AnalysisError, Analyzer, ExportFormat, Exported, Exporter, McapReader, PlotSink, RecoverSink,
+    Report, Sink,
 };
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::cli::input_error;
@@ -161,7 +161,7 @@ pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
     }
     // The files drawn: after the text report, or on stderr beside the one JSON object.
     let drawn = match (&args.plots, &plots) {
-        (Some(dir), Some(sink)) => crate::analyze_plots::listing(&sink.write(dir)?),
+        (Some(dir), Some(sink)) => plot_listing(&write_plots(dir, sink, &report)?),
         _ => String::new(),
     };
     let printed = if args.json {
@@ -284,6 +284,21 @@ fn exporter(export: Option<&[OsString]>) -> Result<Option<Exporter>> {
         })?;
     let exporter = Exporter::create(dir, format.into()).map_err(|e| anyhow!("{e}"))?;
     Ok(Some(exporter))
+}
+
+/// Draws the run into `dir` (created if missing); the files written, in order.
+fn write_plots(dir: &Path, sink: &PlotSink, report: &Report) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create --plots {}", dir.display()))?;
+    Ok(plots::recording::write(dir, sink, report)?)
+}
+
+/// One line per figure written: its path.
+fn plot_listing(files: &[PathBuf]) -> String {
+    files
+        .iter()
+        .map(|f| format!("plot: {}\n", f.display()))
+        .collect()
 }
 
 /// One line per table written: its path and rows (and messages that did not decode).

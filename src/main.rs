@@ -2,12 +2,10 @@
 //! software and the tools that go with it.
 
 mod analyze_cmd;
-mod analyze_plots;
 mod cli;
 mod kin;
 mod launch;
 mod plan_cmd;
-mod plot;
 
 use std::process::ExitCode;
 

@@ -84,7 +84,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
         w.flush()?;
     }
     if let Some(path) = &args.svg {
-        crate::plot::mission_svg(path, &sc, &plan)?;
+        plots::mission_svg(path, &sc, &plan)?;
     }
     // The floor of any tracking error measured through the encoders, on this plan's poses.
     let floor =
