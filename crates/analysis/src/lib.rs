@@ -18,7 +18,7 @@
 //!   protective stop with its cause and what the arm did after it, and the drive faults a
 //!   simulation injected. Channels whose schema is not one of the five streams are listed and
 //!   skipped.
-//! - [`recover`]: everything readable in a damaged file, written again as a valid MCAP file.
+//! - [`recover()`]: everything readable in a damaged file, written again as a valid MCAP file.
 //! - [`PlotSink`]: what the figures of a run are drawn from (the `plots` crate draws them):
 //!   decimated series over mission time ([`decimate`]) and latencies in log-spaced bins
 //!   ([`latency_bins`]), in fixed memory.
