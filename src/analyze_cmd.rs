@@ -4,7 +4,7 @@
 
 use std::ffi::OsString;
 use std::fs::File;
-use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
+use std::io::{BufReader, IsTerminal, Read, Write};
 use std::path::{Path, PathBuf};
 
 use analysis::{
@@ -184,7 +184,7 @@ pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
 }
 
 /// `cablearm recover IN.mcap OUT.mcap`: writes to a temporary file beside OUT and renames it
-/// once complete, so OUT is never a half-written file.
+/// once complete (`analysis::output::write_replacing`), so OUT is never a half-written file.
 pub fn run_recover(args: &RecoverArgs) -> Result<()> {
     let same = match (args.input.canonicalize(), args.output.canonicalize()) {
         (Ok(a), Ok(b)) => a == b,
@@ -197,42 +197,22 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         )));
     }
     analysis::output::check_replaceable(&args.output).map_err(|e| input_error(e.to_string()))?;
-    let (mut reader, bar) = open(&args.input)?;
-    let name = args
-        .output
-        .file_name()
-        .ok_or_else(|| input_error(format!("{}: not a file name", args.output.display())))?;
-    let tmp = args.output.with_file_name(format!(
-        ".{}.recovering-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let file = File::create(&tmp).map_err(|e| anyhow!("cannot create {}: {e}", tmp.display()))?;
-    let mut sink = RecoverSink::new(BufWriter::new(file));
-    let pass = analysis::run(&mut reader, &mut [&mut sink]);
-    if let Some(bar) = bar {
-        bar.finish_and_clear();
+    let (mut reader, mut bar) = open(&args.input)?;
+    if args.output.file_name().is_none() {
+        return Err(input_error(format!(
+            "{}: not a file name",
+            args.output.display()
+        )));
     }
-    let done = pass
-        .and_then(|input| sink.finish(input))
-        .map_err(|e| failed(&args.input, e))
-        .and_then(|(recovered, out)| {
-            let file = out
-                .into_inner()
-                .map_err(|e| anyhow!("cannot write {}: {}", tmp.display(), e.error()))?;
-            file.sync_all()
-                .map_err(|e| anyhow!("cannot write {}: {e}", tmp.display()))?;
-            std::fs::rename(&tmp, &args.output)
-                .map_err(|e| anyhow!("cannot write {}: {e}", args.output.display()))?;
-            Ok(recovered)
-        });
-    let recovered = match done {
-        Ok(r) => r,
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(e);
+    let recovered = analysis::output::write_replacing(&args.output, "recovering", |out| {
+        let mut sink = RecoverSink::new(out);
+        let pass = analysis::run(&mut reader, &mut [&mut sink]);
+        if let Some(bar) = bar.take() {
+            bar.finish_and_clear();
         }
-    };
+        sink.finish(pass?)
+    })
+    .map_err(|e| failed(&args.input, e))?;
     print(&format!(
         "recovered {} messages ({} channels, {} schemas, {} metadata records, {} attachments) \
          from {} into {}\n{}\n",

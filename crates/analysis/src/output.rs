@@ -1,8 +1,9 @@
 //! Outputs are written beside their path under a temporary name and renamed over it once
-//! whole; [`check_replaceable`] keeps that rename from ever replacing anything but a regular
-//! file.
+//! whole ([`write_replacing`]); [`check_replaceable`] keeps that rename from ever replacing
+//! anything but a regular file.
 
-use std::io::ErrorKind;
+use std::fs::File;
+use std::io::{BufWriter, ErrorKind};
 use std::path::Path;
 
 use crate::error::one_line;
@@ -38,6 +39,41 @@ pub fn check_replaceable(path: &Path) -> Result<(), AnalysisError> {
         path: path.display().to_string(),
         kind,
     })
+}
+
+/// Writes the file `path` whole or not at all: `write` fills a temporary file beside it
+/// (`.NAME.TAG-PID`, buffered), which is flushed, synced and renamed over `path` once `write`
+/// has succeeded; after any failure the temporary file is removed and `path` is as it was.
+/// What `write` gives besides the file is returned.
+pub fn write_replacing<T>(
+    path: &Path,
+    tag: &str,
+    write: impl FnOnce(BufWriter<File>) -> Result<(T, BufWriter<File>), AnalysisError>,
+) -> Result<T, AnalysisError> {
+    let name = path
+        .file_name()
+        .ok_or_else(|| AnalysisError::Output(format!("{}: not a file name", path.display())))?;
+    let tmp = path.with_file_name(format!(
+        ".{}.{tag}-{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
+    let file = File::create(&tmp)
+        .map_err(|e| AnalysisError::Output(format!("cannot create {}: {e}", tmp.display())))?;
+    let done = write(BufWriter::new(file)).and_then(|(value, out)| {
+        let cannot = |e: &dyn std::fmt::Display| {
+            AnalysisError::Output(format!("cannot write {}: {e}", tmp.display()))
+        };
+        let file = out.into_inner().map_err(|e| cannot(e.error()))?;
+        file.sync_all().map_err(|e| cannot(&e))?;
+        std::fs::rename(&tmp, path)
+            .map_err(|e| AnalysisError::Output(format!("cannot write {}: {e}", path.display())))?;
+        Ok(value)
+    });
+    if done.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    done
 }
 
 #[cfg(unix)]
@@ -98,6 +134,30 @@ mod tests {
                 })
             ));
         }
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_file_is_replaced_whole_or_left_as_it_was() {
+        use std::io::Write;
+        let dir = std::env::temp_dir().join(format!("cablearm-replace-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("out.mcap");
+        std::fs::write(&path, b"old").unwrap();
+        let failed = write_replacing(&path, "writing", |mut out| {
+            out.write_all(b"half").unwrap();
+            Err::<((), _), _>(AnalysisError::Output("stopped".into()))
+        });
+        assert_eq!(failed, Err(AnalysisError::Output("stopped".into())));
+        assert_eq!(std::fs::read(&path).unwrap(), b"old");
+        let n = write_replacing(&path, "writing", |mut out| {
+            out.write_all(b"new").unwrap();
+            Ok((3, out))
+        });
+        assert_eq!(n, Ok(3));
+        assert_eq!(std::fs::read(&path).unwrap(), b"new");
+        // Nothing is left beside it.
+        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
