@@ -4,14 +4,14 @@
 
 use std::ffi::OsString;
 use std::fs::File;
-use std::io::{BufReader, BufWriter, IsTerminal, Read, Write};
+use std::io::{BufReader, IsTerminal, Read, Write};
 use std::path::{Path, PathBuf};
 
-use crate::analyze_plots::PlotSink;
 use analysis::{
-    AnalysisError, Analyzer, ExportFormat, Exported, Exporter, McapReader, RecoverSink, Sink,
+    AnalysisError, Analyzer, ExportFormat, Exported, Exporter, McapReader, PlotSink, RecoverSink,
+    Report, Sink,
 };
-use anyhow::{anyhow, Result};
+use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use crate::cli::input_error;
@@ -161,7 +161,7 @@ pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
     }
     // The files drawn: after the text report, or on stderr beside the one JSON object.
     let drawn = match (&args.plots, &plots) {
-        (Some(dir), Some(sink)) => crate::analyze_plots::listing(&sink.write(dir)?),
+        (Some(dir), Some(sink)) => plot_listing(&write_plots(dir, sink, &report)?),
         _ => String::new(),
     };
     let printed = if args.json {
@@ -184,7 +184,7 @@ pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
 }
 
 /// `cablearm recover IN.mcap OUT.mcap`: writes to a temporary file beside OUT and renames it
-/// once complete, so OUT is never a half-written file.
+/// once complete (`analysis::output::write_replacing`), so OUT is never a half-written file.
 pub fn run_recover(args: &RecoverArgs) -> Result<()> {
     let same = match (args.input.canonicalize(), args.output.canonicalize()) {
         (Ok(a), Ok(b)) => a == b,
@@ -197,42 +197,22 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         )));
     }
     analysis::output::check_replaceable(&args.output).map_err(|e| input_error(e.to_string()))?;
-    let (mut reader, bar) = open(&args.input)?;
-    let name = args
-        .output
-        .file_name()
-        .ok_or_else(|| input_error(format!("{}: not a file name", args.output.display())))?;
-    let tmp = args.output.with_file_name(format!(
-        ".{}.recovering-{}",
-        name.to_string_lossy(),
-        std::process::id()
-    ));
-    let file = File::create(&tmp).map_err(|e| anyhow!("cannot create {}: {e}", tmp.display()))?;
-    let mut sink = RecoverSink::new(BufWriter::new(file));
-    let pass = analysis::run(&mut reader, &mut [&mut sink]);
-    if let Some(bar) = bar {
-        bar.finish_and_clear();
+    let (mut reader, mut bar) = open(&args.input)?;
+    if args.output.file_name().is_none() {
+        return Err(input_error(format!(
+            "{}: not a file name",
+            args.output.display()
+        )));
     }
-    let done = pass
-        .and_then(|input| sink.finish(input))
-        .map_err(|e| failed(&args.input, e))
-        .and_then(|(recovered, out)| {
-            let file = out
-                .into_inner()
-                .map_err(|e| anyhow!("cannot write {}: {}", tmp.display(), e.error()))?;
-            file.sync_all()
-                .map_err(|e| anyhow!("cannot write {}: {e}", tmp.display()))?;
-            std::fs::rename(&tmp, &args.output)
-                .map_err(|e| anyhow!("cannot write {}: {e}", args.output.display()))?;
-            Ok(recovered)
-        });
-    let recovered = match done {
-        Ok(r) => r,
-        Err(e) => {
-            let _ = std::fs::remove_file(&tmp);
-            return Err(e);
+    let recovered = analysis::output::write_replacing(&args.output, "recovering", |out| {
+        let mut sink = RecoverSink::new(out);
+        let pass = analysis::run(&mut reader, &mut [&mut sink]);
+        if let Some(bar) = bar.take() {
+            bar.finish_and_clear();
         }
-    };
+        sink.finish(pass?)
+    })
+    .map_err(|e| failed(&args.input, e))?;
     print(&format!(
         "recovered {} messages ({} channels, {} schemas, {} metadata records, {} attachments) \
          from {} into {}\n{}\n",
@@ -284,6 +264,21 @@ fn exporter(export: Option<&[OsString]>) -> Result<Option<Exporter>> {
         })?;
     let exporter = Exporter::create(dir, format.into()).map_err(|e| anyhow!("{e}"))?;
     Ok(Some(exporter))
+}
+
+/// Draws the run into `dir` (created if missing); the files written, in order.
+fn write_plots(dir: &Path, sink: &PlotSink, report: &Report) -> Result<Vec<PathBuf>> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create --plots {}", dir.display()))?;
+    Ok(plots::recording::write(dir, sink, report)?)
+}
+
+/// One line per figure written: its path.
+fn plot_listing(files: &[PathBuf]) -> String {
+    files
+        .iter()
+        .map(|f| format!("plot: {}\n", f.display()))
+        .collect()
 }
 
 /// One line per table written: its path and rows (and messages that did not decode).
