@@ -143,7 +143,8 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     // After the bus: opening it installs iceoryx2's own SIGINT/SIGTERM handlers, which would
     // replace ours; registered after them, ours runs first and then hands the signal on.
     let stop = StopSignal::register()?;
-    let statuses = bus.observer_with_buffer::<bus::Status>(Stream::Status, bus::MAX_BUFFER)?;
+    let reports =
+        bus.observer_with_buffer::<bus::RecorderReport>(Stream::RecorderReport, bus::MAX_BUFFER)?;
     let mut planner_args = common.clone();
     planner_args.push("--launched".into());
     if args.lockstep {
@@ -152,11 +153,11 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
     // The set in the topology's order, each process once every one before it reads what it
     // reads (and has announced itself, where it does).
     let mut sup = Supervisor::start(&[])?;
-    let mut statuses = Some(statuses);
+    let mut reports = Some(reports);
     for (k, node) in TOPOLOGY.iter().enumerate() {
-        if let Some(st) = statuses.as_ref().filter(|_| k > 0) {
+        if let Some(r) = reports.as_ref().filter(|_| k > 0) {
             let announced = TOPOLOGY[..k].iter().any(|n| n.announces());
-            wait_until_ready(&bus, &mut sup, &stop, st, &readers_before(k), announced)?;
+            wait_until_ready(&bus, &mut sup, &stop, r, &readers_before(k), announced)?;
         }
         let extra = match node.role {
             Role::Control => &common,
@@ -164,7 +165,7 @@ pub fn run(args: &LaunchArgs) -> Result<()> {
             Role::Source => {
                 // Unread from here on, it would still cost every status writer a
                 // notification and an overflow per sample.
-                statuses = None;
+                reports = None;
                 &planner_args
             }
         };
@@ -432,7 +433,7 @@ fn wait_until_ready(
     bus: &Bus,
     sup: &mut Supervisor,
     stop: &StopSignal,
-    statuses: &bus::Subscriber<bus::Status>,
+    reports: &bus::Subscriber<bus::RecorderReport>,
     need: &PerStream<usize>,
     recorder: bool,
 ) -> Result<()> {
@@ -447,8 +448,8 @@ fn wait_until_ready(
     let started = Instant::now();
     loop {
         let have = probes.readers();
-        while let Some(s) = statuses.try_recv() {
-            announced |= s.process == bus::Process::Monitor.code() && s.detail == recorder_pid;
+        while let Some(r) = reports.try_recv() {
+            announced |= bus::report::announced_by(&r) == Some(recorder_pid);
         }
         let mut missing: Vec<String> = need
             .iter()

@@ -132,7 +132,7 @@ fn the_ranges_are_those_of_the_recorded_samples() {
     assert_extreme(&c["max"], "cable", "DeltaL", cables.max, "cable max");
     // Every tick of every stream, no gaps, the recorder's counts agree.
     let streams = v["streams"].as_array().unwrap();
-    assert_eq!(streams.len(), 5);
+    assert_eq!(streams.len(), bus::Stream::COUNT);
     for s in streams.iter().take(4) {
         assert_eq!(s["messages"], 2001, "{}", s["topic"]);
         assert_eq!(s["gaps"]["from_seq"], 0, "{}", s["topic"]);
@@ -405,7 +405,7 @@ fn a_channel_of_an_unknown_schema_is_listed_and_skipped() {
     ] {
         assert_eq!(v[key], plain[key], "{key}");
     }
-    assert_eq!(v["streams"].as_array().unwrap().len(), 5);
+    assert_eq!(v["streams"].as_array().unwrap().len(), bus::Stream::COUNT);
     let out = cablearm(&["analyze", mixed.to_str().unwrap()]);
     let text = stdout(&out);
     let line = text

@@ -18,12 +18,13 @@ use analysis::export::csv;
 use analysis::export::parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
 use common::{cablearm, refused};
 
-const TABLES: [(&str, &str); 5] = [
+const TABLES: [(&str, &str); 6] = [
     ("/arm/joint_target", "joint_target"),
     ("/arm/cable_command", "cable_command"),
     ("/arm/cable_state", "cable_state"),
     ("/arm/joint_estimate", "joint_estimate"),
     ("/arm/status", "status"),
+    ("/arm/recorder", "recorder"),
 ];
 
 fn temp_dir(tag: &str) -> PathBuf {
@@ -240,7 +241,7 @@ fn a_real_run_exports_to_tables_equal_to_its_messages() {
             t.sort();
             t
         },
-        "the five streams are recorded"
+        "every stream is recorded"
     );
     assert_eq!(want["/arm/joint_target"].rows.len(), 2001);
     let file = path.to_str().unwrap();
@@ -289,9 +290,9 @@ fn a_real_run_exports_to_tables_equal_to_its_messages() {
         }
         assert_eq!(lines, expected_lines, "{listing}");
         // Nothing else in the directory (no temporary files left).
-        assert_eq!(std::fs::read_dir(out_dir).unwrap().count(), 5);
+        assert_eq!(std::fs::read_dir(out_dir).unwrap().count(), TABLES.len());
     }
-    assert_eq!(stderr.lines().count(), 5, "{stderr}");
+    assert_eq!(stderr.lines().count(), TABLES.len(), "{stderr}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
 

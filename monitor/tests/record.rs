@@ -14,8 +14,9 @@ use std::time::{Duration, Instant};
 
 use bus::runs::{register_run_in, RUNS_DIR_ENV};
 use bus::{
-    cable_fault, fault, wait_any, Bus, CableCommand, CableState, JointEstimate, JointTarget,
-    Process, ProcessState, Publisher, Sample, Status, Stream, Subscriber,
+    cable_fault, fault, recorder_report, wait_any, Bus, CableCommand, CableState, JointEstimate,
+    JointTarget, Process, ProcessState, Publisher, RecorderReport, Sample, Status, Stream,
+    Subscriber,
 };
 use mcap::records::Record;
 use mcap::sans_io::LinearReaderOptions;
@@ -93,7 +94,7 @@ struct Pipeline {
     state: Publisher<CableState>,
     status: Publisher<Status>,
     estimate: Publisher<JointEstimate>,
-    statuses: Subscriber<Status>,
+    reports: Subscriber<RecorderReport>,
     _bus: Bus,
 }
 
@@ -106,8 +107,8 @@ impl Pipeline {
             state: bus.publisher(Stream::CableState).unwrap(),
             status: bus.publisher(Stream::Status).unwrap(),
             estimate: bus.publisher(Stream::JointEstimate).unwrap(),
-            statuses: bus
-                .subscriber_with_buffer(Stream::Status, bus::MAX_BUFFER)
+            reports: bus
+                .subscriber_with_buffer(Stream::RecorderReport, bus::MAX_BUFFER)
                 .unwrap(),
             _bus: bus,
         }
@@ -122,19 +123,17 @@ impl Pipeline {
         assert_eq!(self.estimate.publish(|s| fill_estimate(s, k)).unwrap(), k);
         let deadline = Instant::now() + PATIENCE;
         loop {
-            while let Some(s) = self.statuses.try_recv() {
-                // The monitor's announcement (value NaN) acknowledges no estimate.
-                if s.process == Process::Monitor.code() && !s.value.is_nan() {
-                    assert_eq!(s.value, k as f64, "ack of estimate {k}");
-                    assert_eq!(s.heartbeat, k + 1, "estimates recorded");
-                    assert_eq!(s.state, ProcessState::Running.code());
-                    assert_eq!(s.stamp_ns, 1_000_000 * k + 4);
-                    assert_eq!(s.fault, 0);
+            while let Some(r) = self.reports.try_recv() {
+                // The monitor's announcement acknowledges no estimate.
+                if r.kind == recorder_report::ACK {
+                    assert_eq!(r.estimate_seq, k, "ack of estimate {k}");
+                    assert_eq!(r.estimates, k + 1, "estimates recorded");
+                    assert_eq!(r.stamp_ns, 1_000_000 * k + 4);
                     return;
                 }
             }
             assert!(Instant::now() < deadline, "no ack of estimate {k}");
-            wait_any(&[&self.statuses], Duration::from_secs(1)).unwrap();
+            wait_any(&[&self.reports], Duration::from_secs(1)).unwrap();
         }
     }
 }
@@ -237,8 +236,8 @@ fn check_samples<T: Sample>(messages: &[&Message], fill: fn(&mut T, u64)) {
 }
 
 /// Checks every message read back: schema and encoding per channel, strictly increasing
-/// `log_time`, and per topic samples 0, 1, … of the rounds (statuses split into the pipeline's
-/// and the monitor's acks). Returns the message count per topic (acks under "acks").
+/// `log_time`, and per topic samples 0, 1, … of the rounds (the recorder's reports: its
+/// announcement, then its acks). Returns the message count per topic (acks under "acks").
 fn check_messages(messages: &[Message]) -> BTreeMap<String, usize> {
     for w in messages.windows(2) {
         assert!(
@@ -261,28 +260,25 @@ fn check_messages(messages: &[Message]) -> BTreeMap<String, usize> {
     check_samples(&get(Stream::CableCommand), fill_command);
     check_samples(&get(Stream::CableState), fill_state);
     check_samples(&get(Stream::JointEstimate), fill_estimate);
-    let (acks, statuses): (Vec<&Message>, Vec<&Message>) = get(Stream::Status)
-        .into_iter()
-        .partition(|m| bus::decode::<Status>(&m.data).unwrap().process == Process::Monitor.code());
+    let statuses = get(Stream::Status);
     check_samples(&statuses, fill_status);
-    // The monitor's first status announces it has subscribed (seq 0, value NaN); then one ack
-    // per estimate.
-    let (announce, acks) = acks.split_first().expect("the monitor's announcement");
-    let first: Status = bus::decode(&announce.data).unwrap();
-    assert_eq!(first.seq, 0);
-    assert!(first.value.is_nan());
+    // The monitor's first report announces it has subscribed (seq 0); then one ack per
+    // estimate.
+    let reports = get(Stream::RecorderReport);
+    let (announce, acks) = reports.split_first().expect("the monitor's announcement");
+    let first: RecorderReport = bus::decode(&announce.data).unwrap();
+    assert_eq!((first.seq, first.kind), (0, recorder_report::ANNOUNCE));
     for (k, m) in acks.iter().enumerate() {
-        let a: Status = bus::decode(&m.data).unwrap();
+        let a: RecorderReport = bus::decode(&m.data).unwrap();
         assert_eq!(
-            (a.seq, a.value, a.heartbeat),
-            (k as u64 + 1, k as f64, k as u64 + 1)
+            (a.seq, a.kind, a.estimate_seq, a.estimates),
+            (k as u64 + 1, recorder_report::ACK, k as u64, k as u64 + 1)
         );
     }
     let mut counts: BTreeMap<String, usize> = by_topic
         .iter()
         .map(|(t, v)| (t.to_string(), v.len()))
         .collect();
-    counts.insert(Stream::Status.topic().into(), statuses.len());
     counts.insert("acks".into(), acks.len());
     counts
 }
@@ -358,14 +354,15 @@ fn records_every_stream_and_acknowledges_each_estimate() {
     for k in 0..ROUNDS {
         pipeline.round(k);
     }
-    // Wait for the report that counts everything (the acks are statuses too, and so is the
-    // monitor's announcement that it has subscribed).
+    // Wait for the report that counts everything (the acks and the announcement are on
+    // `/arm/recorder`, which the monitor records too).
     let n = ROUNDS;
     let stats = monitor.until("stats", |l| {
         l["streams"]["/arm/joint_target"]["received"] == n
             && l["streams"]["/arm/cable_command"]["received"] == n
             && l["streams"]["/arm/cable_state"]["received"] == n
-            && l["streams"]["/arm/status"]["received"] == 2 * n + 1
+            && l["streams"]["/arm/status"]["received"] == n
+            && l["streams"]["/arm/recorder"]["received"] == n + 1
     });
     assert_eq!(stats["run"], run.as_str());
     assert_eq!(stats["acks"], n);
@@ -401,7 +398,12 @@ fn records_every_stream_and_acknowledges_each_estimate() {
     let clearance_min = summary["clearance_min_m"].as_f64().unwrap();
     assert!((clearance_min - (0.05 - 0.0005 * (n - 1) as f64)).abs() < 1e-12);
     for s in Stream::ALL {
-        let want = if s == Stream::Status { 2 * n + 1 } else { n };
+        // The recorder's announcement, then one ack per estimate.
+        let want = if s == Stream::RecorderReport {
+            n + 1
+        } else {
+            n
+        };
         assert_eq!(summary["streams"][s.topic()]["received"], want, "{s}");
         assert_eq!(summary["streams"][s.topic()]["gaps"], 0, "{s}");
         assert!(summary["streams"][s.topic()]["latency_us"]["p99"].is_f64());
@@ -431,9 +433,13 @@ fn records_every_stream_and_acknowledges_each_estimate() {
         .unwrap();
     let counts = check_messages(&messages);
     let n = n as usize;
-    for s in Stream::ALL {
+    for s in Stream::ALL
+        .into_iter()
+        .filter(|s| *s != Stream::RecorderReport)
+    {
         assert_eq!(counts[s.topic()], n, "{s} messages");
     }
+    assert_eq!(counts[Stream::RecorderReport.topic()], n + 1);
     assert_eq!(counts["acks"], n);
 
     let meta = metadata(&bytes);
@@ -443,7 +449,12 @@ fn records_every_stream_and_acknowledges_each_estimate() {
     let rec = &meta["recording"];
     assert_eq!(rec["ended"], "signal");
     for s in Stream::ALL {
-        let want = if s == Stream::Status { 2 * n + 1 } else { n };
+        // The recorder's announcement, then one ack per estimate.
+        let want = if s == Stream::RecorderReport {
+            n + 1
+        } else {
+            n
+        };
         assert_eq!(rec[&format!("{}.received", s.topic())], want.to_string());
         assert_eq!(rec[&format!("{}.gaps", s.topic())], "0");
     }
@@ -606,8 +617,8 @@ fn attached_through_the_registry_it_ends_with_the_run() {
     let index = mcap::Summary::read(&bytes)
         .unwrap()
         .expect("a summary section");
-    assert_eq!(index.channels.len(), 5);
-    assert_eq!(index.schemas.len(), 5);
+    assert_eq!(index.channels.len(), Stream::COUNT);
+    assert_eq!(index.schemas.len(), Stream::COUNT);
     for c in index.channels.values() {
         let stream = Stream::from_topic(&c.topic).unwrap();
         assert_eq!(c.message_encoding, "cdr");

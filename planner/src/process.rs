@@ -15,8 +15,8 @@
 use crate::plan::{plan, Plan};
 use bus::report::acknowledged;
 use bus::{
-    fault, target_flag, Bus, JointEstimate, JointTarget, Process, ProcessState, Publisher, Status,
-    Stream, Subscriber, Waiter,
+    fault, target_flag, Bus, JointEstimate, JointTarget, Process, ProcessState, Publisher,
+    RecorderReport, Status, Stream, Subscriber, Waiter,
 };
 use node::{Context, Ended, Event, Handler, Schedule, Setup};
 use std::ops::ControlFlow;
@@ -57,8 +57,8 @@ impl core::fmt::Display for StopReport {
     }
 }
 
-/// What the statuses that have arrived say: the last estimate seq the recorder has written, and
-/// the supervisor's stop and whether the arm is held since.
+/// What has arrived: the last estimate seq the recorder has written (its reports), and the
+/// supervisor's stop and whether the arm is held since (the statuses).
 #[derive(Debug, Default)]
 struct Heard {
     recorded: Option<u64>,
@@ -67,10 +67,13 @@ struct Heard {
 }
 
 impl Heard {
-    fn take(&mut self, s: &Status) {
-        if let Some(seq) = acknowledged(s) {
+    fn report(&mut self, r: &RecorderReport) {
+        if let Some(seq) = acknowledged(r) {
             self.recorded = Some(seq);
         }
+    }
+
+    fn take(&mut self, s: &Status) {
         if s.process == Process::Decoupler.code() && s.state == ProcessState::ProtectiveStop.code()
         {
             if s.fault == fault::ARM_HELD {
@@ -112,9 +115,11 @@ struct Config {
     lead: f64,
 }
 
-/// What the planner reads: the estimates (lockstep only) and the statuses.
+/// What the planner reads: the estimates and the recorder's reports (lockstep only) and the
+/// statuses.
 struct Inputs {
     estimates: Option<Subscriber<JointEstimate>>,
+    reports: Option<Subscriber<RecorderReport>>,
     statuses: Subscriber<Status>,
 }
 
@@ -152,6 +157,11 @@ impl Planner {
         if let Some(estimates) = &inputs.estimates {
             while let Some(e) = estimates.try_recv() {
                 self.estimated = Some(e.seq);
+            }
+        }
+        if let Some(reports) = &inputs.reports {
+            while let Some(r) = reports.try_recv() {
+                self.heard.report(&r);
             }
         }
         while let Some(s) = inputs.statuses.try_recv() {
@@ -282,6 +292,10 @@ impl Handler for Planner {
             true => Some(bus.subscriber_with_buffer(Stream::JointEstimate, bus::MAX_BUFFER)?),
             false => None,
         };
+        let reports = match config.lockstep && config.recorder_ack {
+            true => Some(bus.subscriber_with_buffer(Stream::RecorderReport, bus::MAX_BUFFER)?),
+            false => None,
+        };
         let statuses = match config.lockstep {
             true => bus.subscriber_with_buffer(Stream::Status, bus::MAX_BUFFER)?,
             false => bus.observer_with_buffer(Stream::Status, bus::MAX_BUFFER)?,
@@ -303,6 +317,7 @@ impl Handler for Planner {
             planner,
             Inputs {
                 estimates,
+                reports,
                 statuses,
             },
         ))
@@ -329,6 +344,9 @@ impl Handler for Planner {
     fn watch<'a>(&self, inputs: &'a Inputs, waiter: &mut Waiter<'a>) {
         if let Some(e) = &inputs.estimates {
             waiter.watch(e);
+        }
+        if let Some(r) = &inputs.reports {
+            waiter.watch(r);
         }
         waiter.watch(&inputs.statuses);
         if let Phase::Holding(_) = self.phase {

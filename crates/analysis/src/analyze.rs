@@ -399,6 +399,8 @@ impl Analyzer {
                     acc.fault(Some(process), name, t);
                 }
             }
+            // Counted, timed and checked for gaps like every stream; nothing more to judge.
+            Decoded::RecorderReport(_) => {}
         }
     }
 

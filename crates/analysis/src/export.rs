@@ -126,13 +126,7 @@ impl ExportFormat {
 
 /// The base name of a stream's file: its topic without `/arm/` (e.g. `joint_target`).
 pub const fn table_name(stream: Stream) -> &'static str {
-    match stream {
-        Stream::JointTarget => "joint_target",
-        Stream::CableCommand => "cable_command",
-        Stream::CableState => "cable_state",
-        Stream::JointEstimate => "joint_estimate",
-        Stream::Status => "status",
-    }
+    stream.name()
 }
 
 /// A column's type: the Rust type on the bus, the Arrow type in Parquet.

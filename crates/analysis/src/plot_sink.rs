@@ -115,7 +115,7 @@ impl PlotSink {
                 self.tip_error.push(t, &[s.tip_error * 1e3]);
                 self.clearance.push(t, &[s.clearance * 1e3]);
             }
-            Decoded::CableState(_) | Decoded::Status(_) => {}
+            Decoded::CableState(_) | Decoded::Status(_) | Decoded::RecorderReport(_) => {}
         }
     }
 

@@ -8,7 +8,7 @@ use std::collections::HashMap;
 
 use analysis::report::{Report, TimedValue};
 use analysis::{analyze, analyze_bytes};
-use bus::JointTarget;
+use bus::{JointTarget, Stream};
 use common::{write, Spec};
 
 fn report(spec: &Spec) -> (common::Written, Report) {
@@ -263,7 +263,8 @@ fn the_clearance_is_that_of_the_estimates() {
 #[test]
 fn latency_percentiles_match_the_exact_ones_within_the_histogram_resolution() {
     let (w, r) = report(&Spec::default());
-    for s in &r.streams {
+    // Every stream the file has samples of (the written run has no recorder reports).
+    for s in r.streams.iter().filter(|s| s.messages > 0) {
         let mut exact = w.latency_ns[s.topic.as_str()].clone();
         exact.sort_unstable();
         let l = s.latency_us.as_ref().unwrap();
@@ -375,7 +376,7 @@ fn unknown_channels_are_listed_and_skipped() {
     );
     assert_eq!(r.summary.messages, w.messages);
     assert_eq!(w.unknown_messages, 8);
-    assert!(r.summary.channels.iter().filter(|c| c.known).count() == 5);
+    assert!(r.summary.channels.iter().filter(|c| c.known).count() == Stream::COUNT);
     // The run's figures are those of the file without the extra channels.
     assert_eq!(r.joint_range_deg, plain.joint_range_deg);
     assert_eq!(r.cable_range_mm, plain.cable_range_mm);
@@ -431,7 +432,11 @@ fn the_summary_is_that_of_mcap_info() {
     assert_eq!(s.chunks[0].compression, "zstd");
     assert_eq!(s.chunks[0].chunks, summary.chunk_indexes.len() as u64);
     for c in &s.channels {
-        let want = stats.channel_message_counts[&c.id];
+        let want = stats
+            .channel_message_counts
+            .get(&c.id)
+            .copied()
+            .unwrap_or(0);
         assert_eq!(c.messages, want, "{}", c.topic);
         assert_eq!(c.rate_hz, Some(want as f64 / duration));
     }

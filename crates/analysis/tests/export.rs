@@ -21,8 +21,8 @@ use analysis::{
     run, AnalysisError, Analyzer, ExportFormat, Exported, Exporter, McapReader, ParquetLimits,
 };
 use bus::{
-    cdr_payload, CableCommand, CableState, JointEstimate, JointTarget, Status, Stream, Time,
-    MESSAGE_ENCODING, SCHEMA_ENCODING,
+    cdr_payload, CableCommand, CableState, JointEstimate, JointTarget, RecorderReport, Status,
+    Stream, Time, MESSAGE_ENCODING, SCHEMA_ENCODING,
 };
 use common::Spec;
 
@@ -53,6 +53,7 @@ fn file_name(stream: Stream) -> &'static str {
         Stream::CableState => "cable_state",
         Stream::JointEstimate => "joint_estimate",
         Stream::Status => "status",
+        Stream::RecorderReport => "recorder",
     }
 }
 
@@ -113,6 +114,11 @@ fn names(stream: Stream) -> Vec<String> {
         }
         Stream::Status => {
             for s in ["process", "state", "fault", "detail", "value", "heartbeat"] {
+                n.push(s.into());
+            }
+        }
+        Stream::RecorderReport => {
+            for s in ["kind", "pid", "estimate_seq", "estimates"] {
                 n.push(s.into());
             }
         }
@@ -211,6 +217,14 @@ fn direct(bytes: &[u8]) -> BTreeMap<Stream, Table> {
                 }
                 r.push(f(s.value));
                 r.push(Cell::U64(s.heartbeat));
+                r
+            }),
+            Stream::RecorderReport => bus::decode::<RecorderReport>(d).ok().map(|s| {
+                let mut r = head(lt, pt, s.seq, s.stamp_ns, s.publish_time);
+                r.push(Cell::U32(s.kind));
+                r.push(Cell::U32(s.pid));
+                r.push(Cell::U64(s.estimate_seq));
+                r.push(Cell::U64(s.estimates));
                 r
             }),
         };
@@ -358,19 +372,27 @@ fn assert_round_trip(
     let want = direct(bytes);
     let (exported, analysed) = export_with(bytes, dir, format, limits);
     let ext = format.extension();
+    // A table per stream with a channel (the synthetic run has one for every stream, some
+    // without samples); those with samples are the ones decoded directly.
     assert_eq!(
-        exported.files.iter().map(|f| f.stream).collect::<Vec<_>>(),
+        exported
+            .files
+            .iter()
+            .filter(|f| f.rows > 0)
+            .map(|f| f.stream)
+            .collect::<Vec<_>>(),
         want.keys().copied().collect::<Vec<_>>()
     );
     // One file per stream present, nothing else: no temporary names, nothing for the
     // channels of unknown schemas.
-    let mut files: Vec<String> = want
-        .keys()
-        .map(|s| format!("{}.{ext}", file_name(*s)))
+    let mut files: Vec<String> = exported
+        .files
+        .iter()
+        .map(|f| format!("{}.{ext}", file_name(f.stream)))
         .collect();
     files.sort();
     assert_eq!(listing(dir), files);
-    for file in &exported.files {
+    for file in exported.files.iter().filter(|f| f.rows > 0) {
         let table = &want[&file.stream];
         assert_eq!(
             file.path,
@@ -455,6 +477,8 @@ fn every_sample_of_every_stream_comes_back_in_both_formats() {
                 (Stream::CableState, w.states.len() as u64, 0),
                 (Stream::JointEstimate, w.estimates.len() as u64, 0),
                 (Stream::Status, w.statuses.len() as u64, 0),
+                // Its channel is in the file, with no samples: an empty table.
+                (Stream::RecorderReport, 0, 0),
             ]
         );
         if format == ExportFormat::Parquet {
@@ -648,7 +672,7 @@ fn a_directory_that_cannot_be_made_is_refused_on_one_line() {
         ..Spec::default()
     });
     let (exported, _) = export(&w.bytes, &deep, ExportFormat::Csv);
-    assert_eq!(exported.files.len(), 5);
+    assert_eq!(exported.files.len(), Stream::COUNT);
     std::fs::remove_dir_all(&base).unwrap();
 }
 

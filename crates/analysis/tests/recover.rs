@@ -6,6 +6,7 @@ mod common;
 use std::io::Cursor;
 
 use analysis::{recover, AnalysisError, Completeness, Missing};
+use bus::Stream;
 use common::{chunks, strict_messages, write, Spec};
 
 fn spec() -> Spec {
@@ -89,7 +90,8 @@ fn a_complete_file_is_rewritten_whole() {
     assert_eq!(r.messages, w.messages);
     assert_eq!(
         (r.schemas, r.channels, r.metadata, r.attachments),
-        (6, 7, 2, 1)
+        // Every stream's, and an unknown one (on two channels).
+        (Stream::COUNT as u64 + 1, Stream::COUNT as u64 + 2, 2, 1)
     );
     assert_eq!(strict_messages(&out), strict_messages(&w.bytes));
     let summary = mcap::Summary::read(&out).unwrap().unwrap();

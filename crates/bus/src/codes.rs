@@ -391,6 +391,14 @@ pub mod injected {
     pub const ALL: [(u32, &str); 3] = [(STUCK, "stuck"), (SLIPPED, "slipped"), (SLOW, "slow")];
 }
 
+/// What a [`crate::RecorderReport`] says ([`crate::RecorderReport::kind`]).
+pub mod recorder_report {
+    /// The recorder reads every stream: a launcher may start the mission.
+    pub const ANNOUNCE: u32 = 1;
+    /// The recorder has written the joint estimate `estimate_seq`.
+    pub const ACK: u32 = 2;
+}
+
 /// Bits of [`crate::JointTarget::flags`].
 pub mod target_flag {
     /// The last target of the mission: no more follow, so silence after it is not a fault.

@@ -49,14 +49,14 @@ pub use bus::{
 };
 pub use cdr::{cdr_payload, cdr_payload_of, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
 pub use codes::{
-    cable_fault, command_mode, drive_mode, fault, injected, target_flag, Fault, Process,
-    ProcessState,
+    cable_fault, command_mode, drive_mode, fault, injected, recorder_report, target_flag, Fault,
+    Process, ProcessState,
 };
 pub use field::{Elements, Field, FieldType, ReaderProbes, Value};
 pub use per_stream::PerStream;
 pub use samples::{
-    angle_name, cable_name, CableCommand, CableState, Decoded, JointEstimate, JointTarget, Sample,
-    Status, Stream, Time, ANGLES, CABLES,
+    angle_name, cable_name, CableCommand, CableState, Decoded, JointEstimate, JointTarget,
+    RecorderReport, Sample, Status, Stream, Time, ANGLES, CABLES,
 };
 pub use wait::{
     stop_requested, tight_timer_slack, wait_any, AnyReader, Ended, Listens, WaitOutcome, Waiter,

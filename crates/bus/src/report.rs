@@ -1,4 +1,5 @@
-//! A process's reports on `/arm/status`: its state, its faults and a heartbeat.
+//! A process's reports on `/arm/status` (its state, its faults and a heartbeat), and the
+//! recorder's on `/arm/recorder`.
 //!
 //! Heartbeats follow mission time ([`Reporter::beat_due`], every [`HEARTBEAT_NS`] of stamps),
 //! so a lockstep run beats at the same samples every time. Publishing regularly also hands the
@@ -6,8 +7,8 @@
 //! it sends.
 
 use crate::bus::{Bus, BusError, Publisher};
-use crate::codes::{Process, ProcessState};
-use crate::samples::{Status, Stream};
+use crate::codes::{recorder_report, Process, ProcessState};
+use crate::samples::{RecorderReport, Status, Stream};
 
 /// Mission time between two heartbeats (ns): 10 Hz.
 pub const HEARTBEAT_NS: u64 = 100_000_000;
@@ -118,19 +119,19 @@ impl Reporter {
     }
 }
 
-/// The recorder's side of two handshakes on `/arm/status`, and what a reader makes of them:
-/// the whole of that protocol is here.
+/// The recorder's side of two handshakes on `/arm/recorder` ([`RecorderReport`]), and what a
+/// reader makes of them: the whole of that protocol is here.
 ///
 /// - The announcement ([`RecorderReports::announce`]), once the recorder reads every stream:
-///   `process` = monitor, `state` = running, `detail` = its process id, `value` = NaN (it
-///   acknowledges no estimate). A launcher starts the planner only after it.
+///   `kind` = [`recorder_report::ANNOUNCE`], `pid` = its process id. A launcher starts the
+///   planner only after it ([`announced_by`]).
 /// - An acknowledgement per joint estimate written ([`RecorderReports::written`], sent by
-///   [`RecorderReports::flush`]): `process` = monitor, `state` = running, `heartbeat` =
-///   estimates received so far, `value` = the estimate's `seq`, `stamp_ns` = its stamp. A
+///   [`RecorderReports::flush`]): `kind` = [`recorder_report::ACK`], `estimate_seq` = the
+///   estimate's `seq`, `estimates` = estimates received so far, `stamp_ns` = its stamp. A
 ///   lockstep planner reads them back with [`acknowledged`].
 #[derive(Debug)]
 pub struct RecorderReports {
-    publisher: Publisher<Status>,
+    publisher: Publisher<RecorderReport>,
     ack: bool,
     /// Estimates written and not yet acknowledged: seq, stamp (ns), estimates so far.
     pending: Vec<(u64, u64, u64)>,
@@ -138,10 +139,10 @@ pub struct RecorderReports {
 }
 
 impl RecorderReports {
-    /// Opens `/arm/status` for the recorder's reports; with `ack`, it acknowledges estimates.
+    /// Opens `/arm/recorder` for the recorder's reports; with `ack`, it acknowledges estimates.
     pub fn open(bus: &Bus, ack: bool) -> Result<Self, BusError> {
         Ok(Self {
-            publisher: bus.publisher::<Status>(Stream::Status)?,
+            publisher: bus.publisher::<RecorderReport>(Stream::RecorderReport)?,
             ack,
             pending: Vec::new(),
             sent: 0,
@@ -150,11 +151,9 @@ impl RecorderReports {
 
     /// Says that every stream is subscribed.
     pub fn announce(&mut self) -> Result<(), BusError> {
-        self.publisher.publish(|s| {
-            s.process = Process::Monitor.code();
-            s.state = ProcessState::Running.code();
-            s.detail = std::process::id();
-            s.value = f64::NAN;
+        self.publisher.publish(|r| {
+            r.kind = recorder_report::ANNOUNCE;
+            r.pid = std::process::id();
         })?;
         Ok(())
     }
@@ -169,13 +168,14 @@ impl RecorderReports {
 
     /// Publishes the acknowledgements of the estimates written since the last call, in order.
     pub fn flush(&mut self) -> Result<(), BusError> {
+        let pid = std::process::id();
         for (seq, stamp_ns, count) in self.pending.drain(..) {
-            self.publisher.publish(|s| {
-                s.stamp_ns = stamp_ns;
-                s.process = Process::Monitor.code();
-                s.state = ProcessState::Running.code();
-                s.heartbeat = count;
-                s.value = seq as f64;
+            self.publisher.publish(|r| {
+                r.stamp_ns = stamp_ns;
+                r.kind = recorder_report::ACK;
+                r.pid = pid;
+                r.estimate_seq = seq;
+                r.estimates = count;
             })?;
             self.sent += 1;
         }
@@ -188,8 +188,13 @@ impl RecorderReports {
     }
 }
 
-/// The `seq` of the last joint estimate the recorder has written, if `s` is its
-/// acknowledgement ([`RecorderReports`]).
-pub fn acknowledged(s: &Status) -> Option<u64> {
-    (s.process == Process::Monitor.code() && s.value.is_finite()).then_some(s.value as u64)
+/// The `seq` of the joint estimate the recorder has written, if `r` is an acknowledgement
+/// ([`RecorderReports`]).
+pub fn acknowledged(r: &RecorderReport) -> Option<u64> {
+    (r.kind == recorder_report::ACK).then_some(r.estimate_seq)
+}
+
+/// The process id of the recorder, if `r` is its announcement ([`RecorderReports`]).
+pub fn announced_by(r: &RecorderReport) -> Option<u32> {
+    (r.kind == recorder_report::ANNOUNCE).then_some(r.pid)
 }

@@ -164,6 +164,20 @@ streams! {
         /// Heartbeat count of the process, from 0.
         heartbeat: u64 in "",
     }
+
+    /// `/arm/recorder`, from the recorder: that it reads every stream (an announcement), and
+    /// in lockstep each joint estimate it has written (an acknowledgement), which the planner
+    /// waits for so that such a run never outruns its recording.
+    RecorderReport("recorder") {
+        /// What this report says, a [`crate::recorder_report`] code.
+        kind: u32 in "",
+        /// The recorder's process id.
+        pid: u32 in "",
+        /// With an acknowledgement, the `seq` of the estimate written (0 otherwise).
+        estimate_seq: u64 in "",
+        /// Joint estimates the recorder has received so far.
+        estimates: u64 in "",
+    }
 }
 
 impl Stream {

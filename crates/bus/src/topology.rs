@@ -69,13 +69,14 @@ pub const TOPOLOGY: [Node; 4] = [
     Node {
         process: Process::Monitor,
         role: Role::Recorder,
-        publishes: &[Stream::Status],
+        publishes: &[Stream::RecorderReport],
         reads: &[
             (Stream::JointTarget, Reads::Observer),
             (Stream::CableCommand, Reads::Observer),
             (Stream::CableState, Reads::Observer),
             (Stream::JointEstimate, Reads::Observer),
             (Stream::Status, Reads::Observer),
+            (Stream::RecorderReport, Reads::Observer),
         ],
     },
     Node {
@@ -83,7 +84,7 @@ pub const TOPOLOGY: [Node; 4] = [
         role: Role::Source,
         publishes: &[Stream::JointTarget, Stream::Status],
         // The statuses (the supervisor's stop); in lockstep also the estimates and the
-        // recorder's acknowledgements, on the control path.
+        // recorder's reports (its acknowledgements), on the control path.
         reads: &[(Stream::Status, Reads::Observer)],
     },
 ];
@@ -139,9 +140,9 @@ mod tests {
     #[test]
     fn each_process_starts_once_what_it_feeds_is_read() {
         // Before the recorder: the control path reads targets, commands and states.
-        assert_eq!(readers_before(2).values(), &[1, 1, 1, 0, 0]);
+        assert_eq!(readers_before(2).values(), &[1, 1, 1, 0, 0, 0]);
         // Before the planner: the control path and the recorder on every stream.
-        assert_eq!(readers_before(3).values(), &[2, 2, 2, 1, 1]);
+        assert_eq!(readers_before(3).values(), &[2, 2, 2, 1, 1, 1]);
         // What the source sends is read before it starts.
         let source = TOPOLOGY
             .iter()
