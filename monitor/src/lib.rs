@@ -3,8 +3,9 @@
 //!
 //! [`run`] chooses the run (the one given, or the only one registered in [`bus::runs`]) and
 //! hands the monitor to the node harness (`node::run`), which opens that run's bus (reading the
-//! streams in real time where `--realtime` asks) and runs its loop. The monitor subscribes to
-//! all five streams with the largest buffer and is woken on every publish and every 100 ms.
+//! streams in real time where `--realtime` asks) and runs its loop. The monitor observes every
+//! stream alike ([`bus::Bus::observe_all`], the largest buffer) and is woken on every publish
+//! and every 100 ms.
 //! Each wake-up drains every subscriber; once a second it reports, and with the terminal view it
 //! reads the keys and redraws about ten times a second (never more often, whatever the sample
 //! rate). SIGINT or SIGTERM ends it (and so do `q`, `Esc` and Ctrl-C in the terminal view): it
@@ -34,16 +35,16 @@
 //!
 //! Both are written by `bus::report::RecorderReports`, which holds the whole protocol.
 //!
-//! Once subscribed to every stream, an announcing monitor publishes on `/arm/status` one
-//! [`bus::Status`] with `process` = monitor, `detail` = its process id and `value` = NaN: a
-//! launcher starts the planner only after its recorder's announcement.
+//! Once subscribed to every stream, an announcing monitor publishes on `/arm/recorder` one
+//! [`bus::RecorderReport`] with `kind` = announce and `pid` = its process id: a launcher starts
+//! the planner only after its recorder's announcement.
 //!
-//! For each `/arm/joint_estimate` received (and recorded) the monitor publishes on `/arm/status`
-//! a [`bus::Status`] with `process` = monitor, `state` = running, `heartbeat` = estimates
-//! received so far, `value` = that estimate's `seq`, `stamp_ns` = its `stamp_ns`. A lockstep
+//! For each `/arm/joint_estimate` received (and recorded) the monitor publishes on
+//! `/arm/recorder` a [`bus::RecorderReport`] with `kind` = ack, `estimate_seq` = that estimate's
+//! `seq`, `estimates` = estimates received so far, `stamp_ns` = its `stamp_ns`. A lockstep
 //! planner waits for it, so such a run never outruns the recorder. The acks of one wake-up go out
 //! once all its samples are drained (draining takes one sample per stream per pass, so no stream
-//! starves the others). These statuses are on the bus, so they are recorded too.
+//! starves the others). These reports are on the bus, so they are recorded too.
 //!
 //! # Output
 //!
