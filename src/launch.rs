@@ -494,15 +494,21 @@ fn print_summary(path: &std::path::Path, wall: Duration) -> Result<serde_json::V
     );
     if let Some(streams) = s["streams"].as_object() {
         for (topic, v) in streams {
-            let l = &v["latency_us"];
+            // A stream with no delivery to time (only history samples, sent before the
+            // recorder attached) has no latency: a dash, not a number.
+            let us = |k: &str| {
+                v["latency_us"][k]
+                    .as_f64()
+                    .map_or_else(|| "-".to_string(), |x| format!("{x:.1}"))
+            };
             println!(
-                "  {:<22} {:>8} {:>6} {:>10.1} {:>10.1} {:>10.1}",
+                "  {:<22} {:>8} {:>6} {:>10} {:>10} {:>10}",
                 topic,
                 v["received"].as_u64().unwrap_or(0),
                 v["gaps"].as_u64().unwrap_or(0),
-                l["p50"].as_f64().unwrap_or(f64::NAN),
-                l["p99"].as_f64().unwrap_or(f64::NAN),
-                l["max"].as_f64().unwrap_or(f64::NAN)
+                us("p50"),
+                us("p99"),
+                us("max")
             );
         }
     }
