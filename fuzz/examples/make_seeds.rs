@@ -1,4 +1,4 @@
-//! Writes the fuzzers' seed corpus: a few small recordings of the five streams in every layout
+//! Writes the fuzzers' seed corpus: a few small recordings of the streams in every layout
 //! the reader handles (zstd, lz4 and uncompressed chunks, no chunks, attachments, metadata,
 //! unknown and schemaless channels, payloads of the wrong size, no CRCs), each also cut short at
 //! several points and with a few bytes flipped.

@@ -51,7 +51,7 @@ fn set_thread_nice(nice: i32) {
     }
 }
 
-/// Messages the receive loop may be ahead of the file writer: about 13 s of the five streams at
+/// Messages the receive loop may be ahead of the file writer: about 13 s of a real-time run's streams at
 /// 1 kHz (~5 MB). A full queue makes the receive loop wait.
 const QUEUE: usize = 1 << 16;
 

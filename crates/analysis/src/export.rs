@@ -1,4 +1,4 @@
-//! Export: every sample of the five streams as a table, one file per stream, CSV or Parquet, for
+//! Export: every sample of every stream as a table, one file per stream, CSV or Parquet, for
 //! DuckDB, Polars or pandas.
 //!
 //! [`Exporter`] is a [`Sink`], so an export shares the one pass over the file with the

@@ -16,7 +16,7 @@
 //!   least body clearance, per-stream latency percentiles (histograms: fixed memory) and the
 //!   decoupler hop's, gaps (from `seq`, and the recorder's own counts) and faults per stream, a
 //!   protective stop with its cause and what the arm did after it, and the drive faults a
-//!   simulation injected. Channels whose schema is not one of the five streams are listed and
+//!   simulation injected. Channels whose schema is not one of cablearm's streams are listed and
 //!   skipped.
 //! - [`recover()`]: everything readable in a damaged file, written again as a valid MCAP file.
 //! - [`PlotSink`]: what the figures of a run are drawn from (the `plots` crate draws them):

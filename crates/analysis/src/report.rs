@@ -25,7 +25,7 @@ pub struct Report {
     pub warnings: Vec<String>,
     /// What `mcap info` shows.
     pub summary: FileSummary,
-    /// Channels whose schema is not one of the five streams: listed, their messages skipped.
+    /// Channels whose schema is not one of cablearm's streams: listed, their messages skipped.
     pub unknown_channels: Vec<ChannelSummary>,
     /// The entries of the `run` metadata record (`run_id`, `rate_hz`, `lockstep`, `scenario`,
     /// …), `null` when there is none.
@@ -81,7 +81,7 @@ pub struct FileSummary {
     pub end_ns: Option<u64>,
     /// Latest minus earliest log time (s): how long the recording took on the wall clock.
     pub duration_s: f64,
-    /// Earliest and latest publish time of the five streams' messages (s of mission time).
+    /// Earliest and latest publish time of the streams' messages (s of mission time).
     pub mission_start_s: Option<f64>,
     /// See `mission_start_s`.
     pub mission_end_s: Option<f64>,
@@ -115,7 +115,7 @@ pub struct ChannelSummary {
     /// Messages over the file's `duration_s` (Hz, as `mcap info` counts it), `null` when the
     /// duration is 0.
     pub rate_hz: Option<f64>,
-    /// Whether its schema is one of the five streams (otherwise its messages are skipped).
+    /// Whether its schema is one of cablearm's streams (otherwise its messages are skipped).
     pub known: bool,
 }
 

@@ -36,12 +36,12 @@ pub struct ChannelInfo {
     pub message_encoding: String,
     /// Its metadata.
     pub metadata: BTreeMap<String, String>,
-    /// The cablearm stream whose samples it carries, if its schema is one of the five
+    /// The cablearm stream whose samples it carries, if its schema is one of cablearm's
     /// ([`known_stream`]); `None` for a channel this crate does not know (listed, not decoded).
     pub stream: Option<Stream>,
 }
 
-/// The cablearm stream a channel carries: its schema's name is that of one of the five
+/// The cablearm stream a channel carries: its schema's name is that of one of cablearm's
 /// streams ([`Stream::schema_name`]), the schema encoding `ros2msg` and the message encoding
 /// `cdr`. The topic does not matter.
 pub fn known_stream(
@@ -68,7 +68,7 @@ pub struct MessageRef<'a> {
     pub log_time: u64,
     /// Publish time (ns; the recorder writes the sample's `stamp_ns`, mission time).
     pub publish_time: u64,
-    /// The payload (for the five streams: the CDR header, then the sample).
+    /// The payload (for cablearm's streams: the CDR header, then the sample).
     pub data: &'a [u8],
 }
 

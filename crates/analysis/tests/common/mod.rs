@@ -1,4 +1,4 @@
-//! Synthetic recordings for the tests: the five streams as the recorder writes them (ros2msg
+//! Synthetic recordings for the tests: every stream as the recorder writes them (ros2msg
 //! schemas, CDR payloads, log time = receive wall time, publish time = stamp), with known
 //! values, latencies, gaps and faults, mission segments, injected drive faults, optionally a
 //! protective stop, late targets, extra channels and metadata.
