@@ -49,14 +49,11 @@ fn wall_ns() -> u64 {
 pub(crate) struct Subscribers(PerStream<Box<dyn AnyReader>>);
 
 impl Subscribers {
-    fn counts(&self) -> [Counts; Stream::COUNT] {
+    fn counts(&self) -> PerStream<Counts> {
         PerStream::from_fn(|s| Counts {
             received: self.0[s].received(),
             gaps: self.0[s].gaps(),
         })
-        .values()
-        .try_into()
-        .expect("one per stream")
     }
 }
 
@@ -206,7 +203,7 @@ impl Monitor {
             Some(r) => {
                 let mut meta = BTreeMap::from([("ended".to_string(), ended.name().to_string())]);
                 for s in Stream::ALL {
-                    let c = counts[s.index()];
+                    let c = counts[s];
                     meta.insert(format!("{}.received", s.topic()), c.received.to_string());
                     meta.insert(format!("{}.gaps", s.topic()), c.gaps.to_string());
                 }
@@ -222,7 +219,7 @@ impl Monitor {
             streams: Stream::ALL
                 .into_iter()
                 .map(|s| {
-                    let c = counts[s.index()];
+                    let c = counts[s];
                     let summary = StreamSummary {
                         received: c.received,
                         gaps: c.gaps,

@@ -5,7 +5,7 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::PathBuf;
 
-use bus::Stream;
+use bus::{PerStream, Stream};
 use serde::Serialize;
 
 use crate::screen::Screen;
@@ -115,7 +115,7 @@ pub struct StatsLine {
 /// elapsed time and recording are left empty for the caller.
 pub(crate) fn view_model(
     stats: &Stats,
-    counts: &[Counts; Stream::COUNT],
+    counts: &PerStream<Counts>,
     window: &BTreeMap<String, StreamLine>,
     limits: Limits,
 ) -> ViewModel {
@@ -126,7 +126,7 @@ pub(crate) fn view_model(
         streams: Stream::ALL
             .into_iter()
             .map(|s| {
-                let c = counts[s.index()];
+                let c = counts[s];
                 let w = window.get(s.topic());
                 StreamView {
                     topic: s.topic().into(),
@@ -290,8 +290,8 @@ mod tests {
         let mut stats = Stats::new();
         let sent = bus::Time::from_nanos(1_000_000_000);
         stats.arrived(Stream::CableState, sent, 1_000_020_000);
-        let mut counts = [Counts::default(); Stream::COUNT];
-        counts[Stream::CableState.index()] = Counts {
+        let mut counts = PerStream::<Counts>::default();
+        counts[Stream::CableState] = Counts {
             received: 1,
             gaps: 0,
         };
@@ -304,7 +304,7 @@ mod tests {
         cs.dl[7] = -0.01;
         stats.cable_state(&cs);
         // Arrived since the report: counted, not yet in a rate.
-        counts[Stream::CableState.index()] = Counts {
+        counts[Stream::CableState] = Counts {
             received: 5,
             gaps: 2,
         };

@@ -269,7 +269,7 @@ impl Stats {
     /// The line of each stream for a report covering `period_s` seconds, and starts a new window.
     pub(crate) fn take_window(
         &mut self,
-        counts: &[Counts; Stream::COUNT],
+        counts: &PerStream<Counts>,
         period_s: f64,
     ) -> BTreeMap<String, StreamLine> {
         Stream::ALL
@@ -278,13 +278,13 @@ impl Stats {
                 let s = &mut self.streams[stream];
                 let n = s.window.len();
                 let line = StreamLine {
-                    received: counts[stream.index()].received,
+                    received: counts[stream].received,
                     rate_hz: if period_s > 0.0 {
                         n as f64 / period_s
                     } else {
                         0.0
                     },
-                    gaps: counts[stream.index()].gaps,
+                    gaps: counts[stream].gaps,
                     latency_us: window_latency(&mut s.window),
                     latency_run_us: run_latency(&s.run),
                 };
@@ -428,10 +428,10 @@ mod tests {
         st.arrived(Stream::Status, sent, 1_000_010_000);
         // Stamped after arrival: 0.
         st.arrived(Stream::Status, sent, 999_000_000);
-        let counts = [Counts {
+        let counts = PerStream::from_fn(|_| Counts {
             received: 3,
             gaps: 1,
-        }; Stream::COUNT];
+        });
         let lines = st.take_window(&counts, 2.0);
         let s = &lines["/arm/status"];
         assert_eq!((s.received, s.gaps, s.rate_hz), (3, 1, 1.5));

@@ -291,7 +291,7 @@ macro_rules! streams {
             pub fn reader_probes(&self) -> Result<$crate::ReaderProbes, $crate::BusError> {
                 Ok($crate::ReaderProbes($crate::PerStream::new([$(
                     Box::new(self.publisher::<$name>(Stream::$name)?)
-                        as Box<dyn $crate::field::CountsReaders>,
+                        as Box<dyn $crate::CountsReaders>,
                 )*])))
             }
         }

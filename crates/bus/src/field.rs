@@ -5,29 +5,7 @@
 //! [`crate::Stream::fields`] gives a stream's table; [`Field::get`] reads one element out of a
 //! sample's bytes (the CDR body, which is the sample itself).
 
-use crate::{PerStream, Publisher, Sample, Time};
-
-/// A publisher whose readers can be counted, whatever its sample type.
-pub trait CountsReaders {
-    /// How many readers its stream has now.
-    fn readers(&self) -> usize;
-}
-
-impl<T: Sample> CountsReaders for Publisher<T> {
-    fn readers(&self) -> usize {
-        self.subscribers()
-    }
-}
-
-/// One idle publisher per stream ([`crate::Bus::reader_probes`]), to count readers.
-pub struct ReaderProbes(pub(crate) PerStream<Box<dyn CountsReaders>>);
-
-impl ReaderProbes {
-    /// How many readers each stream has now.
-    pub fn readers(&self) -> PerStream<usize> {
-        PerStream::from_fn(|s| self.0[s].readers())
-    }
-}
+use crate::Time;
 
 /// The type of a field's elements.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

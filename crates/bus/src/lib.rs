@@ -35,6 +35,7 @@ pub mod codes;
 pub mod field;
 pub mod histogram;
 mod per_stream;
+mod readers;
 pub mod report;
 pub mod runs;
 pub mod samples;
@@ -52,15 +53,15 @@ pub use codes::{
     cable_fault, command_mode, drive_mode, fault, injected, recorder_report, target_flag, Fault,
     Process, ProcessState,
 };
-pub use field::{Elements, Field, FieldType, ReaderProbes, Value};
+pub use field::{Elements, Field, FieldType, Value};
 pub use per_stream::PerStream;
+pub use readers::{AnyReader, CountsReaders, ReaderProbes};
 pub use samples::{
     angle_name, cable_name, CableCommand, CableState, Decoded, JointEstimate, JointTarget,
     RecorderReport, Sample, Status, Stream, Time, ANGLES, CABLES,
 };
 pub use wait::{
-    stop_requested, tight_timer_slack, wait_any, AnyReader, Ended, Listens, WaitOutcome, Waiter,
-    Wake,
+    stop_requested, tight_timer_slack, wait_any, Ended, Listens, WaitOutcome, Waiter, Wake,
 };
 
 /// The iceoryx2 crate this bus is built on, re-exported so callers name the same version

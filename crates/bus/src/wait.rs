@@ -54,32 +54,6 @@ impl<T: Sample> Listens for Subscriber<T> {
     }
 }
 
-/// A reader of any stream, its samples handed out as [`crate::Decoded`]
-/// ([`crate::Bus::observe_all`]).
-pub trait AnyReader: Listens {
-    /// The oldest unread sample, if any.
-    fn try_recv_any(&self) -> Option<crate::Decoded>;
-    /// Samples received so far.
-    fn received(&self) -> u64;
-    /// Samples lost so far (gaps in `seq`).
-    fn gaps(&self) -> u64;
-}
-
-impl<T: Sample> AnyReader for Subscriber<T>
-where
-    crate::Decoded: From<T>,
-{
-    fn try_recv_any(&self) -> Option<crate::Decoded> {
-        self.try_recv().map(crate::Decoded::from)
-    }
-    fn received(&self) -> u64 {
-        Subscriber::received(self)
-    }
-    fn gaps(&self) -> u64 {
-        Subscriber::gaps(self)
-    }
-}
-
 /// What woke a [`Waiter`]; indices are those returned by [`Waiter::watch`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Wake {

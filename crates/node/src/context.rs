@@ -27,18 +27,12 @@ impl Context {
     /// A sample stamped `stamp_ns` (ns of mission time) went out: a heartbeat, if one is due
     /// ([`Reporter::beat_due`]).
     pub fn beat_due(&mut self, stamp_ns: u64) -> Result<(), BusError> {
-        match &mut self.reporter {
-            Some(r) => r.beat_due(stamp_ns).map(drop),
-            None => Ok(()),
-        }
+        self.report(|r| r.beat_due(stamp_ns).map(drop))
     }
 
     /// Moves to `state` and reports it, stamped `stamp_ns`.
     pub fn state(&mut self, state: ProcessState, stamp_ns: u64) -> Result<(), BusError> {
-        match &mut self.reporter {
-            Some(r) => r.state(state, stamp_ns),
-            None => Ok(()),
-        }
+        self.report(|r| r.state(state, stamp_ns))
     }
 
     /// Reports a fault (a `bus::fault` code) with its detail and value (SI); the state stays.
@@ -49,10 +43,7 @@ impl Context {
         detail: u32,
         value: f64,
     ) -> Result<(), BusError> {
-        match &mut self.reporter {
-            Some(r) => r.fault(stamp_ns, fault, detail, value),
-            None => Ok(()),
-        }
+        self.report(|r| r.fault(stamp_ns, fault, detail, value))
     }
 
     /// A protective stop, with the fault that caused it ([`Reporter::stop`]).
@@ -63,10 +54,7 @@ impl Context {
         detail: u32,
         value: f64,
     ) -> Result<(), BusError> {
-        match &mut self.reporter {
-            Some(r) => r.stop(stamp_ns, fault, detail, value),
-            None => Ok(()),
-        }
+        self.report(|r| r.stop(stamp_ns, fault, detail, value))
     }
 
     /// The process fails: state `fault`, with the fault ([`Reporter::failed`]).
@@ -77,9 +65,14 @@ impl Context {
         detail: u32,
         value: f64,
     ) -> Result<(), BusError> {
-        match &mut self.reporter {
-            Some(r) => r.failed(stamp_ns, fault, detail, value),
-            None => Ok(()),
-        }
+        self.report(|r| r.failed(stamp_ns, fault, detail, value))
+    }
+
+    /// Hands the reporter to `f`; a no-op for a process that does not report.
+    fn report(
+        &mut self,
+        f: impl FnOnce(&mut Reporter) -> Result<(), BusError>,
+    ) -> Result<(), BusError> {
+        self.reporter.as_mut().map_or(Ok(()), f)
     }
 }
