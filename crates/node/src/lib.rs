@@ -31,7 +31,7 @@ mod logging;
 
 pub use context::Context;
 pub use handler::{Event, Handler, Schedule};
-pub use logging::{exit, init_logging};
+pub use logging::{exit, init_logging, one_line};
 
 pub use bus::Ended;
 

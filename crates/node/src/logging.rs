@@ -1,6 +1,6 @@
 //! The logging of every cablearm binary, and the end of a standalone one.
 
-use std::fmt::Display;
+use std::error::Error;
 use std::process::ExitCode;
 
 /// Logs through `tracing` to stderr, filtered by `RUST_LOG` (default `warn`). A second call
@@ -14,14 +14,27 @@ pub fn init_logging() {
         .try_init();
 }
 
-/// How a standalone process binary ends: success, or `error: …` on stderr (one line) and the
-/// exit code `code` gives for the error.
-pub fn exit<E: Display>(result: Result<(), E>, code: impl FnOnce(&E) -> u8) -> ExitCode {
+/// How a standalone process binary ends: success, or `error: …` on stderr and the exit code
+/// `code` gives for the error. The line is the error and every cause under it, joined by `: `,
+/// as the `cablearm` command prints its own errors.
+pub fn exit<E: Error>(result: Result<(), E>, code: impl FnOnce(&E) -> u8) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            eprintln!("error: {}", one_line(&e));
             ExitCode::from(code(&e))
         }
     }
+}
+
+/// An error and its chain of causes on one line, `outer: inner: …`.
+pub fn one_line(e: &dyn Error) -> String {
+    let mut line = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        line.push_str(": ");
+        line.push_str(&c.to_string());
+        cause = c.source();
+    }
+    line.replace('\n', " ")
 }
