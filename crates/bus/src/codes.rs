@@ -1,170 +1,106 @@
 //! The codes carried as `u32` in [`crate::Status`] and [`crate::CableState`]: which process, in
 //! which state, with which fault. Codes are stable: they are recorded, never renumber them.
 
-/// A process of the arm's software, as carried in [`crate::Status::process`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[repr(u32)]
-pub enum Process {
-    /// The launcher: starts, watches and stops the others.
-    Launcher = 1,
-    /// The trajectory planner (publishes [`crate::JointTarget`]).
-    Planner = 2,
-    /// The decoupler (publishes [`crate::CableCommand`] and [`crate::JointEstimate`]).
-    Decoupler = 3,
-    /// The simulated cable drives (publishes [`crate::CableState`]).
-    DriverSim = 4,
-    /// The monitor and recorder.
-    Monitor = 5,
-}
-
-impl Process {
-    /// Every process, by code.
-    pub const ALL: [Process; 5] = [
-        Process::Launcher,
-        Process::Planner,
-        Process::Decoupler,
-        Process::DriverSim,
-        Process::Monitor,
-    ];
-
-    /// The `u32` code.
-    pub const fn code(self) -> u32 {
-        self as u32
-    }
-
-    /// The process with this code, if any.
-    pub const fn from_code(code: u32) -> Option<Process> {
-        match code {
-            1 => Some(Process::Launcher),
-            2 => Some(Process::Planner),
-            3 => Some(Process::Decoupler),
-            4 => Some(Process::DriverSim),
-            5 => Some(Process::Monitor),
-            _ => None,
+/// Declares a `u32`-coded enum once: the enum, `ALL`, `code`, `from_code`, `name`, the
+/// conversions to and from `u32` and `Display` (its name).
+macro_rules! codes {
+    (
+        $(#[$meta:meta])*
+        pub enum $enum:ident {
+            $(
+                $(#[doc = $doc:literal])*
+                $variant:ident = $code:literal, $name:literal;
+            )*
         }
-    }
-
-    /// Its name, also its subcommand and node name (e.g. `driver-sim`).
-    pub const fn name(self) -> &'static str {
-        match self {
-            Process::Launcher => "launcher",
-            Process::Planner => "planner",
-            Process::Decoupler => "decoupler",
-            Process::DriverSim => "driver-sim",
-            Process::Monitor => "monitor",
+    ) => {
+        $(#[$meta])*
+        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+        #[repr(u32)]
+        pub enum $enum {
+            $($(#[doc = $doc])* $variant = $code,)*
         }
-    }
-}
 
-impl From<Process> for u32 {
-    fn from(p: Process) -> u32 {
-        p.code()
-    }
-}
+        impl $enum {
+            /// Every value, in code order.
+            pub const ALL: [$enum; [$($code),*].len()] = [$($enum::$variant),*];
 
-impl TryFrom<u32> for Process {
-    type Error = u32;
-    /// The process with this code; the unknown code back as the error.
-    fn try_from(code: u32) -> Result<Process, u32> {
-        Process::from_code(code).ok_or(code)
-    }
-}
+            /// The `u32` code.
+            pub const fn code(self) -> u32 {
+                self as u32
+            }
 
-impl core::fmt::Display for Process {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(self.name())
-    }
-}
+            /// The value with this code, if any.
+            pub const fn from_code(code: u32) -> Option<$enum> {
+                match code {
+                    $($code => Some($enum::$variant),)*
+                    _ => None,
+                }
+            }
 
-/// The state of a process, as carried in [`crate::Status::state`].
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-#[repr(u32)]
-pub enum ProcessState {
-    /// Opening the bus, waiting for its inputs.
-    Starting = 1,
-    /// Doing its work.
-    Running = 2,
-    /// Asked to stop (signal or end of mission), finishing.
-    Stopping = 3,
-    /// Stopped cleanly; the last status it sends.
-    Stopped = 4,
-    /// Stopped on a fault ([`crate::Status::fault`] says which).
-    Fault = 5,
-    /// A protective stop: the arm is braked and held, and the run ends. The supervisor reports
-    /// it with the fault that triggered it ([`crate::Status::fault`]), then once more with
-    /// [`fault::ARM_HELD`] when the arm has come to rest.
-    ProtectiveStop = 6,
-}
-
-impl ProcessState {
-    /// The `u32` code.
-    pub const fn code(self) -> u32 {
-        self as u32
-    }
-
-    /// The state with this code, if any.
-    pub const fn from_code(code: u32) -> Option<ProcessState> {
-        match code {
-            1 => Some(ProcessState::Starting),
-            2 => Some(ProcessState::Running),
-            3 => Some(ProcessState::Stopping),
-            4 => Some(ProcessState::Stopped),
-            5 => Some(ProcessState::Fault),
-            6 => Some(ProcessState::ProtectiveStop),
-            _ => None,
+            /// Its name as reports and screens show it.
+            pub const fn name(self) -> &'static str {
+                match self {
+                    $($enum::$variant => $name,)*
+                }
+            }
         }
-    }
 
-    /// Its name in lower case (e.g. `running`).
-    pub const fn name(self) -> &'static str {
-        match self {
-            ProcessState::Starting => "starting",
-            ProcessState::Running => "running",
-            ProcessState::Stopping => "stopping",
-            ProcessState::Stopped => "stopped",
-            ProcessState::Fault => "fault",
-            ProcessState::ProtectiveStop => "protective stop",
+        impl From<$enum> for u32 {
+            fn from(v: $enum) -> u32 {
+                v.code()
+            }
         }
+
+        impl TryFrom<u32> for $enum {
+            type Error = u32;
+            /// The value with this code; the unknown code back as the error.
+            fn try_from(code: u32) -> Result<$enum, u32> {
+                $enum::from_code(code).ok_or(code)
+            }
+        }
+
+        impl core::fmt::Display for $enum {
+            fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+    };
+}
+
+codes! {
+    /// A process of the arm's software, as carried in [`crate::Status::process`]. Its name is
+    /// also its subcommand and node name (e.g. `driver-sim`).
+    pub enum Process {
+        /// The launcher: starts, watches and stops the others.
+        Launcher = 1, "launcher";
+        /// The trajectory planner (publishes [`crate::JointTarget`]).
+        Planner = 2, "planner";
+        /// The decoupler (publishes [`crate::CableCommand`] and [`crate::JointEstimate`]).
+        Decoupler = 3, "decoupler";
+        /// The simulated cable drives (publishes [`crate::CableState`]).
+        DriverSim = 4, "driver-sim";
+        /// The monitor and recorder.
+        Monitor = 5, "monitor";
     }
 }
 
-impl From<ProcessState> for u32 {
-    fn from(s: ProcessState) -> u32 {
-        s.code()
-    }
-}
-
-impl TryFrom<u32> for ProcessState {
-    type Error = u32;
-    /// The state with this code; the unknown code back as the error.
-    fn try_from(code: u32) -> Result<ProcessState, u32> {
-        ProcessState::from_code(code).ok_or(code)
-    }
-}
-
-impl core::fmt::Display for ProcessState {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(self.name())
-    }
-}
-
-impl From<Fault> for u32 {
-    fn from(f: Fault) -> u32 {
-        f.code()
-    }
-}
-
-impl TryFrom<u32> for Fault {
-    type Error = u32;
-    /// The fault with this code; the unknown code back as the error.
-    fn try_from(code: u32) -> Result<Fault, u32> {
-        Fault::from_code(code).ok_or(code)
-    }
-}
-
-impl core::fmt::Display for Fault {
-    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
-        f.write_str(self.name())
+codes! {
+    /// The state of a process, as carried in [`crate::Status::state`].
+    pub enum ProcessState {
+        /// Opening the bus, waiting for its inputs.
+        Starting = 1, "starting";
+        /// Doing its work.
+        Running = 2, "running";
+        /// Asked to stop (signal or end of mission), finishing.
+        Stopping = 3, "stopping";
+        /// Stopped cleanly; the last status it sends.
+        Stopped = 4, "stopped";
+        /// Stopped on a fault ([`crate::Status::fault`] says which).
+        Fault = 5, "fault";
+        /// A protective stop: the arm is braked and held, and the run ends. The supervisor
+        /// reports it with the fault that triggered it ([`crate::Status::fault`]), then once
+        /// more with [`fault::ARM_HELD`] when the arm has come to rest.
+        ProtectiveStop = 6, "protective stop";
     }
 }
 
@@ -175,36 +111,11 @@ macro_rules! faults {
         $(#[doc = $doc:literal])*
         $variant:ident / $konst:ident = $code:literal, $name:literal;
     )*) => {
-        /// A fault a process reports in [`crate::Status::fault`] (and a hold in
-        /// [`crate::CableCommand::fault`]), with what `detail` and `value` carry.
-        #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
-        #[repr(u32)]
-        pub enum Fault {
-            $($(#[doc = $doc])* $variant = $code,)*
-        }
-
-        impl Fault {
-            /// Every fault, in code order.
-            pub const ALL: &'static [Fault] = &[$(Fault::$variant),*];
-
-            /// The `u32` code.
-            pub const fn code(self) -> u32 {
-                self as u32
-            }
-
-            /// The fault with this code, if any.
-            pub const fn from_code(code: u32) -> Option<Fault> {
-                match code {
-                    $($code => Some(Fault::$variant),)*
-                    _ => None,
-                }
-            }
-
-            /// Its name, e.g. `cable stuck`.
-            pub const fn name(self) -> &'static str {
-                match self {
-                    $(Fault::$variant => $name,)*
-                }
+        codes! {
+            /// A fault a process reports in [`crate::Status::fault`] (and a hold in
+            /// [`crate::CableCommand::fault`]), with what `detail` and `value` carry.
+            pub enum Fault {
+                $($(#[doc = $doc])* $variant = $code, $name;)*
             }
         }
 
@@ -460,7 +371,7 @@ mod tests {
     #[test]
     fn faults_round_trip_through_their_codes() {
         for f in Fault::ALL {
-            assert_eq!(Fault::try_from(f.code()), Ok(*f));
+            assert_eq!(Fault::try_from(f.code()), Ok(f));
             assert_eq!(fault::name(f.code()), f.name());
         }
         assert_eq!(Fault::try_from(999), Err(999));
