@@ -1,0 +1,156 @@
+//! The floor: bare iceoryx2 in the pipeline's shape, measured with and without extra readers.
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use iceoryx2::prelude::*;
+
+use crate::ping::{ping_config, ping_services, ping_writer, send_ping, Ping, LAST};
+use crate::stats::{pct, Pct};
+use crate::{pings, HOPS, PERIOD, PING_WORDS};
+
+/// One floor measurement, in µs.
+pub(crate) struct Floor {
+    /// The relay's hops `ping/0 → ping/1` (as target → command) and `ping/2 → ping/3` (as
+    /// state → estimate), with the gaps it saw.
+    pub(crate) relay: [(Pct, u64); 2],
+    /// A fresh `ping/1` to the `ping/2` of its step (as command → state).
+    pub(crate) drive: Pct,
+    /// Per stream, every reader's latency pooled (none without readers).
+    pub(crate) watchers: Vec<(Pct, u64)>,
+}
+
+/// Reads the JSON a ping process printed: per hop, (latencies ns, gaps).
+fn ping_output(child: Child) -> Vec<(Vec<i64>, u64)> {
+    let out = child.wait_with_output().expect("ping output");
+    assert!(out.status.success(), "a ping process failed");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("ping json");
+    v.as_array()
+        .expect("hops")
+        .iter()
+        .map(|h| {
+            let lat = h["lat_ns"]
+                .as_array()
+                .expect("lat")
+                .iter()
+                .map(|x| x.as_i64().unwrap_or(0))
+                .collect();
+            (lat, h["gaps"].as_u64().unwrap_or(0))
+        })
+        .collect()
+}
+
+/// Pings through the pipeline's shape at 1 kHz with `watchers` extra readers of every stream.
+pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
+    let prefix = format!(
+        "pingbench_{}_{}_{watchers}_",
+        std::process::id(),
+        when.replace(' ', "_")
+    );
+    let node = NodeBuilder::new()
+        .config(&ping_config(&prefix))
+        .create::<ipc::Service>()
+        .expect("node");
+    let origin = ping_writer(&node, 0);
+    let services: Vec<_> = (0..HOPS).map(|k| ping_services(&node, k).0).collect();
+    let exe = std::env::current_exe().expect("exe");
+    let spawn = |role: &str| {
+        Command::new(&exe)
+            .env("CABLEARM_PING_ROLE", role)
+            .env("CABLEARM_PING_PREFIX", &prefix)
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("ping process")
+    };
+    let relay = spawn("relay");
+    let drive = spawn("drive");
+    let watching: Vec<Child> = (0..watchers).map(|_| spawn("watch")).collect();
+    // Every reader subscribed: the relay reads ping/0 and ping/2, the drive ping/1, and the
+    // watchers all four.
+    use iceoryx2::service::port_factory::PortFactory as _;
+    let readers = [1, 1, 1, 0].map(|r| r + watchers);
+    let t0 = Instant::now();
+    while services
+        .iter()
+        .zip(readers)
+        .any(|(s, r)| s.dynamic_config().number_of_subscribers() < r)
+    {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the ping processes did not start"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(200));
+    // Timed as the planner's ticks.
+    bus::tight_timer_slack();
+    let start = Instant::now();
+    let mut ping = Ping {
+        seq: 0,
+        sent_ns: 0,
+        pad: [0; PING_WORDS - 2],
+    };
+    let pings = pings();
+    for seq in 0..=pings {
+        let due = start + PERIOD * seq as u32;
+        if let Some(wait) = due.checked_duration_since(Instant::now()) {
+            node.wait(wait).expect("origin sleep");
+        }
+        ping.seq = if seq == pings { LAST } else { seq };
+        send_ping(&origin, ping);
+    }
+    let stats = |(mut lat, gaps): (Vec<i64>, u64)| (pct(&mut lat), gaps);
+    let mut relayed = ping_output(relay).into_iter().map(stats);
+    let relay = [
+        relayed.next().expect("hop A"),
+        relayed.next().expect("hop C"),
+    ];
+    let drive = stats(ping_output(drive).remove(0)).0;
+    let mut pooled: Vec<(Vec<i64>, u64)> = (0..HOPS).map(|_| (Vec::new(), 0)).collect();
+    for w in watching {
+        for (k, (lat, gaps)) in ping_output(w).into_iter().enumerate() {
+            pooled[k].0.extend(lat);
+            pooled[k].1 += gaps;
+        }
+    }
+    let watchers_pct: Vec<(Pct, u64)> = pooled
+        .into_iter()
+        .filter(|(lat, _)| !lat.is_empty())
+        .map(stats)
+        .collect();
+    println!(
+        "\n## Floor ({when}): bare iceoryx2 in the pipeline's shape, {pings} pings at 1 kHz, \
+         {watchers} extra readers of every stream\n"
+    );
+    println!("| hop | samples | gaps | p50 µs | p99 µs | max µs |");
+    println!("|---|---|---|---|---|---|");
+    let row = |name: &str, p: &Pct, gaps: u64| {
+        println!(
+            "| {name} | {} | {gaps} | {:.1} | {:.1} | {:.1} |",
+            p.n, p.p50, p.p99, p.max
+        )
+    };
+    row(
+        "ping/0 → ping/1 (relay, as target → command)",
+        &relay[0].0,
+        relay[0].1,
+    );
+    row(
+        "ping/1 → ping/2 (drive step, as command → state)",
+        &drive,
+        0,
+    );
+    row(
+        "ping/2 → ping/3 (relay, as state → estimate)",
+        &relay[1].0,
+        relay[1].1,
+    );
+    for (k, (p, gaps)) in watchers_pct.iter().enumerate() {
+        row(&format!("ping/{k} → {watchers} readers"), p, *gaps);
+    }
+    Floor {
+        relay,
+        drive,
+        watchers: watchers_pct,
+    }
+}

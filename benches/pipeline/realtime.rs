@@ -1,0 +1,216 @@
+//! The real-time run: `cablearm launch` with its recording and extra monitors, judged from the
+//! monitors' summaries and the recording.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use bus::Stream;
+
+use crate::recording::Recording;
+use crate::stats::{pct, Pct};
+use crate::{lead_ms, CABLEARM, MONITORS, PERIOD};
+
+/// What one monitor saw, by topic: received, gaps, latency.
+type Reader = BTreeMap<String, (u64, u64, Pct)>;
+
+pub(crate) struct Ours {
+    /// Per-stream p50/p99 of every monitor (recorder included), data streams only.
+    pub(crate) hop_p50: Vec<f64>,
+    pub(crate) hop_p99: Vec<f64>,
+    /// The decoupler's hops: a target's publish to its cable command's, and a cable state's
+    /// to its joint estimate's.
+    pub(crate) decoupler: Pct,
+    pub(crate) estimate: Pct,
+    /// A cable command's publish to that of the first cable state that answers it.
+    pub(crate) drive: Pct,
+}
+
+pub(crate) fn temp_dir(tag: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("cablearm-bench-{tag}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+pub(crate) fn realtime(round: usize) -> Ours {
+    let dir = temp_dir("realtime");
+    let record = dir.join("run.mcap");
+    let run = format!("bench-{}", std::process::id());
+    let t0 = Instant::now();
+    let mut launch = Command::new(CABLEARM);
+    launch
+        .args(["launch", "--run", &run, "--record"])
+        .arg(&record);
+    if let Ok(scenario) = std::env::var("CABLEARM_BENCH_SCENARIO") {
+        launch.arg("--scenario").arg(scenario);
+    }
+    let launch = launch
+        .stdout(Stdio::piped())
+        .stderr(Stdio::null())
+        .spawn()
+        .expect("launch");
+    while !bus::runs::active_runs().contains(&run) {
+        assert!(
+            t0.elapsed() < Duration::from_secs(30),
+            "the run did not start"
+        );
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let monitors: Vec<(Child, PathBuf)> = (1..=MONITORS)
+        .map(|k| {
+            let summary = dir.join(format!("monitor{k}.json"));
+            let child = Command::new(CABLEARM)
+                .args(["monitor", "--run", &run, "--headless", "--node-name"])
+                .arg(format!("bench-monitor-{k}"))
+                .arg("--summary")
+                .arg(&summary)
+                .stdout(Stdio::null())
+                .spawn()
+                .expect("monitor");
+            (child, summary)
+        })
+        .collect();
+    let out = launch.wait_with_output().expect("launch output");
+    assert!(out.status.success(), "the launch failed");
+    let mut summaries = Vec::new();
+    for (mut child, summary) in monitors {
+        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).expect("stop monitor");
+        child.wait().expect("monitor");
+        let text = std::fs::read_to_string(&summary).expect("monitor summary");
+        summaries.push(serde_json::from_str::<serde_json::Value>(&text).expect("summary json"));
+    }
+
+    let bytes = std::fs::read(&record).expect("recording");
+    let rec = Recording::read(&bytes);
+    let _ = std::fs::remove_dir_all(&dir);
+
+    println!(
+        "\n## Real time, round {round}: the whole mission at 1 kHz, recorded, {MONITORS} extra monitors\n"
+    );
+    println!("| stream | reader | samples | gaps | p50 µs | p99 µs | max µs |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut hop_p50 = Vec::new();
+    let mut hop_p99 = Vec::new();
+    let mut readers: Vec<(String, Reader)> = vec![(
+        "recorder".into(),
+        rec.streams
+            .iter()
+            .map(|(t, s)| {
+                let mut lat = s.latency.clone();
+                (t.clone(), (s.count, s.gaps, pct(&mut lat)))
+            })
+            .collect(),
+    )];
+    for (k, s) in summaries.iter().enumerate() {
+        let mut m = BTreeMap::new();
+        for (topic, v) in s["streams"].as_object().expect("streams") {
+            let l = &v["latency_us"];
+            let f = |k: &str| l[k].as_f64().unwrap_or(f64::NAN);
+            m.insert(
+                topic.clone(),
+                (
+                    v["received"].as_u64().unwrap_or(0),
+                    v["gaps"].as_u64().unwrap_or(0),
+                    Pct {
+                        p50: f("p50"),
+                        p99: f("p99"),
+                        max: f("max"),
+                        n: 0,
+                    },
+                ),
+            );
+        }
+        readers.push((format!("monitor {}", k + 1), m));
+    }
+    for s in Stream::ALL {
+        for (reader, m) in &readers {
+            if let Some((n, gaps, p)) = m.get(s.topic()) {
+                println!(
+                    "| {} | {reader} | {n} | {gaps} | {:.1} | {:.1} | {:.1} |",
+                    s.topic(),
+                    p.p50,
+                    p.p99,
+                    p.max
+                );
+                if s != Stream::Status {
+                    hop_p50.push(p.p50);
+                    hop_p99.push(p.p99);
+                }
+            }
+        }
+    }
+    println!("\nStages, from the recording (publish to publish, µs):\n");
+    println!("| stage | samples | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|");
+    for (name, mut v) in [
+        (
+            "target → cable command (decoupler: guard, Eq. 13)",
+            rec.decoupler_hop.clone(),
+        ),
+        (
+            "cable command → cable state (drives: the step at the sync shift after the freshest command)",
+            rec.drive_hop.clone(),
+        ),
+        (
+            "cable state → joint estimate (decoupler: solve, FK, clearance)",
+            rec.estimate_hop.clone(),
+        ),
+    ] {
+        let p = pct(&mut v);
+        println!(
+            "| {name} | {} | {:.1} | {:.1} | {:.1} |",
+            p.n, p.p50, p.p99, p.max
+        );
+    }
+    // By seq: a target the recorder lost leaves a hole, not a shift. The first `lead` ticks'
+    // targets all go out at the start (each goes out `lead` before its time): from there on.
+    let lead = (lead_ms() * 1e-3 / PERIOD.as_secs_f64()).round() as u64;
+    let scheduled: Vec<(u64, i64)> = rec
+        .target_wall
+        .iter()
+        .copied()
+        .filter(|&(k, _)| k >= lead)
+        .collect();
+    let mut period_dev: Vec<i64> = scheduled
+        .windows(2)
+        .filter(|w| w[1].0 == w[0].0 + 1)
+        .map(|w| (w[1].1 - w[0].1 - PERIOD.as_nanos() as i64).abs())
+        .collect();
+    let first = scheduled.first().map_or(0, |&(_, t)| t);
+    let first_seq = scheduled.first().map_or(0, |&(k, _)| k);
+    let mut lateness: Vec<i64> = scheduled
+        .iter()
+        .map(|&(k, t)| t - first - (k - first_seq) as i64 * PERIOD.as_nanos() as i64)
+        .collect();
+    let least = lateness.iter().copied().min().unwrap_or(0);
+    lateness.iter_mut().for_each(|l| *l -= least);
+    let j = pct(&mut period_dev);
+    let l = pct(&mut lateness);
+    println!(
+        "\nPlanner ticks: {} consecutive pairs; |period − 1 ms| p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs; \
+         lateness against the schedule p50 {:.1} µs, p99 {:.1} µs, max {:.1} µs",
+        j.n,
+        j.p50,
+        j.p99,
+        j.max,
+        l.p50,
+        l.p99,
+        l.max
+    );
+    println!(
+        "Launcher output:\n```\n{}```",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let mut hop = rec.decoupler_hop.clone();
+    let mut estimate = rec.estimate_hop.clone();
+    let mut drive = rec.drive_hop.clone();
+    Ours {
+        drive: pct(&mut drive),
+        hop_p50,
+        hop_p99,
+        decoupler: pct(&mut hop),
+        estimate: pct(&mut estimate),
+    }
+}
