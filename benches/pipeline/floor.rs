@@ -5,7 +5,9 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 
-use crate::ping::{ping_config, ping_services, ping_writer, send_ping, Ping, LAST};
+use crate::ping::{
+    ping_config, ping_services, ping_writer, send_ping, Ping, PingService, PingWriter, LAST,
+};
 use crate::stats::{pct, Pct};
 use crate::{pings, HOPS, PERIOD, PING_WORDS};
 
@@ -65,8 +67,17 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
     let relay = spawn("relay");
     let drive = spawn("drive");
     let watching: Vec<Child> = (0..watchers).map(|_| spawn("watch")).collect();
-    // Every reader subscribed: the relay reads ping/0 and ping/2, the drive ping/1, and the
-    // watchers all four.
+    await_subscribers(&services, watchers);
+    std::thread::sleep(Duration::from_millis(200));
+    let pings = send_pings(&node, &origin);
+    let floor = collect(relay, drive, watching);
+    print_floor(when, pings, watchers, &floor);
+    floor
+}
+
+/// Waits until every reader has subscribed: the relay reads ping/0 and ping/2, the drive
+/// ping/1, and the watchers all four.
+fn await_subscribers(services: &[PingService], watchers: usize) {
     use iceoryx2::service::port_factory::PortFactory as _;
     let readers = [1, 1, 1, 0].map(|r| r + watchers);
     let t0 = Instant::now();
@@ -81,8 +92,10 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
         );
         std::thread::sleep(Duration::from_millis(5));
     }
-    std::thread::sleep(Duration::from_millis(200));
-    // Timed as the planner's ticks.
+}
+
+/// Sends the pings at 1 kHz, timed as the planner's ticks, then the last one; returns how many.
+fn send_pings(node: &Node<ipc::Service>, origin: &PingWriter) -> u64 {
     bus::tight_timer_slack();
     let start = Instant::now();
     let mut ping = Ping {
@@ -97,8 +110,14 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
             node.wait(wait).expect("origin sleep");
         }
         ping.seq = if seq == pings { LAST } else { seq };
-        send_ping(&origin, ping);
+        send_ping(origin, ping);
     }
+    pings
+}
+
+/// What the ping processes saw, once each has printed it and ended: the watchers' pooled by
+/// stream.
+fn collect(relay: Child, drive: Child, watching: Vec<Child>) -> Floor {
     let stats = |(mut lat, gaps): (Vec<i64>, u64)| (pct(&mut lat), gaps);
     let mut relayed = ping_output(relay).into_iter().map(stats);
     let relay = [
@@ -113,11 +132,19 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
             pooled[k].1 += gaps;
         }
     }
-    let watchers_pct: Vec<(Pct, u64)> = pooled
+    let watchers = pooled
         .into_iter()
         .filter(|(lat, _)| !lat.is_empty())
         .map(stats)
         .collect();
+    Floor {
+        relay,
+        drive,
+        watchers,
+    }
+}
+
+fn print_floor(when: &str, pings: u64, watchers: usize, floor: &Floor) {
     println!(
         "\n## Floor ({when}): bare iceoryx2 in the pipeline's shape, {pings} pings at 1 kHz, \
          {watchers} extra readers of every stream\n"
@@ -130,6 +157,7 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
             p.n, p.p50, p.p99, p.max
         )
     };
+    let relay = &floor.relay;
     row(
         "ping/0 → ping/1 (relay, as target → command)",
         &relay[0].0,
@@ -137,7 +165,7 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
     );
     row(
         "ping/1 → ping/2 (drive step, as command → state)",
-        &drive,
+        &floor.drive,
         0,
     );
     row(
@@ -145,12 +173,7 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
         &relay[1].0,
         relay[1].1,
     );
-    for (k, (p, gaps)) in watchers_pct.iter().enumerate() {
+    for (k, (p, gaps)) in floor.watchers.iter().enumerate() {
         row(&format!("ping/{k} → {watchers} readers"), p, *gaps);
-    }
-    Floor {
-        relay,
-        drive,
-        watchers: watchers_pct,
     }
 }

@@ -2,7 +2,7 @@
 //! monitors' summaries and the recording.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -38,11 +38,46 @@ pub(crate) fn realtime(round: usize) -> Ours {
     let dir = temp_dir("realtime");
     let record = dir.join("run.mcap");
     let run = format!("bench-{}", std::process::id());
+    let (out, summaries) = launch_watched(&run, &dir, &record);
+
+    let bytes = std::fs::read(&record).expect("recording");
+    let rec = Recording::read(&bytes);
+    let _ = std::fs::remove_dir_all(&dir);
+
+    println!(
+        "\n## Real time, round {round}: the whole mission at 1 kHz, recorded, {MONITORS} extra monitors\n"
+    );
+    let (hop_p50, hop_p99) = print_readers(&readers(&rec, &summaries));
+    print_stages(&rec);
+    print_ticks(&rec);
+    println!(
+        "Launcher output:\n```\n{}```",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    let mut hop = rec.decoupler_hop.clone();
+    let mut estimate = rec.estimate_hop.clone();
+    let mut drive = rec.drive_hop.clone();
+    Ours {
+        drive: pct(&mut drive),
+        hop_p50,
+        hop_p99,
+        decoupler: pct(&mut hop),
+        estimate: pct(&mut estimate),
+    }
+}
+
+/// Launches run `run` recording to `record`, attaches the extra monitors once it is up, waits
+/// for it to end and stops them: the launcher's output and each monitor's summary.
+fn launch_watched(
+    run: &str,
+    dir: &Path,
+    record: &Path,
+) -> (std::process::Output, Vec<serde_json::Value>) {
     let t0 = Instant::now();
     let mut launch = Command::new(CABLEARM);
     launch
-        .args(["launch", "--run", &run, "--record"])
-        .arg(&record);
+        .args(["launch", "--run", run, "--record"])
+        .arg(record);
     if let Ok(scenario) = std::env::var("CABLEARM_BENCH_SCENARIO") {
         launch.arg("--scenario").arg(scenario);
     }
@@ -51,7 +86,7 @@ pub(crate) fn realtime(round: usize) -> Ours {
         .stderr(Stdio::null())
         .spawn()
         .expect("launch");
-    while !bus::runs::active_runs().contains(&run) {
+    while !bus::runs::active_runs().iter().any(|r| r == run) {
         assert!(
             t0.elapsed() < Duration::from_secs(30),
             "the run did not start"
@@ -62,7 +97,7 @@ pub(crate) fn realtime(round: usize) -> Ours {
         .map(|k| {
             let summary = dir.join(format!("monitor{k}.json"));
             let child = Command::new(CABLEARM)
-                .args(["monitor", "--run", &run, "--headless", "--node-name"])
+                .args(["monitor", "--run", run, "--headless", "--node-name"])
                 .arg(format!("bench-monitor-{k}"))
                 .arg("--summary")
                 .arg(&summary)
@@ -82,18 +117,12 @@ pub(crate) fn realtime(round: usize) -> Ours {
         let text = std::fs::read_to_string(&summary).expect("monitor summary");
         summaries.push(serde_json::from_str::<serde_json::Value>(&text).expect("summary json"));
     }
+    (out, summaries)
+}
 
-    let bytes = std::fs::read(&record).expect("recording");
-    let rec = Recording::read(&bytes);
-    let _ = std::fs::remove_dir_all(&dir);
-
-    println!(
-        "\n## Real time, round {round}: the whole mission at 1 kHz, recorded, {MONITORS} extra monitors\n"
-    );
-    println!("| stream | reader | samples | gaps | p50 µs | p99 µs | max µs |");
-    println!("|---|---|---|---|---|---|---|");
-    let mut hop_p50 = Vec::new();
-    let mut hop_p99 = Vec::new();
+/// Every reader of the run: the recorder (from the recording), then the monitors in turn
+/// (from their summaries).
+fn readers(rec: &Recording, summaries: &[serde_json::Value]) -> Vec<(String, Reader)> {
     let mut readers: Vec<(String, Reader)> = vec![(
         "recorder".into(),
         rec.streams
@@ -105,28 +134,43 @@ pub(crate) fn realtime(round: usize) -> Ours {
             .collect(),
     )];
     for (k, s) in summaries.iter().enumerate() {
-        let mut m = BTreeMap::new();
-        for (topic, v) in s["streams"].as_object().expect("streams") {
-            let l = &v["latency_us"];
-            let f = |k: &str| l[k].as_f64().unwrap_or(f64::NAN);
-            m.insert(
-                topic.clone(),
-                (
-                    v["received"].as_u64().unwrap_or(0),
-                    v["gaps"].as_u64().unwrap_or(0),
-                    Pct {
-                        p50: f("p50"),
-                        p99: f("p99"),
-                        max: f("max"),
-                        n: 0,
-                    },
-                ),
-            );
-        }
-        readers.push((format!("monitor {}", k + 1), m));
+        readers.push((format!("monitor {}", k + 1), monitor_reader(s)));
     }
+    readers
+}
+
+/// What a monitor's summary says it saw of each stream.
+fn monitor_reader(summary: &serde_json::Value) -> Reader {
+    let mut m = BTreeMap::new();
+    for (topic, v) in summary["streams"].as_object().expect("streams") {
+        let l = &v["latency_us"];
+        let f = |k: &str| l[k].as_f64().unwrap_or(f64::NAN);
+        m.insert(
+            topic.clone(),
+            (
+                v["received"].as_u64().unwrap_or(0),
+                v["gaps"].as_u64().unwrap_or(0),
+                Pct {
+                    p50: f("p50"),
+                    p99: f("p99"),
+                    max: f("max"),
+                    n: 0,
+                },
+            ),
+        );
+    }
+    m
+}
+
+/// Prints the table of every stream by reader; returns the p50s and p99s of the data streams
+/// (status left out), every reader's.
+fn print_readers(readers: &[(String, Reader)]) -> (Vec<f64>, Vec<f64>) {
+    println!("| stream | reader | samples | gaps | p50 µs | p99 µs | max µs |");
+    println!("|---|---|---|---|---|---|---|");
+    let mut hop_p50 = Vec::new();
+    let mut hop_p99 = Vec::new();
     for s in Stream::ALL {
-        for (reader, m) in &readers {
+        for (reader, m) in readers {
             if let Some((n, gaps, p)) = m.get(s.topic()) {
                 println!(
                     "| {} | {reader} | {n} | {gaps} | {:.1} | {:.1} | {:.1} |",
@@ -142,6 +186,11 @@ pub(crate) fn realtime(round: usize) -> Ours {
             }
         }
     }
+    (hop_p50, hop_p99)
+}
+
+/// Prints the pipeline's stages as the recording has them, publish to publish.
+fn print_stages(rec: &Recording) {
     println!("\nStages, from the recording (publish to publish, µs):\n");
     println!("| stage | samples | p50 µs | p99 µs | max µs |\n|---|---|---|---|---|");
     for (name, mut v) in [
@@ -164,6 +213,11 @@ pub(crate) fn realtime(round: usize) -> Ours {
             p.n, p.p50, p.p99, p.max
         );
     }
+}
+
+/// Prints the planner's tick jitter: each period's deviation from 1 ms, and each target's
+/// lateness against the schedule of the first.
+fn print_ticks(rec: &Recording) {
     // By seq: a target the recorder lost leaves a hole, not a shift. The first `lead` ticks'
     // targets all go out at the start (each goes out `lead` before its time): from there on.
     let lead = (lead_ms() * 1e-3 / PERIOD.as_secs_f64()).round() as u64;
@@ -199,18 +253,4 @@ pub(crate) fn realtime(round: usize) -> Ours {
         l.p99,
         l.max
     );
-    println!(
-        "Launcher output:\n```\n{}```",
-        String::from_utf8_lossy(&out.stdout)
-    );
-    let mut hop = rec.decoupler_hop.clone();
-    let mut estimate = rec.estimate_hop.clone();
-    let mut drive = rec.drive_hop.clone();
-    Ours {
-        drive: pct(&mut drive),
-        hop_p50,
-        hop_p99,
-        decoupler: pct(&mut hop),
-        estimate: pct(&mut estimate),
-    }
 }
