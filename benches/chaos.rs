@@ -188,6 +188,16 @@ fn percentile(v: &[f64], p: f64) -> f64 {
     s[((s.len() - 1) as f64 * p).round() as usize]
 }
 
+/// A round's set, running: the launcher, its four children and the extra monitor.
+struct Set {
+    launch: Child,
+    /// The launcher's process id.
+    lp: u32,
+    /// The launcher's children, with the subcommand each runs.
+    kids: Vec<(u32, String)>,
+    extra: Child,
+}
+
 /// One round: launch, attach, wait, kill `victim`, judge.
 fn round(i: usize, victim: &str, after: Duration, out: &mut Outcome) -> Result<(), String> {
     let dir = std::env::temp_dir().join(format!("cablearm-chaos-{}-{i}", std::process::id()));
@@ -196,9 +206,48 @@ fn round(i: usize, victim: &str, after: Duration, out: &mut Outcome) -> Result<(
     let run = format!("chaos-{}-{i}", std::process::id());
     let record = dir.join("run.mcap");
     let extra_record = dir.join("extra.mcap");
+    let mut set = start(&run, &record, &extra_record)?;
+    std::thread::sleep(after);
+    let pid_of = |name: &str| set.kids.iter().find(|(_, k)| k == name).map(|(p, _)| *p);
+    let target = match victim {
+        "launcher" => set.lp,
+        "extra monitor" => set.extra.id(),
+        name => pid_of(name).ok_or_else(|| format!("no {name}"))?,
+    };
+    let mut pids: Vec<u32> = set.kids.iter().map(|(p, _)| *p).collect();
+    pids.push(set.lp);
+    let wall_kill = wall_ns();
+    let t_kill = Instant::now();
+    kill9(target);
+    react(i, victim, &mut set, t_kill, out)?;
+    if victim != "extra monitor" {
+        interrupt(set.extra.id());
+        let _ = set.extra.wait();
+    }
+    pids.push(set.extra.id());
+    count_left(i, &run, &pids, out);
+    // The recording that lost its writer is recovered; the others closed.
+    let (file, killed_writer) = match victim {
+        "monitor" => (&record, true),
+        "extra monitor" => (&extra_record, true),
+        _ => (&record, false),
+    };
+    let (last, recovered) = last_log_time(file, killed_writer)?;
+    if killed_writer || victim == "launcher" {
+        out.loss_ms
+            .push(wall_kill.saturating_sub(last) as f64 * 1e-6);
+    }
+    out.recovered += usize::from(recovered);
+    let _ = std::fs::remove_dir_all(&dir);
+    Ok(())
+}
+
+/// Launches run `run` recording to `record`, attaches the extra monitor recording to
+/// `extra_record` once the whole set runs, and waits until both files hold messages.
+fn start(run: &str, record: &Path, extra_record: &Path) -> Result<Set, String> {
     let mut launch = Command::new(CABLEARM)
-        .args(["launch", "--run", &run, "--record"])
-        .arg(&record)
+        .args(["launch", "--run", run, "--record"])
+        .arg(record)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
@@ -214,36 +263,42 @@ fn round(i: usize, victim: &str, after: Duration, out: &mut Outcome) -> Result<(
         return Err("the set did not start (the next launch after a kill)".into());
     }
     let kids = children(lp);
-    let mut extra: Child = Command::new(CABLEARM)
-        .args(["monitor", "--run", &run, "--headless", "--record"])
-        .arg(&extra_record)
+    let extra: Child = Command::new(CABLEARM)
+        .args(["monitor", "--run", run, "--headless", "--record"])
+        .arg(extra_record)
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .spawn()
         .map_err(|e| e.to_string())?;
     let recording = until(Duration::from_secs(30), || {
-        in_closed_chunks(&record) > 0 && in_closed_chunks(&extra_record) > 0
+        in_closed_chunks(record) > 0 && in_closed_chunks(extra_record) > 0
     });
     if !recording {
         return Err("the recordings never had messages".into());
     }
-    std::thread::sleep(after);
-    let pid_of = |name: &str| kids.iter().find(|(_, k)| k == name).map(|(p, _)| *p);
-    let target = match victim {
-        "launcher" => lp,
-        "extra monitor" => extra.id(),
-        name => pid_of(name).ok_or_else(|| format!("no {name}"))?,
-    };
-    let mut pids: Vec<u32> = kids.iter().map(|(p, _)| *p).collect();
-    pids.push(lp);
-    let wall_kill = wall_ns();
-    let t_kill = Instant::now();
-    kill9(target);
+    Ok(Set {
+        launch,
+        lp,
+        kids,
+        extra,
+    })
+}
+
+/// Waits for the set's reaction to the kill of `victim` at `t_kill` and notes it: the
+/// launcher's exit, or, the launcher killed, its children's; the extra monitor killed, the set
+/// runs on and is stopped.
+fn react(
+    i: usize,
+    victim: &str,
+    set: &mut Set,
+    t_kill: Instant,
+    out: &mut Outcome,
+) -> Result<(), String> {
     let bound = Duration::from_secs(10);
     match victim {
         "launcher" => {
-            let _ = launch.wait();
-            let all = until(bound, || kids.iter().all(|(p, _)| exited(*p)));
+            let _ = set.launch.wait();
+            let all = until(bound, || set.kids.iter().all(|(p, _)| exited(*p)));
             if !all {
                 out.failures
                     .push(format!("round {i}: children outlived the launcher"));
@@ -251,16 +306,16 @@ fn round(i: usize, victim: &str, after: Duration, out: &mut Outcome) -> Result<(
             out.reaction_ms.push(t_kill.elapsed().as_secs_f64() * 1e3);
         }
         "extra monitor" => {
-            let _ = extra.wait();
+            let _ = set.extra.wait();
             // The set runs on: stop it.
-            interrupt(lp);
-            let _ = launch.wait();
+            interrupt(set.lp);
+            let _ = set.launch.wait();
         }
         _ => {
             let mut exited = false;
             let t = Instant::now();
             while t.elapsed() < bound {
-                if launch.try_wait().map_err(|e| e.to_string())?.is_some() {
+                if set.launch.try_wait().map_err(|e| e.to_string())?.is_some() {
                     exited = true;
                     break;
                 }
@@ -268,27 +323,28 @@ fn round(i: usize, victim: &str, after: Duration, out: &mut Outcome) -> Result<(
             }
             out.reaction_ms.push(t_kill.elapsed().as_secs_f64() * 1e3);
             if !exited {
-                kill9(lp);
-                let _ = launch.wait();
+                kill9(set.lp);
+                let _ = set.launch.wait();
                 out.failures
                     .push(format!("round {i}: the launcher did not exit in 10 s"));
             }
         }
     }
-    if victim != "extra monitor" {
-        interrupt(extra.id());
-        let _ = extra.wait();
-    }
-    pids.push(extra.id());
+    Ok(())
+}
+
+/// Counts what the round left of run `run`: processes of `pids` still there, and its files
+/// right after and after what the next launch does first (the sweep, the registry's pruning).
+fn count_left(i: usize, run: &str, pids: &[u32], out: &mut Outcome) {
     until(Duration::from_secs(5), || pids.iter().all(|p| exited(*p)));
     let alive = pids.iter().filter(|p| !exited(**p)).count();
-    let left = files_of(&run);
+    let left = files_of(run);
     out.left_after += alive + left.len();
-    let prefix = bus::run_prefix(&run);
+    let prefix = bus::run_prefix(run);
     for p in &left {
         let name = p.display().to_string();
         out.left_names
-            .insert(name.replace(&prefix, "<prefix>").replace(&run, "<run>"));
+            .insert(name.replace(&prefix, "<prefix>").replace(run, "<run>"));
     }
     if alive > 0 {
         out.left_names.insert(format!("{alive} processes"));
@@ -296,25 +352,11 @@ fn round(i: usize, victim: &str, after: Duration, out: &mut Outcome) -> Result<(
     // What the next launch does before anything else.
     let _ = bus::sweep_dead_runs();
     let _ = bus::runs::active_runs();
-    let still = files_of(&run);
+    let still = files_of(run);
     out.left_after_sweep += still.len();
     if !still.is_empty() {
         out.failures.push(format!("round {i}: left {still:?}"));
     }
-    // The recording that lost its writer is recovered; the others closed.
-    let (file, killed_writer) = match victim {
-        "monitor" => (&record, true),
-        "extra monitor" => (&extra_record, true),
-        _ => (&record, false),
-    };
-    let (last, recovered) = last_log_time(file, killed_writer)?;
-    if killed_writer || victim == "launcher" {
-        out.loss_ms
-            .push(wall_kill.saturating_sub(last) as f64 * 1e-6);
-    }
-    out.recovered += usize::from(recovered);
-    let _ = std::fs::remove_dir_all(&dir);
-    Ok(())
 }
 
 fn main() {
@@ -349,7 +391,13 @@ fn main() {
             t0.elapsed().as_secs_f64()
         );
     }
-    // And a launch after all of it needs no cleanup.
+    let last = last_launch();
+    print_table(&outcomes);
+    print_summary(&outcomes, &last);
+}
+
+/// A short lockstep launch after all the kills, which must need no cleanup.
+fn last_launch() -> std::process::Output {
     let dir = std::env::temp_dir().join(format!("cablearm-chaos-{}-last", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let scenario = dir.join("short.toml");
@@ -367,20 +415,22 @@ fn main() {
         .output()
         .expect("launch");
     let _ = std::fs::remove_dir_all(&dir);
+    last
+}
 
+/// The table of BENCHMARKS.md: a row per victim.
+fn print_table(outcomes: &BTreeMap<&str, Outcome>) {
     println!("| killed | kills | reaction p50 ms | p99 ms | max ms | loss before the kill, p99 ms | max ms | recovered | left right after | left after the next launch's sweep | failures |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
-    let mut all_reaction = Vec::new();
-    let mut all_loss = Vec::new();
+    let fmt = |x: f64| {
+        if x.is_nan() {
+            "–".to_string()
+        } else {
+            format!("{x:.0}")
+        }
+    };
     for v in VICTIMS {
         let Some(o) = outcomes.get(v) else { continue };
-        let fmt = |x: f64| {
-            if x.is_nan() {
-                "–".to_string()
-            } else {
-                format!("{x:.0}")
-            }
-        };
         println!(
             "| {v} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             o.kills,
@@ -394,6 +444,16 @@ fn main() {
             o.left_after_sweep,
             o.failures.len()
         );
+    }
+}
+
+/// All kills against the goals, how the launch after them went, then what each victim's
+/// rounds left and their failures.
+fn print_summary(outcomes: &BTreeMap<&str, Outcome>, last: &std::process::Output) {
+    let mut all_reaction = Vec::new();
+    let mut all_loss = Vec::new();
+    for v in VICTIMS {
+        let Some(o) = outcomes.get(v) else { continue };
         all_reaction.extend(&o.reaction_ms);
         all_loss.extend(&o.loss_ms);
     }
@@ -409,7 +469,7 @@ fn main() {
             format!("FAILED: {}", String::from_utf8_lossy(&last.stderr).trim())
         }
     );
-    for (v, o) in &outcomes {
+    for (v, o) in outcomes {
         if !o.left_names.is_empty() {
             let names: Vec<&str> = o.left_names.iter().map(String::as_str).collect();
             println!("- {v}: left right after: {}", names.join(", "));
