@@ -143,8 +143,31 @@ struct Outcome {
 fn run(load: &mut Load, realtime: bool) -> Outcome {
     let dir = temp_dir(&format!("{}-{realtime}", load.kind));
     let record = dir.join("run.mcap");
+    let launched = launch(load, realtime, &record);
+    let analysis = Command::new(CABLEARM)
+        .args(["analyze", "--json"])
+        .arg(&record)
+        .output()
+        .expect("analyze");
+    let _ = std::fs::remove_dir_all(&dir);
+    let v: serde_json::Value = serde_json::from_slice(&analysis.stdout).unwrap_or_default();
+    judged(&launched, &v)
+}
+
+/// How a launch went: its exit, its output (the launcher's table) and error output, and its
+/// wall time until it exited.
+struct Launched {
+    status: std::process::ExitStatus,
+    table: String,
+    stderr: String,
+    wall_s: f64,
+}
+
+/// A real-time launch of the default mission recording to `record`, the load kept up while
+/// it runs.
+fn launch(load: &mut Load, realtime: bool, record: &Path) -> Launched {
     let mut cmd = Command::new(CABLEARM);
-    cmd.arg("launch").arg("--record").arg(&record);
+    cmd.arg("launch").arg("--record").arg(record);
     if !realtime {
         cmd.arg("--no-realtime");
     }
@@ -168,12 +191,17 @@ fn run(load: &mut Load, realtime: bool) -> Outcome {
     let wall_s = started.elapsed().as_secs_f64();
     let stderr = reader.join().unwrap_or_default();
     let table = table.join().unwrap_or_default();
-    let scheduling = stderr
-        .lines()
-        .find_map(|l| l.trim().strip_prefix("scheduling: "))
-        .unwrap_or("?")
-        .to_string();
-    let exit = match status.code() {
+    Launched {
+        status,
+        table,
+        stderr,
+        wall_s,
+    }
+}
+
+/// How the launch ended: its exit code, with its last error line if not 0.
+fn exit_of(status: std::process::ExitStatus, stderr: &str) -> String {
+    match status.code() {
         Some(0) => "0".to_string(),
         Some(c) => format!(
             "{c}: {}",
@@ -183,14 +211,17 @@ fn run(load: &mut Load, realtime: bool) -> Outcome {
                 .unwrap_or("")
         ),
         None => "killed".into(),
-    };
-    let analysis = Command::new(CABLEARM)
-        .args(["analyze", "--json"])
-        .arg(&record)
-        .output()
-        .expect("analyze");
-    let _ = std::fs::remove_dir_all(&dir);
-    let v: serde_json::Value = serde_json::from_slice(&analysis.stdout).unwrap_or_default();
+    }
+}
+
+/// The run as the launch went and as its file judges it (`cablearm analyze --json` gave `v`).
+fn judged(launched: &Launched, v: &serde_json::Value) -> Outcome {
+    let scheduling = launched
+        .stderr
+        .lines()
+        .find_map(|l| l.trim().strip_prefix("scheduling: "))
+        .unwrap_or("?")
+        .to_string();
     let streams = v["streams"].as_array().cloned().unwrap_or_default();
     let worst =
         |f: &dyn Fn(&serde_json::Value) -> f64| streams.iter().map(f).fold(0.0_f64, f64::max);
@@ -202,7 +233,7 @@ fn run(load: &mut Load, realtime: bool) -> Outcome {
             .max(s["gaps"]["recorder"].as_u64().unwrap_or(0)) as f64
     };
     Outcome {
-        exit,
+        exit: exit_of(launched.status, &launched.stderr),
         scheduling,
         complete: v["complete"].as_bool().unwrap_or(false),
         targets: streams
@@ -211,8 +242,8 @@ fn run(load: &mut Load, realtime: bool) -> Outcome {
             .and_then(|s| s["messages"].as_u64())
             .unwrap_or(0),
         worst_gaps: worst(&gaps) as u64,
-        latency_p99_us: live_latency(&table, 3),
-        latency_max_us: live_latency(&table, 4),
+        latency_p99_us: live_latency(&launched.table, 3),
+        latency_max_us: live_latency(&launched.table, 4),
         decoupler_p99_us: v["decoupler_latency_us"]["latency_us"]["p99"]
             .as_f64()
             .unwrap_or(f64::NAN),
@@ -224,7 +255,7 @@ fn run(load: &mut Load, realtime: bool) -> Outcome {
             .as_str()
             .unwrap_or("none")
             .to_string(),
-        wall_s,
+        wall_s: launched.wall_s,
     }
 }
 
