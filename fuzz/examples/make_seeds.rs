@@ -74,28 +74,8 @@ fn wall(tick: u64, offset_ns: u64) -> Time {
 }
 
 fn recording(l: &Layout) -> Vec<u8> {
-    let mut w = WriteOptions::new()
-        .compression(l.compression)
-        .use_chunks(l.chunks)
-        .chunk_size(Some(2048))
-        .compression_threads(0)
-        .calculate_chunk_crcs(l.crcs)
-        .calculate_data_section_crc(l.crcs)
-        .calculate_summary_section_crc(l.crcs)
-        .calculate_attachment_crcs(l.crcs)
-        .profile("")
-        .create(Cursor::new(Vec::new()))
-        .expect("an in-memory writer");
-    let mut channels = BTreeMap::new();
-    for s in Stream::ALL {
-        let schema = w
-            .add_schema(s.schema_name(), SCHEMA_ENCODING, s.schema_text().as_bytes())
-            .expect("a schema");
-        let ch = w
-            .add_channel(schema, s.topic(), MESSAGE_ENCODING, &BTreeMap::new())
-            .expect("a channel");
-        channels.insert(s, ch);
-    }
+    let mut w = writer(l);
+    let channels = stream_channels(&mut w);
     let run = BTreeMap::from([
         ("run_id".to_string(), "r-seed".to_string()),
         ("rate_hz".to_string(), "1000".to_string()),
@@ -106,106 +86,182 @@ fn recording(l: &Layout) -> Vec<u8> {
         metadata: run,
     })
     .expect("metadata");
-    let mut odd = None;
-    if l.odd_channels {
-        let image = w
-            .add_schema("sensor_msgs/msg/Image", "ros2msg", b"uint32 height\n")
-            .expect("a schema");
-        let image = w
-            .add_channel(image, "/camera/image", "cdr", &BTreeMap::new())
-            .expect("a channel");
-        let meta = BTreeMap::from([("origin".to_string(), "seed".to_string())]);
-        let raw = w
-            .add_channel(0, "/debug/raw", "application/octet-stream", &meta)
-            .expect("a channel");
-        let old = w
-            .add_schema(
-                Stream::JointTarget.schema_name(),
-                SCHEMA_ENCODING,
-                b"another text, so another id",
-            )
-            .expect("a schema");
-        let short = w
-            .add_channel(
-                old,
-                "/arm/joint_target_old",
-                MESSAGE_ENCODING,
-                &BTreeMap::new(),
-            )
-            .expect("a channel");
-        odd = Some((image, raw, short));
-    }
+    let odd = l.odd_channels.then(|| odd_channels(&mut w));
     let mut out = Out {
         w,
         log: 0,
         channels,
     };
     for k in 0..l.ticks {
-        let stamp = k * TICK_NS;
-        let x = k as f64;
-        if !(l.gaps && k % 5 == 3) {
-            let mut t = JointTarget::zeroed();
-            t.set_header(k, wall(k, 10_000));
-            t.stamp_ns = stamp;
-            for (j, q) in t.q.iter_mut().enumerate() {
-                *q = 0.5 * (0.02 * x * (j as f64 + 1.0)).sin();
-            }
-            t.tip_target = [2.0, 0.0, 0.001 * x];
-            out.sample(&t, 25_000 + k * 1_000);
-        }
-        let mut c = CableCommand::zeroed();
-        c.set_header(k, wall(k, 60_000));
-        c.stamp_ns = stamp;
-        c.target_seq = k;
-        for (i, d) in c.dl.iter_mut().enumerate() {
-            *d = 0.002 * (0.01 * x * (i as f64 + 1.0)).cos();
-        }
-        out.sample(&c, 40_000);
-        let mut s = CableState::zeroed();
-        s.set_header(k, wall(k, 200_000));
-        s.stamp_ns = stamp;
-        s.command_seq = k;
-        s.dl = c.dl;
-        if k == 2 {
-            s.faults = cable_fault::SLACK | cable_fault::SPEED_LIMIT;
-        }
-        out.sample(&s, 15_000);
-        if l.gaps && k == 4 {
-            // The previous state again: out of order.
-            let mut again = s;
-            again.set_header(k - 1, wall(k, 210_000));
-            out.sample(&again, 15_000);
-        }
-        let mut e = JointEstimate::zeroed();
-        e.set_header(k, wall(k, 300_000));
-        e.stamp_ns = stamp;
-        e.state_seq = k;
-        e.tip = [2.0 - 0.0001 * x, 0.0, 0.001 * x];
-        e.tip_error = 1e-5 * (1.0 + x);
-        e.clearance = 0.5 - 0.01 * x;
-        out.sample(&e, 50_000);
-        for (n, process) in [Process::Planner, Process::Decoupler]
-            .into_iter()
-            .enumerate()
-        {
-            let mut st = Status::zeroed();
-            st.set_header(k, wall(k, 400_000 + n as u64 * 1_000));
-            st.stamp_ns = stamp;
-            st.process = process.code();
-            st.state = 2;
-            if process == Process::Decoupler && k == 3 {
-                st.fault = fault::TARGET_BEYOND_LIMIT;
-                st.detail = 5;
-            }
-            out.sample(&st, 20_000);
-        }
-        if let Some((image, raw, short)) = odd {
-            let log = out.log + 1;
-            out.put(image, k, stamp, log, &[0, 1, 0, 0, 7, 0, 0, 0]);
-            out.put(raw, k, stamp, log, b"raw bytes");
-            out.put(short, k, stamp, log, &[0, 1, 0, 0, 1, 2, 3]);
+        tick(&mut out, l, k);
+        if let Some(odd) = odd {
+            odd_samples(&mut out, k, odd);
         }
     }
+    finish(out, l)
+}
+
+/// An in-memory writer in the layout's chunking, compression and CRCs.
+fn writer(l: &Layout) -> W {
+    WriteOptions::new()
+        .compression(l.compression)
+        .use_chunks(l.chunks)
+        .chunk_size(Some(2048))
+        .compression_threads(0)
+        .calculate_chunk_crcs(l.crcs)
+        .calculate_data_section_crc(l.crcs)
+        .calculate_summary_section_crc(l.crcs)
+        .calculate_attachment_crcs(l.crcs)
+        .profile("")
+        .create(Cursor::new(Vec::new()))
+        .expect("an in-memory writer")
+}
+
+/// A schema and a channel for each stream, as the recorder writes them.
+fn stream_channels(w: &mut W) -> BTreeMap<Stream, u16> {
+    let mut channels = BTreeMap::new();
+    for s in Stream::ALL {
+        let schema = w
+            .add_schema(s.schema_name(), SCHEMA_ENCODING, s.schema_text().as_bytes())
+            .expect("a schema");
+        let ch = w
+            .add_channel(schema, s.topic(), MESSAGE_ENCODING, &BTreeMap::new())
+            .expect("a channel");
+        channels.insert(s, ch);
+    }
+    channels
+}
+
+/// The channels no stream has: an unknown schema's, a schemaless one, and a stream's schema
+/// under another text (whose payloads are of the wrong size).
+fn odd_channels(w: &mut W) -> (u16, u16, u16) {
+    let image = w
+        .add_schema("sensor_msgs/msg/Image", "ros2msg", b"uint32 height\n")
+        .expect("a schema");
+    let image = w
+        .add_channel(image, "/camera/image", "cdr", &BTreeMap::new())
+        .expect("a channel");
+    let meta = BTreeMap::from([("origin".to_string(), "seed".to_string())]);
+    let raw = w
+        .add_channel(0, "/debug/raw", "application/octet-stream", &meta)
+        .expect("a channel");
+    let old = w
+        .add_schema(
+            Stream::JointTarget.schema_name(),
+            SCHEMA_ENCODING,
+            b"another text, so another id",
+        )
+        .expect("a schema");
+    let short = w
+        .add_channel(
+            old,
+            "/arm/joint_target_old",
+            MESSAGE_ENCODING,
+            &BTreeMap::new(),
+        )
+        .expect("a channel");
+    (image, raw, short)
+}
+
+/// Tick `k` of every stream: target (unless the layout drops it), command, state (and the one
+/// before again, out of order), estimate, and the planner's and the decoupler's status.
+fn tick(out: &mut Out, l: &Layout, k: u64) {
+    if !(l.gaps && k % 5 == 3) {
+        out.sample(&target(k), 25_000 + k * 1_000);
+    }
+    let c = command(k);
+    out.sample(&c, 40_000);
+    let s = state(k, &c);
+    out.sample(&s, 15_000);
+    if l.gaps && k == 4 {
+        // The previous state again: out of order.
+        let mut again = s;
+        again.set_header(k - 1, wall(k, 210_000));
+        out.sample(&again, 15_000);
+    }
+    out.sample(&estimate(k), 50_000);
+    for (n, process) in [Process::Planner, Process::Decoupler]
+        .into_iter()
+        .enumerate()
+    {
+        out.sample(&status(k, n as u64, process), 20_000);
+    }
+}
+
+fn target(k: u64) -> JointTarget {
+    let x = k as f64;
+    let mut t = JointTarget::zeroed();
+    t.set_header(k, wall(k, 10_000));
+    t.stamp_ns = k * TICK_NS;
+    for (j, q) in t.q.iter_mut().enumerate() {
+        *q = 0.5 * (0.02 * x * (j as f64 + 1.0)).sin();
+    }
+    t.tip_target = [2.0, 0.0, 0.001 * x];
+    t
+}
+
+fn command(k: u64) -> CableCommand {
+    let x = k as f64;
+    let mut c = CableCommand::zeroed();
+    c.set_header(k, wall(k, 60_000));
+    c.stamp_ns = k * TICK_NS;
+    c.target_seq = k;
+    for (i, d) in c.dl.iter_mut().enumerate() {
+        *d = 0.002 * (0.01 * x * (i as f64 + 1.0)).cos();
+    }
+    c
+}
+
+/// The state that answers command `c`, with fault bits at tick 2.
+fn state(k: u64, c: &CableCommand) -> CableState {
+    let mut s = CableState::zeroed();
+    s.set_header(k, wall(k, 200_000));
+    s.stamp_ns = k * TICK_NS;
+    s.command_seq = k;
+    s.dl = c.dl;
+    if k == 2 {
+        s.faults = cable_fault::SLACK | cable_fault::SPEED_LIMIT;
+    }
+    s
+}
+
+fn estimate(k: u64) -> JointEstimate {
+    let x = k as f64;
+    let mut e = JointEstimate::zeroed();
+    e.set_header(k, wall(k, 300_000));
+    e.stamp_ns = k * TICK_NS;
+    e.state_seq = k;
+    e.tip = [2.0 - 0.0001 * x, 0.0, 0.001 * x];
+    e.tip_error = 1e-5 * (1.0 + x);
+    e.clearance = 0.5 - 0.01 * x;
+    e
+}
+
+/// The `n`th status of tick `k`, from `process`; the decoupler's at tick 3 carries a fault.
+fn status(k: u64, n: u64, process: Process) -> Status {
+    let mut st = Status::zeroed();
+    st.set_header(k, wall(k, 400_000 + n * 1_000));
+    st.stamp_ns = k * TICK_NS;
+    st.process = process.code();
+    st.state = 2;
+    if process == Process::Decoupler && k == 3 {
+        st.fault = fault::TARGET_BEYOND_LIMIT;
+        st.detail = 5;
+    }
+    st
+}
+
+/// Tick `k` on the odd channels (image, raw, short).
+fn odd_samples(out: &mut Out, k: u64, (image, raw, short): (u16, u16, u16)) {
+    let stamp = k * TICK_NS;
+    let log = out.log + 1;
+    out.put(image, k, stamp, log, &[0, 1, 0, 0, 7, 0, 0, 0]);
+    out.put(raw, k, stamp, log, b"raw bytes");
+    out.put(short, k, stamp, log, &[0, 1, 0, 0, 1, 2, 3]);
+}
+
+/// The attachment (if the layout has one), the recorder's closing metadata and the summary.
+fn finish(out: Out, l: &Layout) -> Vec<u8> {
     let Out { mut w, log, .. } = out;
     if l.attachment {
         w.attach(&mcap::Attachment {
