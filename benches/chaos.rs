@@ -22,13 +22,13 @@
 //! It prints a Markdown table per victim for BENCHMARKS.md.
 
 mod common;
-use common::{children, machine};
+use common::{children, env_or, load_average, machine, wall_ns};
 
 use rand::{RngExt, SeedableRng};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 const CABLEARM: &str = env!("CARGO_BIN_EXE_cablearm");
 const VICTIMS: [&str; 6] = [
@@ -41,20 +41,6 @@ const VICTIMS: [&str; 6] = [
 ];
 const SET: [&str; 4] = ["planner", "decoupler", "driver-sim", "monitor"];
 const KILLS: usize = 120;
-
-fn env_or<T: std::str::FromStr>(key: &str, default: T) -> T {
-    std::env::var(key)
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
-
-fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .expect("clock")
-        .as_nanos() as u64
-}
 
 fn kill9(pid: u32) {
     let _ = nix::sys::signal::kill(
@@ -366,14 +352,10 @@ fn main() {
     let kills: usize = env_or("CABLEARM_CHAOS_KILLS", KILLS);
     let seed: u64 = env_or("CABLEARM_CHAOS_SEED", wall_ns());
     let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
-    let load = std::fs::read_to_string("/proc/loadavg").unwrap_or_default();
     println!("# kill -9 at scale, {}", machine());
     println!(
         "\n{kills} kills, seed {seed}, load average at the start {}\n",
-        load.split_whitespace()
-            .take(3)
-            .collect::<Vec<_>>()
-            .join(" ")
+        load_average()
     );
     let mut outcomes: BTreeMap<&str, Outcome> = BTreeMap::new();
     let t0 = Instant::now();

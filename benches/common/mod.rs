@@ -38,13 +38,24 @@ pub fn gone(pid: u32) -> bool {
     !Path::new(&format!("/proc/{pid}")).exists()
 }
 
-/// `var` as a count of rounds (at least 1), `default` when unset or unreadable.
-pub fn rounds(var: &str, default: usize) -> usize {
+/// `var` parsed, `default` when unset or unreadable.
+pub fn env_or<T: std::str::FromStr>(var: &str, default: T) -> T {
     std::env::var(var)
         .ok()
         .and_then(|v| v.parse().ok())
         .unwrap_or(default)
-        .max(1)
+}
+
+/// `var` as a count of rounds (at least 1), `default` when unset or unreadable.
+pub fn rounds(var: &str, default: usize) -> usize {
+    env_or(var, default).max(1)
+}
+
+/// The wall clock, in ns since the Unix epoch (0 before it).
+pub fn wall_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_nanos() as u64)
 }
 
 /// The 1, 5 and 15 minute load averages, as `/proc/loadavg` gives them.

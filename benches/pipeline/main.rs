@@ -41,7 +41,8 @@ mod stats;
 
 use common::machine;
 
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::path::PathBuf;
+use std::time::Duration;
 
 const CABLEARM: &str = env!("CARGO_BIN_EXE_cablearm");
 /// Streams of the pipeline in the order they follow each other: target, command, state,
@@ -53,20 +54,13 @@ const MONITORS: usize = 3;
 const PINGS: u64 = 20_000;
 
 fn pings() -> u64 {
-    std::env::var("CABLEARM_BENCH_PINGS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(PINGS)
+    common::env_or("CABLEARM_BENCH_PINGS", PINGS)
 }
 /// Real-time runs, each followed by a floor; `CABLEARM_BENCH_ROUNDS` overrides it.
 const ROUNDS: usize = 3;
 
 fn rounds() -> usize {
-    std::env::var("CABLEARM_BENCH_ROUNDS")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(ROUNDS)
-        .max(1)
+    common::rounds("CABLEARM_BENCH_ROUNDS", ROUNDS)
 }
 const PERIOD: Duration = Duration::from_millis(1);
 /// The ping's size: that of a joint target.
@@ -146,8 +140,6 @@ fn lead_ms() -> f64 {
         .lead_ms
 }
 
-fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| d.as_nanos() as u64)
+fn temp_dir(tag: &str) -> PathBuf {
+    common::scratch_dir("bench", tag)
 }

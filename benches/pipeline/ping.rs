@@ -8,7 +8,8 @@ use iceoryx2::config::Config;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 
-use crate::{wall_ns, HOPS, PERIOD, PING_WORDS};
+use crate::common::wall_ns;
+use crate::{HOPS, PERIOD, PING_WORDS};
 
 #[repr(C)]
 #[derive(Debug, Clone, Copy, ZeroCopySend)]

@@ -4,8 +4,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use crate::common::{children, gone};
-use crate::realtime::temp_dir;
-use crate::CABLEARM;
+use crate::{temp_dir, CABLEARM};
 
 pub(crate) fn reaction() {
     println!("\n## The launcher's reaction to kill -9 of a child (real time)\n");

@@ -10,7 +10,7 @@ use bus::Stream;
 
 use crate::recording::Recording;
 use crate::stats::{pct, Pct};
-use crate::{lead_ms, CABLEARM, MONITORS, PERIOD};
+use crate::{lead_ms, temp_dir, CABLEARM, MONITORS, PERIOD};
 
 /// What one monitor saw, by topic: received, gaps, latency.
 type Reader = BTreeMap<String, (u64, u64, Pct)>;
@@ -25,13 +25,6 @@ pub(crate) struct Ours {
     pub(crate) estimate: Pct,
     /// A cable command's publish to that of the first cable state that answers it.
     pub(crate) drive: Pct,
-}
-
-pub(crate) fn temp_dir(tag: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("cablearm-bench-{tag}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
 }
 
 pub(crate) fn realtime(round: usize) -> Ours {
