@@ -26,7 +26,7 @@ pub struct StopError {
 }
 
 /// The exit code of a run that a protective stop ended.
-pub const STOP_EXIT_CODE: u8 = 3;
+pub use launcher::launch::STOP_EXIT_CODE;
 
 /// Renders an error chain on one line.
 pub fn one_line(e: &anyhow::Error) -> String {

@@ -8,6 +8,11 @@
 //! - [`Supervisor::shutdown`] sends SIGTERM to each remaining child in the given order, waits for
 //!   it up to a grace time, then SIGKILL, and reaps it. Dropping a supervisor does the same, so
 //!   no child outlives it and none is left a zombie.
+//!
+//! [`launch`] launches a whole run with these: the arm's process set, recorded and watched to
+//! its end.
+
+pub mod launch;
 
 use nix::sys::signal::{kill, Signal};
 use nix::unistd::Pid;

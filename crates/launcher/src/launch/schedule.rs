@@ -1,0 +1,75 @@
+//! What the process set runs under: the real-time priorities read back from `/proc`.
+
+use crate::Supervisor;
+use std::time::Duration;
+
+/// How long after the planner starts the launcher waits for every process to run under the
+/// real-time priority it asked for before it says which do not.
+pub(super) const SCHEDULING_SETTLES: Duration = Duration::from_secs(5);
+
+/// Whether every child runs under a real-time policy already.
+pub(super) fn all_realtime(sup: &Supervisor) -> bool {
+    sup.pids()
+        .iter()
+        .all(|(_, pid)| fifo_priority(*pid).is_some())
+}
+
+/// What the process set runs under, in one line: the real-time priority each process was
+/// granted (read back from `/proc`), or that it runs at the normal priority and why.
+pub(super) fn scheduling_line(sup: &Supervisor, requested: bool, refused_by_flag: bool) -> String {
+    if !requested {
+        return format!(
+            "  scheduling: normal ({})",
+            if refused_by_flag {
+                "--no-realtime"
+            } else {
+                "[realtime] enabled = false"
+            }
+        );
+    }
+    let mut granted = Vec::new();
+    let mut normal = Vec::new();
+    for (name, pid) in sup.pids() {
+        let name = if name == bus::Process::Monitor.name() {
+            "recorder".into()
+        } else {
+            name
+        };
+        match fifo_priority(pid) {
+            Some(p) => granted.push(format!("{name} {p}")),
+            None => normal.push(name),
+        }
+    }
+    match (granted.is_empty(), normal.is_empty()) {
+        (_, true) => format!("  scheduling: SCHED_FIFO, {}", granted.join(", ")),
+        (true, false) => {
+            "  scheduling: normal, real time not permitted here (see the warnings above)".into()
+        }
+        (false, false) => format!(
+            "  scheduling: SCHED_FIFO, {}; normal for {} (see the warnings above)",
+            granted.join(", "),
+            normal.join(", ")
+        ),
+    }
+}
+
+/// The real-time priority of process `pid`'s main thread, if it runs under SCHED_FIFO or
+/// SCHED_RR (`/proc/<pid>/stat` fields 40 and 41).
+fn fifo_priority(pid: u32) -> Option<u32> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    let fields: Vec<&str> = stat.rsplit_once(')')?.1.split_whitespace().collect();
+    // Field n of the man page is index n - 3 after the name.
+    let priority: u32 = fields.get(37)?.parse().ok()?;
+    let policy: u32 = fields.get(38)?.parse().ok()?;
+    let fifo_or_rr = [libc_sched::FIFO, libc_sched::RR];
+    fifo_or_rr
+        .contains(&(policy & !libc_sched::RESET_ON_FORK))
+        .then_some(priority)
+}
+
+/// Linux scheduling policy codes as `/proc/<pid>/stat` gives them.
+mod libc_sched {
+    pub const FIFO: u32 = 1;
+    pub const RR: u32 = 2;
+    pub const RESET_ON_FORK: u32 = 0x4000_0000;
+}

@@ -1,0 +1,105 @@
+//! The second phase: the launcher's node on the run's bus, then the process set in the
+//! topology's order, each process once every one before it reads what it reads.
+
+use super::prepare::Prepared;
+use super::Error;
+use crate::{Ending, StopSignal, Supervisor};
+use bus::topology::{readers_before, Role, TOPOLOGY};
+use bus::{Bus, PerStream, RecorderReport, Stream, Subscriber};
+use std::time::{Duration, Instant};
+
+/// How long the processes may take to open their streams before the launch is called failed.
+const READY_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// The running process set and the launcher's own node on its bus.
+pub(super) struct ProcessSet {
+    /// The children. Declared first so that, dropped, they are stopped before the bus closes.
+    pub sup: Supervisor,
+    /// Raised by SIGINT or SIGTERM to the launcher.
+    pub stop: StopSignal,
+    /// The launcher's node on the run's bus.
+    pub bus: Bus,
+}
+
+impl ProcessSet {
+    /// Opens the bus, then starts the set in the topology's order, each process once every one
+    /// before it reads what it reads (and has announced itself, where it does).
+    pub fn start(run: &Prepared) -> Result<Self, Error> {
+        // Open the bus and listen for the recorder's announcement before anything starts.
+        let bus = Bus::open(&run.id, "launcher")?;
+        // After the bus: opening it installs iceoryx2's own SIGINT/SIGTERM handlers, which would
+        // replace ours; registered after them, ours runs first and then hands the signal on.
+        let stop = StopSignal::register()?;
+        let reports =
+            bus.observer_with_buffer::<RecorderReport>(Stream::RecorderReport, bus::MAX_BUFFER)?;
+        let mut sup = Supervisor::start(&[])?;
+        let mut reports = Some(reports);
+        for (k, node) in TOPOLOGY.iter().enumerate() {
+            if let Some(r) = reports.as_ref().filter(|_| k > 0) {
+                let announced = TOPOLOGY[..k].iter().any(|n| n.announces());
+                wait_until_ready(&bus, &mut sup, &stop, r, &readers_before(k), announced)?;
+            }
+            let extra = match node.role {
+                Role::Control => &run.common,
+                Role::Recorder => &run.monitor,
+                Role::Source => {
+                    // Unread from here on, it would still cost every status writer a
+                    // notification and an overflow per sample.
+                    reports = None;
+                    &run.planner
+                }
+            };
+            sup.spawn(&run.child(node.process.name(), extra))?;
+        }
+        Ok(Self { sup, stop, bus })
+    }
+}
+
+/// Waits until every stream has `need` readers and, if `recorder`, the recorder has announced
+/// itself; fails if a child ends first or it takes too long. Monitors attached from outside may
+/// count among the readers; the announcement is what makes sure the recorder is one of them.
+fn wait_until_ready(
+    bus: &Bus,
+    sup: &mut Supervisor,
+    stop: &StopSignal,
+    reports: &Subscriber<RecorderReport>,
+    need: &PerStream<usize>,
+    recorder: bool,
+) -> Result<(), Error> {
+    let recorder_pid = sup
+        .pids()
+        .into_iter()
+        .find(|(n, _)| n == bus::Process::Monitor.name())
+        .map(|(_, p)| p)
+        .unwrap_or(0);
+    let mut announced = false;
+    let probes = bus.reader_probes()?;
+    let started = Instant::now();
+    loop {
+        let have = probes.readers();
+        while let Some(r) = reports.try_recv() {
+            announced |= bus::report::announced_by(&r) == Some(recorder_pid);
+        }
+        let mut missing: Vec<String> = need
+            .iter()
+            .filter(|(s, need)| have[*s] < **need)
+            .map(|(s, need)| format!("{} has {} of {need} readers", s.topic(), have[s]))
+            .collect();
+        if recorder && !announced {
+            missing.push("the recorder has not announced itself".into());
+        }
+        if missing.is_empty() {
+            return Ok(());
+        }
+        match sup.watch(stop, Some(Duration::from_millis(20))) {
+            Ending::Exited { name, status } => {
+                return Err(Error::EndedWhileStarting { name, status })
+            }
+            Ending::Stopped => return Err(Error::StoppedWhileStarting),
+            Ending::TimedOut => {}
+        }
+        if started.elapsed() > READY_TIMEOUT {
+            return Err(Error::NotReady { missing });
+        }
+    }
+}
