@@ -2,9 +2,9 @@
 
 use crate::cli::{input_error, ParamsArg};
 use anyhow::Result;
-use kinematics::cables::{cables_to_joints, joints_to_cables, DecoupleOptions};
-use kinematics::{angle_name, Angles, CableChanges, RobotParams, ANGLES, CABLES};
-use serde::Serialize;
+use kinematics::cables::{cables_to_joints, DecoupleOptions};
+use kinematics::pose::{beyond_limit, PoseReport};
+use kinematics::{angle_name, Angles, CableChanges, ANGLES, CABLES};
 
 #[derive(Debug, clap::Args)]
 #[command(group(clap::ArgGroup::new("input").required(true).args(["angles_deg", "cables_mm"])))]
@@ -27,26 +27,21 @@ pub struct KinArgs {
     params: ParamsArg,
 }
 
-/// What `kin` prints, in millimetres and degrees.
-#[derive(Debug, Serialize)]
-struct KinReport {
-    angles_deg: Vec<f64>,
-    tip_mm: [f64; 3],
-    tip_rotation: [[f64; 3]; 3],
-    cables_mm: Vec<f64>,
-    joint_centres_mm: Vec<[f64; 3]>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    residual_mm: Option<f64>,
-}
-
 pub fn run(args: &KinArgs) -> Result<()> {
     let params = args.params.load()?;
     let report = if let Some(list) = &args.angles_deg {
         let deg = parse_list("--angles-deg", list, ANGLES, "angles (α1,ψ1,…,α10,ψ10)")?;
         let q = Angles::from_iterator(deg.iter().map(|d| d.to_radians()));
-        check_limits(&params, &q)?;
+        if let Some(i) = beyond_limit(&params, &q) {
+            return Err(input_error(format!(
+                "--angles-deg: {} = {}° is beyond the joint limit of ±{}°",
+                angle_name(i),
+                q[i].to_degrees(),
+                params.config().joint_limit_deg
+            )));
+        }
         // Echo the angles exactly as given: degrees → radians → degrees is not exact.
-        report(&params, &q, deg, None)
+        PoseReport::new(&params, &q, deg, None)
     } else if let Some(list) = &args.cables_mm {
         let mm = parse_list("--cables-mm", list, CABLES, "cable changes (ΔL1,…,ΔL30)")?;
         if !(args.tolerance_mm.is_finite() && args.tolerance_mm > 0.0) {
@@ -63,7 +58,7 @@ pub fn run(args: &KinArgs) -> Result<()> {
         let sol = cables_to_joints(&params, &dl, &opts)
             .map_err(|e| input_error(format!("--cables-mm: {e}")))?;
         let deg = sol.q.iter().map(|v| v.to_degrees()).collect();
-        report(&params, &sol.q, deg, Some(sol.residual))
+        PoseReport::new(&params, &sol.q, deg, Some(sol.residual))
     } else {
         unreachable!("clap requires one of the inputs")
     };
@@ -97,41 +92,4 @@ fn parse_list(flag: &str, text: &str, n: usize, what: &str) -> Result<Vec<f64>> 
             }
         })
         .collect()
-}
-
-fn check_limits(params: &RobotParams, q: &Angles) -> Result<()> {
-    let limit = params.joint_limit();
-    // The limit is configured in degrees: compare in degrees so ±45 itself is allowed.
-    let limit_deg = params.config().joint_limit_deg;
-    for (i, v) in q.iter().enumerate() {
-        if v.to_degrees().abs() > limit_deg && v.abs() > limit {
-            return Err(input_error(format!(
-                "--angles-deg: {} = {}° is beyond the joint limit of ±{}°",
-                angle_name(i),
-                v.to_degrees(),
-                limit_deg
-            )));
-        }
-    }
-    Ok(())
-}
-
-fn report(
-    params: &RobotParams,
-    q: &Angles,
-    angles_deg: Vec<f64>,
-    residual: Option<f64>,
-) -> KinReport {
-    let frames = kinematics::fk::forward(params, q);
-    let dl = joints_to_cables(params, q);
-    let mm = |v: &nalgebra::Vector3<f64>| [v.x * 1e3, v.y * 1e3, v.z * 1e3];
-    let r = frames.tip.rotation;
-    KinReport {
-        angles_deg,
-        tip_mm: mm(&frames.tip.origin),
-        tip_rotation: [0, 1, 2].map(|i| [r[(i, 0)], r[(i, 1)], r[(i, 2)]]),
-        cables_mm: dl.iter().map(|v| v * 1e3).collect(),
-        joint_centres_mm: frames.joint_centres.iter().map(mm).collect(),
-        residual_mm: residual.map(|v| v * 1e3),
-    }
 }

@@ -17,7 +17,8 @@
 //! - [`ik`]: a damped least-squares IK step with a null-space term;
 //! - [`trajectory`]: quintic time scaling, spatial linear and circular interpolation;
 //! - [`scene`]: the oil tank and the clearance of the arm's body to it;
-//! - [`body`]: the clearance of the body to itself.
+//! - [`body`]: the clearance of the body to itself;
+//! - [`pose`]: one pose in millimetres and degrees, as the kinematics calculator reports it.
 
 pub mod body;
 pub mod cables;
@@ -26,6 +27,7 @@ pub mod fk;
 pub mod ik;
 pub mod joint;
 pub mod params;
+pub mod pose;
 pub mod scene;
 pub mod trajectory;
 
