@@ -4,7 +4,6 @@
 use crate::cli::input_error;
 use anyhow::{Context, Result};
 use planner::scenario::Scenario;
-use std::io::Write;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -61,27 +60,7 @@ pub fn run(args: &PlanArgs) -> Result<()> {
     if let Some(path) = &args.csv {
         let file = std::fs::File::create(path)
             .with_context(|| format!("cannot create --csv {}", path.display()))?;
-        let mut w = std::io::BufWriter::new(file);
-        let mut header = String::from("t_s");
-        for i in 1..=kinematics::ANGLES {
-            header.push_str(&format!(",q{i}_rad"));
-        }
-        header.push_str(",tip_x_mm,tip_y_mm,tip_z_mm");
-        writeln!(w, "{header}")?;
-        for t in &plan.ticks {
-            write!(w, "{:.6}", t.t)?;
-            for v in t.q.iter() {
-                write!(w, ",{v:.15e}")?;
-            }
-            writeln!(
-                w,
-                ",{:.9},{:.9},{:.9}",
-                t.tip.x * 1e3,
-                t.tip.y * 1e3,
-                t.tip.z * 1e3
-            )?;
-        }
-        w.flush()?;
+        plan.write_csv(std::io::BufWriter::new(file))?;
     }
     if let Some(path) = &args.svg {
         plots::mission_svg(path, &sc, &plan)?;

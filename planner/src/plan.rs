@@ -21,6 +21,7 @@ use kinematics::trajectory::Path3;
 use kinematics::{angle_name, cable_name, Angles, CableChanges, KinError, CABLES};
 use nalgebra::Vector3;
 use serde::Serialize;
+use std::io::Write;
 use std::time::Instant;
 
 /// One control tick of the plan.
@@ -59,6 +60,31 @@ impl Plan {
             (Some(b), None) => (ticks[k].q - ticks[b].q) * rate,
             _ => Angles::zeros(),
         }
+    }
+
+    /// Writes one CSV row per tick after a header: `t_s`, `q1_rad` … `q20_rad`, `tip_x_mm`,
+    /// `tip_y_mm`, `tip_z_mm` (the table of `cablearm plan --csv`, a stable interface).
+    pub fn write_csv(&self, mut w: impl Write) -> std::io::Result<()> {
+        let mut header = String::from("t_s");
+        for i in 1..=kinematics::ANGLES {
+            header.push_str(&format!(",q{i}_rad"));
+        }
+        header.push_str(",tip_x_mm,tip_y_mm,tip_z_mm");
+        writeln!(w, "{header}")?;
+        for t in &self.ticks {
+            write!(w, "{:.6}", t.t)?;
+            for v in t.q.iter() {
+                write!(w, ",{v:.15e}")?;
+            }
+            writeln!(
+                w,
+                ",{:.9},{:.9},{:.9}",
+                t.tip.x * 1e3,
+                t.tip.y * 1e3,
+                t.tip.z * 1e3
+            )?;
+        }
+        w.flush()
     }
 }
 
