@@ -8,8 +8,8 @@ use std::io::{BufReader, IsTerminal, Read, Write};
 use std::path::{Path, PathBuf};
 
 use analysis::{
-    AnalysisError, Analyzer, ExportFormat, Exported, Exporter, McapReader, PlotSink, RecoverSink,
-    Report, Sink,
+    AnalysisError, Analyzer, ExportFormat, Exporter, McapReader, PlotSink, RecoverSink, Report,
+    Sink,
 };
 use anyhow::{anyhow, Context, Result};
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -173,7 +173,7 @@ pub fn run_analyze(args: &AnalyzeArgs) -> Result<()> {
     printed?;
     // The tables written: after the text report, or on stderr beside the one JSON object.
     if let Some(x) = &exported {
-        let listing = export_listing(x);
+        let listing = x.listing();
         if args.json {
             eprint!("{listing}");
         } else {
@@ -213,18 +213,7 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
         sink.finish(pass?)
     })
     .map_err(|e| failed(&args.input, e))?;
-    print(&format!(
-        "recovered {} messages ({} channels, {} schemas, {} metadata records, {} attachments) \
-         from {} into {}\n{}\n",
-        recovered.messages,
-        recovered.channels,
-        recovered.schemas,
-        recovered.metadata,
-        recovered.attachments,
-        args.input.display(),
-        args.output.display(),
-        recovered.loss()
-    ))
+    print(&recovered.listing(&args.input, &args.output))
 }
 
 /// The formats of `--export`.
@@ -278,21 +267,5 @@ fn plot_listing(files: &[PathBuf]) -> String {
     files
         .iter()
         .map(|f| format!("plot: {}\n", f.display()))
-        .collect()
-}
-
-/// One line per table written: its path and rows (and messages that did not decode).
-fn export_listing(exported: &Exported) -> String {
-    exported
-        .files
-        .iter()
-        .map(|f| {
-            let skipped = if f.skipped > 0 {
-                format!(", {} messages skipped (payload did not decode)", f.skipped)
-            } else {
-                String::new()
-            };
-            format!("export: {} {} rows{skipped}\n", f.path.display(), f.rows)
-        })
         .collect()
 }

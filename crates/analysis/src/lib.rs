@@ -90,6 +90,7 @@ pub mod export;
 /// The latency histogram, shared with the live monitor.
 pub use bus::histogram;
 pub mod latency_bins;
+mod listing;
 pub mod output;
 pub mod plot_sink;
 pub mod read;
