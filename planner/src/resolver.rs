@@ -23,6 +23,10 @@ use kinematics::{Angles, CableChanges, RobotParams, ANGLES, CABLES, JOINTS};
 use nalgebra::{SMatrix, SVector, Vector3};
 
 const ROWS: usize = 7;
+/// The stacked tasks' rows: tip (0–2), heading (3, 4), crossing (5, 6).
+type Rows = SMatrix<f64, ROWS, ANGLES>;
+/// What each row asks for.
+type Want = SVector<f64, ROWS>;
 
 /// Gains and thresholds of the resolver.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -156,8 +160,8 @@ impl Resolver {
         let g = &self.gains;
         let tip = st.tip.origin;
         let jac = &st.jacobian;
-        let mut rows = SMatrix::<f64, ROWS, ANGLES>::zeros();
-        let mut want = SVector::<f64, ROWS>::zeros();
+        let mut rows = Rows::zeros();
+        let mut want = Want::zeros();
 
         // 1. Tip position, weighted above the body tasks so it wins where they conflict.
         rows.fixed_rows_mut::<3>(0)
@@ -165,8 +169,30 @@ impl Resolver {
         want.fixed_rows_mut::<3>(0)
             .copy_from(&((v_ref + (x_ref - tip) * g.tip) * g.tip_weight));
 
-        // Hand-over between heading and crossing with the insertion depth (smoothstep).
-        // Depth counts only for a tip inside the tank's cylinder, not one merely beyond the plane.
+        let w_cross = self.crossing_weight(&tip);
+        let w_head = 1.0 - w_cross;
+        // 2. Heading h (the tip frame's z) toward +x.
+        if w_head > 0.0 && !g.plain {
+            self.heading_task(st, w_head, &mut rows, &mut want);
+        }
+        // 3. The point where the body crosses the near wall's plane, held on the axis.
+        if w_cross > 0.0 {
+            self.crossing_task(st, w_cross, &mut rows, &mut want);
+        }
+
+        // Null-space motion: clearance, limits, posture.
+        let mut null = Angles::zeros();
+        if !g.plain {
+            self.add_null_motion(st, &mut null);
+        }
+        self.solve(st, &rows, &want, null)
+    }
+
+    /// The crossing task's share against the heading task's, from the insertion depth
+    /// (smoothstep over [`ResolverGains::handover`]): 0 outside the tank, 1 well inside. Depth
+    /// counts only for a tip inside the tank's cylinder, not one merely beyond the plane.
+    fn crossing_weight(&self, tip: &Vector3<f64>) -> f64 {
+        let g = &self.gains;
         let axis = self.tank.axis_point();
         let radial = ((tip.y - axis.y).powi(2) + (tip.z - axis.z).powi(2)).sqrt();
         let depth = if g.plain {
@@ -177,77 +203,62 @@ impl Resolver {
             -1.0
         };
         let s = (depth / g.handover).clamp(0.0, 1.0);
-        let w_cross = s * s * (3.0 - 2.0 * s);
-        let w_head = 1.0 - w_cross;
+        s * s * (3.0 - 2.0 * s)
+    }
 
-        // 2. Heading h (the tip frame's z) toward +x: ḣ = ω × h, rows y and z.
-        if w_head > 0.0 && !g.plain {
-            let h = st.tip.rotation.column(2).into_owned();
-            let k = w_head * g.heading_lever;
+    /// Rows 3 and 4: the heading h (the tip frame's z) turned toward +x, `ḣ = ω × h` along y
+    /// and z, weighted by `w_head`.
+    fn heading_task(&self, st: &TipState, w_head: f64, rows: &mut Rows, want: &mut Want) {
+        let g = &self.gains;
+        let jac = &st.jacobian;
+        let h = st.tip.rotation.column(2).into_owned();
+        let k = w_head * g.heading_lever;
+        for j in 0..ANGLES {
+            let w = Vector3::new(jac[(3, j)], jac[(4, j)], jac[(5, j)]);
+            let hd = w.cross(&h);
+            rows[(3, j)] = k * hd.y;
+            rows[(4, j)] = k * hd.z;
+        }
+        want[3] = k * g.heading * -h.y;
+        want[4] = k * g.heading * -h.z;
+    }
+
+    /// Rows 5 and 6: the point where the body crosses the near wall's plane, held on the tank
+    /// axis, weighted by `w_cross`.
+    fn crossing_task(&self, st: &TipState, w_cross: f64, rows: &mut Rows, want: &mut Want) {
+        let g = &self.gains;
+        let Some((link, _, _)) = crossing(st, &self.tank) else {
+            return;
+        };
+        let axis = self.tank.axis_point();
+        let pts = st.body_polyline();
+        let x0 = self.tank.near_x();
+        for (l, weight) in corner_blend(&pts, link, x0, g.corner_blend) {
+            if weight <= 0.0 {
+                continue;
+            }
+            let (a, b) = (pts[l], pts[l + 1]);
+            let dir = b - a;
+            if dir.x.abs() < 1e-9 {
+                continue;
+            }
+            let p = a + dir * ((x0 - a.x) / dir.x);
+            let jm = material_jacobian(st, l, &p);
+            let (ry, rz) = (dir.y / dir.x, dir.z / dir.x);
+            let k = w_cross * weight;
             for j in 0..ANGLES {
-                let w = Vector3::new(jac[(3, j)], jac[(4, j)], jac[(5, j)]);
-                let hd = w.cross(&h);
-                rows[(3, j)] = k * hd.y;
-                rows[(4, j)] = k * hd.z;
+                rows[(5, j)] += k * (jm[(1, j)] - ry * jm[(0, j)]);
+                rows[(6, j)] += k * (jm[(2, j)] - rz * jm[(0, j)]);
             }
-            want[3] = k * g.heading * -h.y;
-            want[4] = k * g.heading * -h.z;
+            want[5] += k * g.crossing * (axis.y - p.y);
+            want[6] += k * g.crossing * (axis.z - p.z);
         }
+    }
 
-        // 3. The point where the body crosses the near wall's plane, held on the axis.
-        if w_cross > 0.0 {
-            if let Some((link, _, _)) = crossing(st, &self.tank) {
-                let axis = self.tank.axis_point();
-                // The polyline has a corner at each joint centre, where the crossing moves from
-                // one link to the next; near a corner the two links' crossings are blended so the
-                // task, and with it the joint velocity, changes smoothly.
-                let pts = st.body_polyline();
-                let x0 = self.tank.near_x();
-                let w = g.corner_blend;
-                let mut parts = [(link, 1.0), (link, 0.0)];
-                for corner in [link, link + 1] {
-                    if corner == 0 || corner >= pts.len() - 1 {
-                        continue;
-                    }
-                    let u = (pts[corner].x - x0) / w;
-                    if u.abs() < 1.0 {
-                        // u = −1: the corner is outside, the crossing on the link after it.
-                        let s = ((1.0 - u) / 2.0).clamp(0.0, 1.0);
-                        let after = s * s * (3.0 - 2.0 * s);
-                        parts = [(corner, after), (corner - 1, 1.0 - after)];
-                        break;
-                    }
-                }
-                for (l, weight) in parts {
-                    if weight <= 0.0 {
-                        continue;
-                    }
-                    let (a, b) = (pts[l], pts[l + 1]);
-                    let dir = b - a;
-                    if dir.x.abs() < 1e-9 {
-                        continue;
-                    }
-                    let p = a + dir * ((x0 - a.x) / dir.x);
-                    let jm = material_jacobian(st, l, &p);
-                    let (ry, rz) = (dir.y / dir.x, dir.z / dir.x);
-                    let k = w_cross * weight;
-                    for j in 0..ANGLES {
-                        rows[(5, j)] += k * (jm[(1, j)] - ry * jm[(0, j)]);
-                        rows[(6, j)] += k * (jm[(2, j)] - rz * jm[(0, j)]);
-                    }
-                    want[5] += k * g.crossing * (axis.y - p.y);
-                    want[6] += k * g.crossing * (axis.z - p.z);
-                }
-            }
-        }
-
-        // Null-space motion: clearance, limits, posture.
-        let mut null = Angles::zeros();
-        if !g.plain {
-            self.add_null_motion(st, &mut null);
-        }
-
-        // One damped solve: qd = z + Tᵀ (T Tᵀ + Λ)⁻¹ (v − T z).
+    /// One damped solve of the stacked tasks around the null-space motion `null`:
+    /// `qd = z + Tᵀ (T Tᵀ + Λ)⁻¹ (v − T z)`.
+    fn solve(&self, st: &TipState, rows: &Rows, want: &Want, null: Angles) -> Angles {
+        let g = &self.gains;
         let mut a = rows * rows.transpose();
         for i in 0..ROWS {
             a[(i, i)] += g.damping * g.damping;
@@ -256,7 +267,7 @@ impl Resolver {
         // tip's heading h. Damp that direction alone, as much as it lacks mobility (Maciejewski
         // and Klein's rule on σ_h = |J_pᵀ h|), so the other directions track exactly.
         let h = st.tip.rotation.column(2).into_owned();
-        let sigma = (jac.fixed_rows::<3>(0).transpose() * h).norm();
+        let sigma = (st.jacobian.fixed_rows::<3>(0).transpose() * h).norm();
         if sigma < g.singular_threshold {
             let lam2 = g.singular_damping.powi(2)
                 * (1.0 - (sigma / g.singular_threshold).powi(2))
@@ -322,6 +333,27 @@ impl Resolver {
             }
         }
     }
+}
+
+/// The links whose crossings of the plane `x = x0` make the crossing task, and their weights,
+/// the crossing being on link `link` of the polyline `pts`. The polyline has a corner at each
+/// joint centre, where the crossing moves from one link to the next; within `blend` (m) of a
+/// corner the two links' crossings are blended so the task, and with it the joint velocity,
+/// changes smoothly.
+fn corner_blend(pts: &[Vector3<f64>], link: usize, x0: f64, blend: f64) -> [(usize, f64); 2] {
+    for corner in [link, link + 1] {
+        if corner == 0 || corner >= pts.len() - 1 {
+            continue;
+        }
+        let u = (pts[corner].x - x0) / blend;
+        if u.abs() < 1.0 {
+            // u = −1: the corner is outside, the crossing on the link after it.
+            let s = ((1.0 - u) / 2.0).clamp(0.0, 1.0);
+            let after = s * s * (3.0 - 2.0 * s);
+            return [(corner, after), (corner - 1, 1.0 - after)];
+        }
+    }
+    [(link, 1.0), (link, 0.0)]
 }
 
 /// Where the body passes through the near wall's plane within the tank's radius, nearest the tip:
