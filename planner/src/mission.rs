@@ -62,118 +62,18 @@ impl Mission {
     /// Builds the scenario's mission: its own segments, or the paper's oil-tank task.
     pub fn new(sc: &Scenario) -> Result<Self, KinError> {
         let start_q = Angles::zeros();
-        let start = kinematics::fk::tip(&sc.robot, &start_q).origin;
-        let m = &sc.config.mission;
-        let mut out = Vec::new();
-        let mut t = 0.0;
-        let mut at = start;
-        let mut push = |name: String, path: AnyPath, duration: f64, at: &mut Vector3<f64>| {
-            let seg = Segment::new(path, duration)?;
-            *at = seg.path().point(1.0);
-            out.push(MissionSegment {
-                name,
-                start: t,
-                segment: seg,
-            });
-            t += duration;
-            Ok::<(), KinError>(())
+        let mut b = Builder {
+            segments: Vec::new(),
+            t: 0.0,
+            at: kinematics::fk::tip(&sc.robot, &start_q).origin,
         };
-        if m.segments.is_empty() {
-            let tank = &sc.tank;
-            let axis = tank.axis_point();
-            let entry = Vector3::new(
-                tank.near_x() - m.approach_standoff_mm * 1e-3,
-                axis.y,
-                axis.z,
-            );
-            let centre = Vector3::new(tank.far_x() - m.circle_standoff_mm * 1e-3, axis.y, axis.z);
-            // The circle starts on the side of the axis that faces the base line (the world x
-            // axis), where the arm comes from.
-            let radial = Vector3::new(0.0, -axis.y, -axis.z).normalize();
-            let on_circle = centre + radial * (m.circle_radius_mm * 1e-3);
-            let line = |a: Vector3<f64>, b: Vector3<f64>| LinearPath::new(a, b).map(AnyPath::Line);
-            let lined_up = entry - Vector3::x() * (m.line_up_mm * 1e-3);
-            // Lift-off: the straight arm cannot move its tip along itself, so the path leaves
-            // sideways (tangent across the arm, toward the tank) and curves back, which the
-            // arm's bending follows without asking for motion it does not have.
-            let side = Vector3::new(0.0, axis.y, axis.z).normalize();
-            let lift_radius = m.lift_off_radius_mm * 1e-3;
-            let lift = ArcPath::from_centre_normal_radius(
-                at - Vector3::x() * lift_radius,
-                Vector3::x().cross(&side),
-                lift_radius,
-                at,
-                m.lift_off_deg.to_radians(),
-            )?;
-            push("lift off".into(), AnyPath::Arc(lift), m.lift_off_s, &mut at)?;
-            push(
-                "approach".into(),
-                line(at, lined_up)?,
-                m.approach_s,
-                &mut at,
-            )?;
-            push("line up".into(), line(at, entry)?, m.line_up_s, &mut at)?;
-            push("insert".into(), line(at, centre)?, m.insert_s, &mut at)?;
-            push(
-                "to circle".into(),
-                line(at, on_circle)?,
-                m.to_circle_s,
-                &mut at,
-            )?;
-            let circle = ArcPath::from_centre_normal_radius(
-                centre,
-                Vector3::x(),
-                m.circle_radius_mm * 1e-3,
-                on_circle,
-                2.0 * std::f64::consts::PI,
-            )?;
-            push("circle".into(), AnyPath::Arc(circle), m.circle_s, &mut at)?;
-            push(
-                "from circle".into(),
-                line(at, centre)?,
-                m.from_circle_s,
-                &mut at,
-            )?;
-            push("withdraw".into(), line(at, entry)?, m.withdraw_s, &mut at)?;
+        if sc.config.mission.segments.is_empty() {
+            b.oil_tank_task(sc)?;
         } else {
-            let mm = |p: &[f64; 3]| Vector3::new(p[0], p[1], p[2]) * 1e-3;
-            for (i, s) in m.segments.iter().enumerate() {
-                let name = format!("segment {}", i + 1);
-                match s {
-                    SegmentConfig::Line { to_mm, duration_s } => {
-                        let p = AnyPath::Line(LinearPath::new(at, mm(to_mm))?);
-                        push(name, p, *duration_s, &mut at)?;
-                    }
-                    SegmentConfig::Arc {
-                        via_mm,
-                        to_mm,
-                        duration_s,
-                    } => {
-                        let p = ArcPath::through_three_points(at, mm(via_mm), mm(to_mm))?;
-                        push(name, AnyPath::Arc(p), *duration_s, &mut at)?;
-                    }
-                    SegmentConfig::Circle {
-                        centre_mm,
-                        normal,
-                        duration_s,
-                    } => {
-                        let n = Vector3::new(normal[0], normal[1], normal[2]);
-                        let c = mm(centre_mm);
-                        let r = (at - c).norm();
-                        let p = ArcPath::from_centre_normal_radius(
-                            c,
-                            n,
-                            r,
-                            at,
-                            2.0 * std::f64::consts::PI,
-                        )?;
-                        push(name, AnyPath::Arc(p), *duration_s, &mut at)?;
-                    }
-                }
-            }
+            b.own_segments(&sc.config.mission.segments)?;
         }
         Ok(Self {
-            segments: out,
+            segments: b.segments,
             start_q,
         })
     }
@@ -198,5 +98,120 @@ impl Mission {
     pub fn reference(&self, t: f64) -> Sample3 {
         let s = &self.segments[self.segment_at(t)];
         s.segment.eval(t - s.start)
+    }
+}
+
+/// The mission as it is built: the segments so far, when the next one starts (s) and where
+/// (the last one's end, m).
+struct Builder {
+    segments: Vec<MissionSegment>,
+    t: f64,
+    at: Vector3<f64>,
+}
+
+impl Builder {
+    /// Appends a segment along `path` taking `duration` (s).
+    fn push(&mut self, name: String, path: AnyPath, duration: f64) -> Result<(), KinError> {
+        let seg = Segment::new(path, duration)?;
+        self.at = seg.path().point(1.0);
+        self.segments.push(MissionSegment {
+            name,
+            start: self.t,
+            segment: seg,
+        });
+        self.t += duration;
+        Ok(())
+    }
+
+    /// Appends a straight segment from the last end to `to` (m).
+    fn line_to(&mut self, name: &str, to: Vector3<f64>, duration: f64) -> Result<(), KinError> {
+        let path = AnyPath::Line(LinearPath::new(self.at, to)?);
+        self.push(name.into(), path, duration)
+    }
+
+    /// The paper's oil-tank task: lift off, approach, line up, insert, go round the circle
+    /// before the far wall, come back and withdraw.
+    fn oil_tank_task(&mut self, sc: &Scenario) -> Result<(), KinError> {
+        let m = &sc.config.mission;
+        let tank = &sc.tank;
+        let axis = tank.axis_point();
+        let entry = Vector3::new(
+            tank.near_x() - m.approach_standoff_mm * 1e-3,
+            axis.y,
+            axis.z,
+        );
+        let centre = Vector3::new(tank.far_x() - m.circle_standoff_mm * 1e-3, axis.y, axis.z);
+        // The circle starts on the side of the axis that faces the base line (the world x
+        // axis), where the arm comes from.
+        let radial = Vector3::new(0.0, -axis.y, -axis.z).normalize();
+        let on_circle = centre + radial * (m.circle_radius_mm * 1e-3);
+        let lined_up = entry - Vector3::x() * (m.line_up_mm * 1e-3);
+        // Lift-off: the straight arm cannot move its tip along itself, so the path leaves
+        // sideways (tangent across the arm, toward the tank) and curves back, which the
+        // arm's bending follows without asking for motion it does not have.
+        let side = Vector3::new(0.0, axis.y, axis.z).normalize();
+        let lift_radius = m.lift_off_radius_mm * 1e-3;
+        let lift = ArcPath::from_centre_normal_radius(
+            self.at - Vector3::x() * lift_radius,
+            Vector3::x().cross(&side),
+            lift_radius,
+            self.at,
+            m.lift_off_deg.to_radians(),
+        )?;
+        self.push("lift off".into(), AnyPath::Arc(lift), m.lift_off_s)?;
+        self.line_to("approach", lined_up, m.approach_s)?;
+        self.line_to("line up", entry, m.line_up_s)?;
+        self.line_to("insert", centre, m.insert_s)?;
+        self.line_to("to circle", on_circle, m.to_circle_s)?;
+        let circle = ArcPath::from_centre_normal_radius(
+            centre,
+            Vector3::x(),
+            m.circle_radius_mm * 1e-3,
+            on_circle,
+            2.0 * std::f64::consts::PI,
+        )?;
+        self.push("circle".into(), AnyPath::Arc(circle), m.circle_s)?;
+        self.line_to("from circle", centre, m.from_circle_s)?;
+        self.line_to("withdraw", entry, m.withdraw_s)
+    }
+
+    /// The scenario's own segments, named "segment 1", "segment 2", ….
+    fn own_segments(&mut self, segments: &[SegmentConfig]) -> Result<(), KinError> {
+        let mm = |p: &[f64; 3]| Vector3::new(p[0], p[1], p[2]) * 1e-3;
+        for (i, s) in segments.iter().enumerate() {
+            let name = format!("segment {}", i + 1);
+            match s {
+                SegmentConfig::Line { to_mm, duration_s } => {
+                    let p = AnyPath::Line(LinearPath::new(self.at, mm(to_mm))?);
+                    self.push(name, p, *duration_s)?;
+                }
+                SegmentConfig::Arc {
+                    via_mm,
+                    to_mm,
+                    duration_s,
+                } => {
+                    let p = ArcPath::through_three_points(self.at, mm(via_mm), mm(to_mm))?;
+                    self.push(name, AnyPath::Arc(p), *duration_s)?;
+                }
+                SegmentConfig::Circle {
+                    centre_mm,
+                    normal,
+                    duration_s,
+                } => {
+                    let n = Vector3::new(normal[0], normal[1], normal[2]);
+                    let c = mm(centre_mm);
+                    let r = (self.at - c).norm();
+                    let p = ArcPath::from_centre_normal_radius(
+                        c,
+                        n,
+                        r,
+                        self.at,
+                        2.0 * std::f64::consts::PI,
+                    )?;
+                    self.push(name, AnyPath::Arc(p), *duration_s)?;
+                }
+            }
+        }
+        Ok(())
     }
 }
