@@ -250,6 +250,30 @@ fn linear_guess(target: &[f64; 3], dirs: &[(f64, f64); 3], r: f64, d: f64) -> [f
     x.map(|v| (v * 2.0 / (3.0 * r)).clamp(-lim, lim))
 }
 
+/// The Gauss–Newton step of misfits `e` (m) with Jacobian `j` (m/rad): the normal equations
+/// `(JᵀJ) Δ = −Jᵀe`, 2×2, with a whisker of damping (scaled by the hole radius `r`, m) against
+/// a flat Jacobian.
+fn gauss_newton_step(e: &[f64; 3], j: &[[f64; 2]; 3], r: f64) -> [f64; 2] {
+    let mut a = [[0.0; 2]; 2];
+    let mut g = [0.0; 2];
+    for m in 0..3 {
+        for u in 0..2 {
+            g[u] += j[m][u] * e[m];
+            for v in 0..2 {
+                a[u][v] += j[m][u] * j[m][v];
+            }
+        }
+    }
+    let damp = 1e-12 * r * r;
+    a[0][0] += damp;
+    a[1][1] += damp;
+    let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
+    [
+        -(a[1][1] * g[0] - a[0][1] * g[1]) / det,
+        -(a[0][0] * g[1] - a[1][0] * g[0]) / det,
+    ]
+}
+
 /// Gauss–Newton with backtracking on one joint's three cable equations. Returns the angles, the
 /// Euclidean misfit (m) and whether it converged (its last step was below rounding).
 fn solve_joint(
@@ -277,25 +301,7 @@ fn solve_joint(
     let mut c = cost(&e);
     let mut converged = false;
     for _ in 0..max_iterations {
-        // Normal equations (JᵀJ) Δ = −Jᵀe, 2×2, with a whisker of damping against a flat Jacobian.
-        let mut a = [[0.0; 2]; 2];
-        let mut g = [0.0; 2];
-        for m in 0..3 {
-            for u in 0..2 {
-                g[u] += j[m][u] * e[m];
-                for v in 0..2 {
-                    a[u][v] += j[m][u] * j[m][v];
-                }
-            }
-        }
-        let damp = 1e-12 * r * r;
-        a[0][0] += damp;
-        a[1][1] += damp;
-        let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
-        let step = [
-            -(a[1][1] * g[0] - a[0][1] * g[1]) / det,
-            -(a[0][0] * g[1] - a[1][0] * g[0]) / det,
-        ];
+        let step = gauss_newton_step(&e, &j, r);
         if !(step[0].is_finite() && step[1].is_finite()) {
             break;
         }
