@@ -10,8 +10,8 @@
 //!
 //! Each child is the running binary again, with the process's subcommand (`planner`,
 //! `decoupler`, `driver-sim`, `monitor`) as its first argument. [`run`] goes through the phases
-//! in turn: prepare ([`prepare`]), start in the topology's order ([`start`]), watch until the
-//! end ([`watch`]), stop in order ([`stop`]), and print the recorder's summary ([`summary`]).
+//! in turn, a module each: `prepare`, `start` in the topology's order, `watch` until the end,
+//! `stop` in order, and print the recorder's `summary`.
 
 mod error;
 mod prepare;
