@@ -5,7 +5,8 @@
 
 use std::fmt::Write;
 
-use crate::report::{ProtectiveStop, Report};
+use crate::read::ChunkStats;
+use crate::report::{ChannelSummary, FileSummary, ProtectiveStop, Report};
 
 /// A size in bytes, in the largest binary unit below it.
 fn size(bytes: u64) -> String {
@@ -49,8 +50,30 @@ fn opt(v: Option<u64>) -> String {
 /// Renders `report` of the file called `name` as text, one item a line.
 pub fn render(report: &Report, name: &str) -> String {
     let mut o = String::new();
-    // `write!` to a String cannot fail.
-    let s = &report.summary;
+    summary_lines(&mut o, &report.summary, name);
+    o.push('\n');
+    range_lines(&mut o, report);
+    tracking_lines(&mut o, report);
+    stream_table(&mut o, report);
+    fault_lines(&mut o, report);
+    match &report.protective_stop {
+        Some(p) => stop_lines(&mut o, p),
+        None => o.push_str("  protective stop  none\n"),
+    }
+    injected_lines(&mut o, report);
+    if let Some(ended) = &report.recording_ended {
+        let _ = writeln!(o, "  recorder ended   {ended}");
+    }
+    if !report.complete {
+        o.push_str("  (incomplete file: figures cover what was readable)\n");
+    }
+    o
+}
+
+// `write!` to a String cannot fail: the section writers below ignore its result.
+
+/// The summary like `mcap info`: the file, its times, its chunks, channels and records.
+fn summary_lines(o: &mut String, s: &FileSummary, name: &str) {
     let _ = writeln!(o, "file:        {name} ({})", size(s.bytes));
     let _ = writeln!(o, "library:     {}", s.library);
     let _ = writeln!(o, "profile:     {}", s.profile);
@@ -64,31 +87,48 @@ pub fn render(report: &Report, name: &str) -> String {
         let _ = writeln!(o, "start:       {}", epoch(a));
         let _ = writeln!(o, "end:         {}", epoch(b));
     }
-    if !s.chunks.is_empty() {
-        let _ = writeln!(o, "compression:");
-        for c in &s.chunks {
-            let ratio = if c.uncompressed_bytes > 0 {
-                100.0 * c.compressed_bytes as f64 / c.uncompressed_bytes as f64
-            } else {
-                100.0
-            };
-            let kind = if c.compression.is_empty() {
-                "none"
-            } else {
-                &c.compression
-            };
-            let _ = writeln!(
-                o,
-                "    {kind}: {} chunks, {} → {} ({ratio:.1} %)",
-                c.chunks,
-                size(c.uncompressed_bytes),
-                size(c.compressed_bytes)
-            );
-        }
+    compression_lines(o, &s.chunks);
+    channel_lines(o, &s.channels);
+    let _ = writeln!(o, "attachments: {}", s.attachments);
+    let _ = write!(o, "metadata:    {}", s.metadata_records);
+    if !s.metadata.is_empty() {
+        let _ = write!(o, " ({})", s.metadata.join(", "));
     }
+    o.push('\n');
+}
+
+/// The chunks by compression, their sizes and ratio; nothing without chunks.
+fn compression_lines(o: &mut String, chunks: &[ChunkStats]) {
+    if chunks.is_empty() {
+        return;
+    }
+    let _ = writeln!(o, "compression:");
+    for c in chunks {
+        let ratio = if c.uncompressed_bytes > 0 {
+            100.0 * c.compressed_bytes as f64 / c.uncompressed_bytes as f64
+        } else {
+            100.0
+        };
+        let kind = if c.compression.is_empty() {
+            "none"
+        } else {
+            &c.compression
+        };
+        let _ = writeln!(
+            o,
+            "    {kind}: {} chunks, {} → {} ({ratio:.1} %)",
+            c.chunks,
+            size(c.uncompressed_bytes),
+            size(c.compressed_bytes)
+        );
+    }
+}
+
+/// One line per channel: id, topic, messages, rate, schema, and whether it was skipped.
+fn channel_lines(o: &mut String, channels: &[ChannelSummary]) {
     let _ = writeln!(o, "channels:");
-    let width = s.channels.iter().map(|c| c.topic.len()).max().unwrap_or(0);
-    for c in &s.channels {
+    let width = channels.iter().map(|c| c.topic.len()).max().unwrap_or(0);
+    for c in channels {
         let rate = c
             .rate_hz
             .map_or_else(String::new, |r| format!(" ({r:.1} Hz)"));
@@ -111,13 +151,10 @@ pub fn render(report: &Report, name: &str) -> String {
             c.id, c.topic, c.messages
         );
     }
-    let _ = writeln!(o, "attachments: {}", s.attachments);
-    let _ = write!(o, "metadata:    {}", s.metadata_records);
-    if !s.metadata.is_empty() {
-        let _ = write!(o, " ({})", s.metadata.join(", "));
-    }
-    o.push_str("\n\n");
+}
 
+/// The heading of the run in the paper's terms, then the joint-angle and cable-change ranges.
+fn range_lines(o: &mut String, report: &Report) {
     let run = report
         .run
         .as_ref()
@@ -160,6 +197,10 @@ pub fn render(report: &Report, name: &str) -> String {
         }
         None => o.push_str("  cable changes    no cable commands\n"),
     }
+}
+
+/// The tip's tracking error, for the mission and per segment; the cable error; the clearance.
+fn tracking_lines(o: &mut String, report: &Report) {
     match &report.tracking_error_mm {
         Some(t) => {
             let unmatched = if t.unmatched > 0 {
@@ -204,42 +245,52 @@ pub fn render(report: &Report, name: &str) -> String {
             c.value, c.t_s, c.tip_mm[0], c.tip_mm[1], c.tip_mm[2]
         );
     }
-    if !report.streams.is_empty() || report.decoupler_latency_us.is_some() {
-        let width = report
-            .streams
-            .iter()
-            .map(|s| s.topic.len())
-            .chain([13])
-            .max()
-            .unwrap_or(0);
+}
+
+/// The per-stream table (samples, gaps, the recorder's gaps, latency) and the decoupler hop's
+/// row; nothing without streams.
+fn stream_table(o: &mut String, report: &Report) {
+    if report.streams.is_empty() && report.decoupler_latency_us.is_none() {
+        return;
+    }
+    let width = report
+        .streams
+        .iter()
+        .map(|s| s.topic.len())
+        .chain([13])
+        .max()
+        .unwrap_or(0);
+    let _ = writeln!(
+        o,
+        "  {:<width$} {:>9} {:>6} {:>9} {:>10} {:>10} {:>10}",
+        "stream", "samples", "gaps", "rec.gaps", "p50 µs", "p99 µs", "max µs"
+    );
+    for st in &report.streams {
+        let (p50, p99, max) = latency_cells(st.latency_us.as_ref());
         let _ = writeln!(
             o,
-            "  {:<width$} {:>9} {:>6} {:>9} {:>10} {:>10} {:>10}",
-            "stream", "samples", "gaps", "rec.gaps", "p50 µs", "p99 µs", "max µs"
+            "  {:<width$} {:>9} {:>6} {:>9} {p50:>10} {p99:>10} {max:>10}",
+            st.topic,
+            st.messages,
+            st.gaps.from_seq,
+            opt(st.gaps.recorder)
         );
-        for st in &report.streams {
-            let (p50, p99, max) = latency_cells(st.latency_us.as_ref());
-            let _ = writeln!(
-                o,
-                "  {:<width$} {:>9} {:>6} {:>9} {p50:>10} {p99:>10} {max:>10}",
-                st.topic,
-                st.messages,
-                st.gaps.from_seq,
-                opt(st.gaps.recorder)
-            );
-        }
-        if let Some(h) = &report.decoupler_latency_us {
-            let (p50, p99, max) = latency_cells(h.latency_us.as_ref());
-            let _ = writeln!(
-                o,
-                "  {:<width$} {:>9} {:>6} {:>9} {p50:>10} {p99:>10} {max:>10}",
-                "decoupler hop", h.matched, "-", "-"
-            );
-            if h.unmatched > 0 {
-                let _ = writeln!(o, "    ({} commands without their target)", h.unmatched);
-            }
+    }
+    if let Some(h) = &report.decoupler_latency_us {
+        let (p50, p99, max) = latency_cells(h.latency_us.as_ref());
+        let _ = writeln!(
+            o,
+            "  {:<width$} {:>9} {:>6} {:>9} {p50:>10} {p99:>10} {max:>10}",
+            "decoupler hop", h.matched, "-", "-"
+        );
+        if h.unmatched > 0 {
+            let _ = writeln!(o, "    ({} commands without their target)", h.unmatched);
         }
     }
+}
+
+/// Every fault by stream and process, with its count and first time; `none` without any.
+fn fault_lines(o: &mut String, report: &Report) {
     let faults: Vec<String> = report
         .streams
         .iter()
@@ -264,10 +315,10 @@ pub fn render(report: &Report, name: &str) -> String {
             let _ = writeln!(o, "  {label:<16} {f}");
         }
     }
-    match &report.protective_stop {
-        Some(p) => stop_lines(&mut o, p),
-        None => o.push_str("  protective stop  none\n"),
-    }
+}
+
+/// The faults a simulation injected, with the cable and the time of each.
+fn injected_lines(o: &mut String, report: &Report) {
     for (i, f) in report.injected_faults.iter().enumerate() {
         let label = if i == 0 { "injected faults" } else { "" };
         let what = f
@@ -277,13 +328,6 @@ pub fn render(report: &Report, name: &str) -> String {
         let truth = if i == 0 { " (simulation truth)" } else { "" };
         let _ = writeln!(o, "  {label:<16} {what} from {:.3} s{truth}", f.t_s);
     }
-    if let Some(ended) = &report.recording_ended {
-        let _ = writeln!(o, "  recorder ended   {ended}");
-    }
-    if !report.complete {
-        o.push_str("  (incomplete file: figures cover what was readable)\n");
-    }
-    o
 }
 
 /// The protective stop: when and why, the time to rest, and what the arm did after it.
