@@ -6,7 +6,10 @@
 use std::collections::BTreeMap;
 use std::io::Read;
 
-use bus::{cable_fault, fault, PerStream, Process, Stream, ANGLES, CABLES};
+use bus::{
+    cable_fault, fault, CableCommand, CableState, JointEstimate, JointTarget, PerStream, Process,
+    Status, Stream, ANGLES, CABLES,
+};
 
 use crate::histogram::Histogram;
 use crate::read::{Completeness, Event, McapReader, MessageRef};
@@ -129,6 +132,30 @@ impl StreamAcc {
             gaps: 0,
             out_of_order: 0,
             faults: BTreeMap::new(),
+        }
+    }
+
+    /// The report of the stream `stream`, on `topic`, with its `gaps`.
+    fn report(&self, topic: String, stream: Stream, gaps: Gaps) -> StreamReport {
+        let faults = self
+            .faults
+            .iter()
+            .map(|((process, name), &(count, first))| FaultCount {
+                process: process.clone(),
+                fault: name.clone(),
+                count,
+                first_t_s: seconds(first),
+            })
+            .collect();
+        StreamReport {
+            topic,
+            schema: stream.schema_name().to_string(),
+            messages: self.messages,
+            decode_errors: self.decode_errors,
+            non_finite: self.non_finite,
+            latency_us: latency(&self.latency, self.negative),
+            gaps,
+            faults,
         }
     }
 
@@ -290,11 +317,10 @@ impl Analyzer {
         }
     }
 
+    /// Counts, times and checks one message for gaps, then takes its sample's figures.
     fn message(&mut self, m: &MessageRef<'_>) {
         self.messages += 1;
-        self.log = Some(self.log.map_or((m.log_time, m.log_time), |(a, b)| {
-            (a.min(m.log_time), b.max(m.log_time))
-        }));
+        self.log = Some(widen(self.log, m.log_time));
         let Some(ch) = self.channels.get_mut(&m.channel.id) else {
             return;
         };
@@ -311,96 +337,92 @@ impl Analyzer {
                 return;
             }
         };
-        self.mission = Some(
-            self.mission
-                .map_or((m.publish_time, m.publish_time), |(a, b)| {
-                    (a.min(m.publish_time), b.max(m.publish_time))
-                }),
-        );
+        self.mission = Some(widen(self.mission, m.publish_time));
         let log_ns = i64::try_from(m.log_time).unwrap_or(i64::MAX);
         let sent_ns = sample.publish_time().as_nanos();
         record_latency(&mut acc.latency, &mut acc.negative, log_ns, sent_ns);
-        // Gaps, per publisher.
-        let seq = sample.seq();
-        let publisher = match &sample {
-            // Unknown process codes are not tracked: they may be several publishers.
-            Decoded::Status(s) => Process::from_code(s.process).map(|p| p.code() as usize),
-            _ => Some(0),
-        };
-        if let Some(last) = publisher.and_then(|p| ch.last_seq.get_mut(p)) {
-            if let Some(prev) = *last {
-                if seq > prev {
-                    // A damaged seq can skip almost 2⁶⁴ at once: the count saturates.
-                    acc.gaps = acc.gaps.saturating_add(seq - prev - 1);
-                } else {
-                    acc.out_of_order += 1;
-                }
-            }
-            *last = Some(seq);
-        }
+        count_gaps(acc, &mut ch.last_seq, &sample);
         let t = m.publish_time;
         match sample {
-            Decoded::JointTarget(s) => {
-                let finite = self.joints.take(&s.q, f64::to_degrees, t);
-                if !finite || s.tip_target.iter().any(|x| !x.is_finite()) {
-                    acc.non_finite += 1;
-                }
-                self.hop.target(s.seq, sent_ns);
-                self.tracking.target(s.stamp_ns, s.tip_target, s.segment);
-            }
-            Decoded::CableCommand(s) => {
-                if !self.cables.take(&s.dl, |m| m * 1e3, t) {
-                    acc.non_finite += 1;
-                }
-                self.hop.command(s.target_seq, sent_ns);
-            }
-            Decoded::CableState(s) => {
-                for name in cable_fault::names(s.faults) {
-                    acc.fault(None, name.into_owned(), t);
-                }
-                self.stop.cable_state(&CableSample {
-                    stamp: s.stamp_ns,
-                    t,
-                    dl: s.dl,
-                    mode: s.mode,
-                });
-                self.injected.take(s.injected, s.injected_cables, t);
-            }
-            Decoded::JointEstimate(s) => {
-                let e = s.cable_error * 1e3;
-                let c = s.clearance * 1e3;
-                let tip = s.tip.map(|x| x * 1e3);
-                if e.is_finite() && self.cable_error.is_none_or(|(m, _)| e > m) {
-                    self.cable_error = Some((e, t));
-                }
-                if c.is_finite() && self.clearance.is_none_or(|(m, _, _)| c < m) {
-                    self.clearance = Some((c, t, tip));
-                }
-                if !e.is_finite() || !c.is_finite() || tip.iter().any(|x| !x.is_finite()) {
-                    acc.non_finite += 1;
-                }
-                self.tracking.estimate(s.stamp_ns, s.tip, t);
-                self.stop.estimate(TipSample {
-                    stamp: s.stamp_ns,
-                    t,
-                    tip: s.tip,
-                    clearance: s.clearance,
-                });
-            }
-            Decoded::Status(s) => {
-                self.stop.status(&s, t);
-                if s.fault != fault::NONE {
-                    let process = Process::from_code(s.process)
-                        .map_or_else(|| format!("process {}", s.process), |p| p.name().into());
-                    let name = match fault::name(s.fault) {
-                        "unknown" => format!("fault {}", s.fault),
-                        n => n.to_string(),
-                    };
-                    acc.fault(Some(process), name, t);
-                }
-            }
+            Decoded::JointTarget(s) => self.joint_target(stream, &s, t, sent_ns),
+            Decoded::CableCommand(s) => self.cable_command(stream, &s, t, sent_ns),
+            Decoded::CableState(s) => self.cable_state(stream, &s, t),
+            Decoded::JointEstimate(s) => self.joint_estimate(stream, &s, t),
+            Decoded::Status(s) => self.status(stream, &s, t),
             // Counted, timed and checked for gaps like every stream; nothing more to judge.
             Decoded::RecorderReport(_) => {}
+        }
+    }
+
+    /// A joint target published at `t` (mission time, ns), sent at wall time `sent_ns`: the
+    /// joint range, the decoupler hop, the plan the estimates are tracked against.
+    fn joint_target(&mut self, stream: Stream, s: &JointTarget, t: u64, sent_ns: i64) {
+        let finite = self.joints.take(&s.q, f64::to_degrees, t);
+        if !finite || s.tip_target.iter().any(|x| !x.is_finite()) {
+            self.streams[stream].non_finite += 1;
+        }
+        self.hop.target(s.seq, sent_ns);
+        self.tracking.target(s.stamp_ns, s.tip_target, s.segment);
+    }
+
+    /// A cable command: the cable-change range (mm) and the decoupler hop.
+    fn cable_command(&mut self, stream: Stream, s: &CableCommand, t: u64, sent_ns: i64) {
+        if !self.cables.take(&s.dl, |m| m * 1e3, t) {
+            self.streams[stream].non_finite += 1;
+        }
+        self.hop.command(s.target_seq, sent_ns);
+    }
+
+    /// A cable state: the drives' faults, the cables after a stop, the injected faults.
+    fn cable_state(&mut self, stream: Stream, s: &CableState, t: u64) {
+        let acc = &mut self.streams[stream];
+        for name in cable_fault::names(s.faults) {
+            acc.fault(None, name.into_owned(), t);
+        }
+        self.stop.cable_state(&CableSample {
+            stamp: s.stamp_ns,
+            t,
+            dl: s.dl,
+            mode: s.mode,
+        });
+        self.injected.take(s.injected, s.injected_cables, t);
+    }
+
+    /// A joint estimate: the cable error and clearance (mm), the tracking error, the tip after
+    /// a stop.
+    fn joint_estimate(&mut self, stream: Stream, s: &JointEstimate, t: u64) {
+        let e = s.cable_error * 1e3;
+        let c = s.clearance * 1e3;
+        let tip = s.tip.map(|x| x * 1e3);
+        if e.is_finite() && self.cable_error.is_none_or(|(m, _)| e > m) {
+            self.cable_error = Some((e, t));
+        }
+        if c.is_finite() && self.clearance.is_none_or(|(m, _, _)| c < m) {
+            self.clearance = Some((c, t, tip));
+        }
+        if !e.is_finite() || !c.is_finite() || tip.iter().any(|x| !x.is_finite()) {
+            self.streams[stream].non_finite += 1;
+        }
+        self.tracking.estimate(s.stamp_ns, s.tip, t);
+        self.stop.estimate(TipSample {
+            stamp: s.stamp_ns,
+            t,
+            tip: s.tip,
+            clearance: s.clearance,
+        });
+    }
+
+    /// A status: the protective stop, and its fault counted by process.
+    fn status(&mut self, stream: Stream, s: &Status, t: u64) {
+        self.stop.status(s, t);
+        if s.fault != fault::NONE {
+            let process = Process::from_code(s.process)
+                .map_or_else(|| format!("process {}", s.process), |p| p.name().into());
+            let name = match fault::name(s.fault) {
+                "unknown" => format!("fault {}", s.fault),
+                n => n.to_string(),
+            };
+            self.streams[stream].fault(Some(process), name, t);
         }
     }
 
@@ -415,21 +437,6 @@ impl Analyzer {
             }
             _ => None,
         };
-        let (start_ns, end_ns) = match self.log {
-            Some((a, b)) => (Some(a), Some(b)),
-            None => (None, None),
-        };
-        let duration_s = self.log.map_or(0.0, |(a, b)| seconds(b - a));
-        let channels: Vec<ChannelSummary> = self
-            .channels
-            .values()
-            .map(|c| {
-                let mut s = c.summary.clone();
-                s.rate_hz = (duration_s > 0.0).then(|| s.messages as f64 / duration_s);
-                s
-            })
-            .collect();
-        let unknown_channels = channels.iter().filter(|c| !c.known).cloned().collect();
         if let Some(counted) = reader.statistics_message_count() {
             if counted != self.messages {
                 warnings.push(format!(
@@ -438,6 +445,101 @@ impl Analyzer {
                 ));
             }
         }
+        let summary = self.file_summary(reader);
+        let unknown_channels = summary
+            .channels
+            .iter()
+            .filter(|c| !c.known)
+            .cloned()
+            .collect();
+        let streams = self.stream_reports(&mut warnings);
+        let tracking_by_segment = self.segment_tracking(&mut warnings);
+        let has = |s: Stream| self.streams[s].topic.is_some();
+        Report {
+            complete: incomplete.is_none(),
+            incomplete,
+            warnings,
+            summary,
+            unknown_channels,
+            run: self.run.clone(),
+            joint_range_deg: range(&self.joints, |(value, i, t)| JointExtreme {
+                value,
+                joint: joint_name(i),
+                t_s: seconds(t),
+            }),
+            cable_range_mm: range(&self.cables, |(value, i, t)| CableExtreme {
+                value,
+                cable: cable_name(i),
+                t_s: seconds(t),
+            }),
+            tracking_error_mm: figures(&self.tracking.all).map(|(max, rms, p99, samples)| {
+                TrackingError {
+                    max,
+                    rms,
+                    p99,
+                    samples,
+                    unmatched: self.tracking.unmatched(),
+                }
+            }),
+            tracking_by_segment,
+            max_cable_error_mm: self.cable_error.map(timed),
+            min_clearance_mm: self.clearance.map(|(value, t, tip_mm)| Clearance {
+                value,
+                t_s: seconds(t),
+                tip_mm,
+            }),
+            streams,
+            decoupler_latency_us: (has(Stream::JointTarget) && has(Stream::CableCommand))
+                .then(|| self.hop.report()),
+            protective_stop: self.protective_stop(),
+            injected_faults: self.injected_faults(),
+            recording_ended: self
+                .recording
+                .as_ref()
+                .and_then(|r| r.get("ended"))
+                .cloned(),
+        }
+    }
+
+    /// What `mcap info` shows: the file's size, header, times, chunks, channels (with their
+    /// rates over the log time) and records.
+    fn file_summary<R>(&self, reader: &McapReader<R>) -> FileSummary {
+        let (start_ns, end_ns) = match self.log {
+            Some((a, b)) => (Some(a), Some(b)),
+            None => (None, None),
+        };
+        let duration_s = self.log.map_or(0.0, |(a, b)| seconds(b - a));
+        let channels = self
+            .channels
+            .values()
+            .map(|c| {
+                let mut s = c.summary.clone();
+                s.rate_hz = (duration_s > 0.0).then(|| s.messages as f64 / duration_s);
+                s
+            })
+            .collect();
+        FileSummary {
+            bytes: reader.bytes_read(),
+            library: self.library.clone(),
+            profile: self.profile.clone(),
+            messages: self.messages,
+            start_ns,
+            end_ns,
+            duration_s,
+            mission_start_s: self.mission.map(|(a, _)| seconds(a)),
+            mission_end_s: self.mission.map(|(_, b)| seconds(b)),
+            chunks: reader.chunk_stats().to_vec(),
+            channels,
+            attachments: self.attachments,
+            metadata_records: self.metadata_records,
+            metadata: self.metadata_names.clone(),
+        }
+    }
+
+    /// One report per stream with a channel, in pipeline order, beside the recorder's own
+    /// counts; warnings for messages that did not decode and for counts the file falls short
+    /// of.
+    fn stream_reports(&self, warnings: &mut Vec<String>) -> Vec<StreamReport> {
         let recorder = |key: String| -> Option<u64> {
             self.recording
                 .as_ref()
@@ -471,41 +573,15 @@ impl Analyzer {
                     ));
                 }
             }
-            let faults = acc
-                .faults
-                .iter()
-                .map(|((process, name), &(count, first))| FaultCount {
-                    process: process.clone(),
-                    fault: name.clone(),
-                    count,
-                    first_t_s: seconds(first),
-                })
-                .collect();
-            streams.push(StreamReport {
-                topic,
-                schema: stream.schema_name().to_string(),
-                messages: acc.messages,
-                decode_errors: acc.decode_errors,
-                non_finite: acc.non_finite,
-                latency_us: latency(&acc.latency, acc.negative),
-                gaps,
-                faults,
-            });
+            streams.push(acc.report(topic, stream, gaps));
         }
-        let joint = |e: (f64, usize, u64)| JointExtreme {
-            value: e.0,
-            joint: joint_name(e.1),
-            t_s: seconds(e.2),
-        };
-        let cable = |e: (f64, usize, u64)| CableExtreme {
-            value: e.0,
-            cable: cable_name(e.1),
-            t_s: seconds(e.2),
-        };
-        let has = |s: Stream| self.streams[s].topic.is_some();
-        let names = self.segment_names(&mut warnings);
-        let tracking_by_segment = self
-            .tracking
+        streams
+    }
+
+    /// The tracking error per mission segment that has any, named from the run metadata.
+    fn segment_tracking(&self, warnings: &mut Vec<String>) -> Vec<SegmentTracking> {
+        let names = self.segment_names(warnings);
+        self.tracking
             .segments
             .iter()
             .enumerate()
@@ -523,70 +599,46 @@ impl Analyzer {
                     samples,
                 })
             })
-            .collect();
-        Report {
-            complete: incomplete.is_none(),
-            incomplete,
-            warnings,
-            summary: FileSummary {
-                bytes: reader.bytes_read(),
-                library: self.library.clone(),
-                profile: self.profile.clone(),
-                messages: self.messages,
-                start_ns,
-                end_ns,
-                duration_s,
-                mission_start_s: self.mission.map(|(a, _)| seconds(a)),
-                mission_end_s: self.mission.map(|(_, b)| seconds(b)),
-                chunks: reader.chunk_stats().to_vec(),
-                channels,
-                attachments: self.attachments,
-                metadata_records: self.metadata_records,
-                metadata: self.metadata_names.clone(),
-            },
-            unknown_channels,
-            run: self.run.clone(),
-            joint_range_deg: match (self.joints.min, self.joints.max) {
-                (Some(lo), Some(hi)) => Some(Range {
-                    min: joint(lo),
-                    max: joint(hi),
-                }),
-                _ => None,
-            },
-            cable_range_mm: match (self.cables.min, self.cables.max) {
-                (Some(lo), Some(hi)) => Some(Range {
-                    min: cable(lo),
-                    max: cable(hi),
-                }),
-                _ => None,
-            },
-            tracking_error_mm: figures(&self.tracking.all).map(|(max, rms, p99, samples)| {
-                TrackingError {
-                    max,
-                    rms,
-                    p99,
-                    samples,
-                    unmatched: self.tracking.unmatched(),
-                }
-            }),
-            tracking_by_segment,
-            max_cable_error_mm: self.cable_error.map(timed),
-            min_clearance_mm: self.clearance.map(|(value, t, tip_mm)| Clearance {
-                value,
-                t_s: seconds(t),
-                tip_mm,
-            }),
-            streams,
-            decoupler_latency_us: (has(Stream::JointTarget) && has(Stream::CableCommand))
-                .then(|| self.hop.report()),
-            protective_stop: self.protective_stop(),
-            injected_faults: self.injected_faults(),
-            recording_ended: self
-                .recording
-                .as_ref()
-                .and_then(|r| r.get("ended"))
-                .cloned(),
+            .collect()
+    }
+}
+
+/// `range` (least, greatest) widened to take `v`.
+fn widen(range: Option<(u64, u64)>, v: u64) -> (u64, u64) {
+    range.map_or((v, v), |(a, b)| (a.min(v), b.max(v)))
+}
+
+/// Counts the `seq` numbers `sample` skipped since its publisher's last one (its slot of
+/// `last_seq`), or a sample out of order, in `acc`.
+fn count_gaps(acc: &mut StreamAcc, last_seq: &mut [Option<u64>; 6], sample: &Decoded) {
+    let seq = sample.seq();
+    let publisher = match sample {
+        // Unknown process codes are not tracked: they may be several publishers.
+        Decoded::Status(s) => Process::from_code(s.process).map(|p| p.code() as usize),
+        _ => Some(0),
+    };
+    let Some(last) = publisher.and_then(|p| last_seq.get_mut(p)) else {
+        return;
+    };
+    if let Some(prev) = *last {
+        if seq > prev {
+            // A damaged seq can skip almost 2⁶⁴ at once: the count saturates.
+            acc.gaps = acc.gaps.saturating_add(seq - prev - 1);
+        } else {
+            acc.out_of_order += 1;
         }
+    }
+    *last = Some(seq);
+}
+
+/// The least and greatest of `e`, each made an extreme by `extreme`; `None` without any.
+fn range<T>(e: &Extremes, extreme: impl Fn((f64, usize, u64)) -> T) -> Option<Range<T>> {
+    match (e.min, e.max) {
+        (Some(lo), Some(hi)) => Some(Range {
+            min: extreme(lo),
+            max: extreme(hi),
+        }),
+        _ => None,
     }
 }
 
