@@ -36,6 +36,7 @@ pub mod field;
 pub mod histogram;
 mod per_stream;
 mod readers;
+pub mod recording_info;
 pub mod report;
 pub mod runs;
 pub mod samples;
