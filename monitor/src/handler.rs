@@ -7,6 +7,7 @@ use std::ops::ControlFlow;
 use std::path::PathBuf;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use bus::recording_info::{RecorderCounts, RecordingInfo, RunInfo};
 use bus::report::RecorderReports;
 use bus::{AnyReader, Bus, Decoded, PerStream, Stream, Waiter, MAX_BUFFER};
 use node::{Context, Ended, Event, Handler, Schedule};
@@ -201,13 +202,22 @@ impl Monitor {
         let counts = subs.counts();
         let mcap = match self.recorder.take() {
             Some(r) => {
-                let mut meta = BTreeMap::from([("ended".to_string(), ended.name().to_string())]);
-                for s in Stream::ALL {
-                    let c = counts[s];
-                    meta.insert(format!("{}.received", s.topic()), c.received.to_string());
-                    meta.insert(format!("{}.gaps", s.topic()), c.gaps.to_string());
-                }
-                Some(r.finish(meta)?)
+                let recording = RecordingInfo {
+                    ended: Some(ended.name().to_string()),
+                    streams: Stream::ALL
+                        .into_iter()
+                        .map(|s| {
+                            let c = counts[s];
+                            let counts = RecorderCounts {
+                                received: Some(c.received),
+                                gaps: Some(c.gaps),
+                            };
+                            (s.topic().to_string(), counts)
+                        })
+                        .collect(),
+                    other: BTreeMap::new(),
+                };
+                Some(r.finish(recording)?)
             }
             None => None,
         };
@@ -265,11 +275,11 @@ impl Handler for Monitor {
             false => WriterPriority::Nice(WRITER_NICE),
         };
         let recorder = match &opts.record {
-            Some(path) => Some(Recorder::create(
-                path,
-                run_metadata(opts, &a.run_id),
-                writer,
-            )?),
+            Some(path) => {
+                // The options name the run's entries as the caller gave them.
+                let run = RunInfo::from_metadata(&run_metadata(opts, &a.run_id));
+                Some(Recorder::create(path, &run, writer)?)
+            }
             None => None,
         };
         let json = opts.headless || !std::io::stdout().is_terminal();

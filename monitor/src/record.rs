@@ -1,6 +1,6 @@
 //! The MCAP recorder: one schema and one channel per stream, zstd chunks closed at least twice
-//! a second, a "run" metadata record first and a "recording" one last; written on a thread of
-//! its own.
+//! a second, a "run" metadata record first and a "recording" one last (their entries:
+//! `bus::recording_info`); written on a thread of its own.
 
 use std::collections::BTreeMap;
 use std::fs::File;
@@ -10,6 +10,7 @@ use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use bus::recording_info::{RecordingInfo, RunInfo};
 use bus::{cdr_payload_of, Decoded, PerStream, Stream, MESSAGE_ENCODING, SCHEMA_ENCODING};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
@@ -68,8 +69,9 @@ pub(crate) struct Recorder {
 enum Job {
     /// One message: its stream, its header and its CDR bytes.
     Message(Stream, MessageHeader, Vec<u8>),
-    /// The "recording" metadata record, the summary and the footer; then the thread ends.
-    Finish(BTreeMap<String, String>),
+    /// The "recording" metadata record (none when it says nothing), the summary and the
+    /// footer; then the thread ends.
+    Finish(RecordingInfo),
 }
 
 /// The writer thread's state.
@@ -87,7 +89,7 @@ impl Recorder {
     /// starts the writer thread, scheduled as `writer` says.
     pub(crate) fn create(
         path: &Path,
-        run: BTreeMap<String, String>,
+        run: &RunInfo,
         writer: WriterPriority,
     ) -> Result<Recorder, MonitorError> {
         let file = FileWriter::create(path, run)?;
@@ -168,10 +170,7 @@ impl Recorder {
 
     /// Writes everything queued, then the "recording" metadata record `recording`, the summary
     /// and the footer, and flushes the file.
-    pub(crate) fn finish(
-        mut self,
-        recording: BTreeMap<String, String>,
-    ) -> Result<PathBuf, MonitorError> {
+    pub(crate) fn finish(mut self, recording: RecordingInfo) -> Result<PathBuf, MonitorError> {
         self.send(Job::Finish(recording))?;
         self.queue = None;
         self.join()?;
@@ -184,14 +183,14 @@ impl Drop for Recorder {
     /// queued and closes the file properly.
     fn drop(&mut self) {
         if let Some(q) = self.queue.take() {
-            let _ = q.send(Job::Finish(BTreeMap::new()));
+            let _ = q.send(Job::Finish(RecordingInfo::default()));
         }
         let _ = self.join();
     }
 }
 
 impl FileWriter {
-    fn create(path: &Path, run: BTreeMap<String, String>) -> Result<FileWriter, MonitorError> {
+    fn create(path: &Path, run: &RunInfo) -> Result<FileWriter, MonitorError> {
         let err = |e: &dyn std::fmt::Display| MonitorError::Record {
             path: path.to_path_buf(),
             reason: e.to_string(),
@@ -220,8 +219,8 @@ impl FileWriter {
         }
         writer
             .write_metadata(&Metadata {
-                name: "run".into(),
-                metadata: run,
+                name: RunInfo::NAME.into(),
+                metadata: run.to_metadata(),
             })
             .map_err(|e| err(&e))?;
         writer.flush().map_err(|e| err(&e))?;
@@ -258,7 +257,9 @@ impl FileWriter {
                     }
                     Ok(Job::Finish(recording)) => return self.finish(recording),
                     Err(TryRecvError::Empty) => break,
-                    Err(TryRecvError::Disconnected) => return self.finish(BTreeMap::new()),
+                    Err(TryRecvError::Disconnected) => {
+                        return self.finish(RecordingInfo::default())
+                    }
                 }
             }
             if self.unflushed && self.last_flush.elapsed() >= FLUSH_PERIOD {
@@ -270,12 +271,13 @@ impl FileWriter {
         }
     }
 
-    fn finish(mut self, recording: BTreeMap<String, String>) -> Result<(), MonitorError> {
-        if !recording.is_empty() {
+    fn finish(mut self, recording: RecordingInfo) -> Result<(), MonitorError> {
+        let metadata = recording.to_metadata();
+        if !metadata.is_empty() {
             self.writer
                 .write_metadata(&Metadata {
-                    name: "recording".into(),
-                    metadata: recording,
+                    name: RecordingInfo::NAME.into(),
+                    metadata,
                 })
                 .map_err(|e| self.error(e))?;
         }
