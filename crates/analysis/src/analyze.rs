@@ -6,6 +6,7 @@
 use std::collections::BTreeMap;
 use std::io::Read;
 
+use bus::recording_info::{RecordingInfo, RunInfo};
 use bus::{
     cable_fault, fault, CableCommand, CableState, JointEstimate, JointTarget, PerStream, Process,
     Status, Stream, ANGLES, CABLES,
@@ -280,8 +281,8 @@ pub struct Analyzer {
     attachments: u64,
     metadata_records: u64,
     metadata_names: Vec<String>,
-    run: Option<BTreeMap<String, String>>,
-    recording: Option<BTreeMap<String, String>>,
+    run: Option<RunInfo>,
+    recording: Option<RecordingInfo>,
 }
 
 impl Default for Analyzer {
@@ -461,7 +462,7 @@ impl Analyzer {
             warnings,
             summary,
             unknown_channels,
-            run: self.run.clone(),
+            run: self.run.as_ref().map(RunInfo::to_metadata),
             joint_range_deg: range(&self.joints, |(value, i, t)| JointExtreme {
                 value,
                 joint: joint_name(i),
@@ -493,11 +494,7 @@ impl Analyzer {
                 .then(|| self.hop.report()),
             protective_stop: self.protective_stop(),
             injected_faults: self.injected_faults(),
-            recording_ended: self
-                .recording
-                .as_ref()
-                .and_then(|r| r.get("ended"))
-                .cloned(),
+            recording_ended: self.recording.as_ref().and_then(|r| r.ended.clone()),
         }
     }
 
@@ -540,12 +537,6 @@ impl Analyzer {
     /// counts; warnings for messages that did not decode and for counts the file falls short
     /// of.
     fn stream_reports(&self, warnings: &mut Vec<String>) -> Vec<StreamReport> {
-        let recorder = |key: String| -> Option<u64> {
-            self.recording
-                .as_ref()
-                .and_then(|r| r.get(&key))
-                .and_then(|v| v.parse().ok())
-        };
         let mut streams = Vec::new();
         for stream in Stream::ALL {
             let acc = &self.streams[stream];
@@ -559,11 +550,16 @@ impl Analyzer {
                     stream.schema_name()
                 ));
             }
+            let recorder = self
+                .recording
+                .as_ref()
+                .map(|r| r.counts(&topic))
+                .unwrap_or_default();
             let gaps = Gaps {
                 from_seq: acc.gaps,
                 out_of_order: acc.out_of_order,
-                recorder: recorder(format!("{topic}.gaps")),
-                recorder_received: recorder(format!("{topic}.received")),
+                recorder: recorder.gaps,
+                recorder_received: recorder.received,
             };
             if let Some(received) = gaps.recorder_received {
                 if received > acc.messages {
@@ -661,7 +657,7 @@ impl Analyzer {
     /// The mission's segment names from the `run` metadata's `segments` (a JSON list of
     /// strings); none, with a warning when the entry is there but is not such a list.
     fn segment_names(&self, warnings: &mut Vec<String>) -> Vec<String> {
-        let Some(text) = self.run.as_ref().and_then(|r| r.get("segments")) else {
+        let Some(text) = self.run.as_ref().and_then(|r| r.segments.as_ref()) else {
             return Vec::new();
         };
         serde_json::from_str(text).unwrap_or_else(|_| {
@@ -766,8 +762,12 @@ impl Sink for Analyzer {
                     self.metadata_names.push(name.to_string());
                 }
                 match *name {
-                    "run" if self.run.is_none() => self.run = Some((*entries).clone()),
-                    "recording" => self.recording = Some((*entries).clone()),
+                    RunInfo::NAME if self.run.is_none() => {
+                        self.run = Some(RunInfo::from_metadata(entries));
+                    }
+                    RecordingInfo::NAME => {
+                        self.recording = Some(RecordingInfo::from_metadata(entries));
+                    }
                     _ => {}
                 }
             }

@@ -10,6 +10,7 @@
 
 use std::collections::BTreeMap;
 
+use bus::recording_info::RunInfo;
 use bus::{PerStream, Stream, ANGLES, CABLES};
 
 use crate::analyze::Sink;
@@ -63,7 +64,7 @@ impl Sink for PlotSink {
                         .get_or_insert_with(|| c.topic.clone());
                 }
             }
-            Event::Metadata { name, entries } if *name == "run" && self.run.is_none() => {
+            Event::Metadata { name, entries } if *name == RunInfo::NAME && self.run.is_none() => {
                 self.run = Some((*entries).clone());
             }
             Event::Message(m) => self.message(m),

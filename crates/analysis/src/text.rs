@@ -5,6 +5,8 @@
 
 use std::fmt::Write;
 
+use bus::recording_info::RunInfo;
+
 use crate::read::ChunkStats;
 use crate::report::{ChannelSummary, FileSummary, ProtectiveStop, Report};
 
@@ -158,7 +160,7 @@ fn range_lines(o: &mut String, report: &Report) {
     let run = report
         .run
         .as_ref()
-        .and_then(|r| r.get("run_id"))
+        .and_then(|r| RunInfo::from_metadata(r).run_id)
         .map_or_else(|| "the run".to_string(), |id| format!("run {id}"));
     let _ = writeln!(o, "{run} in the paper's terms");
     match &report.joint_range_deg {
