@@ -5,25 +5,19 @@
 
 use std::collections::BTreeMap;
 
-/// Why a field could not be read: the body ended first, or its content is not valid.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub(crate) enum FieldError {
+/// Why a field of a record could not be read: the body ended first, or its content is not
+/// valid.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum FieldError {
     /// The body ends inside the field named.
+    #[error("the record ends inside its {0}")]
     Short(&'static str),
-    /// The field named holds something impossible (not UTF-8, a duplicate key, …).
+    /// The field holds something impossible (not UTF-8, a duplicate key, …), in words.
+    #[error("{0}")]
     Invalid(String),
 }
 
 pub(crate) use FieldError::{Invalid, Short};
-
-impl std::fmt::Display for FieldError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            Short(field) => write!(f, "the record ends inside its {field}"),
-            Invalid(what) => f.write_str(what),
-        }
-    }
-}
 
 /// A read position in one record body.
 pub(crate) struct Fields<'a> {

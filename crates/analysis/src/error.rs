@@ -1,8 +1,12 @@
-//! The one error type of the crate: every variant renders as one line that says what is wrong
-//! and, for damage, where (a byte offset from the start of the file).
+//! The one error type of the crate: every variant says in one line what is wrong and, for
+//! damage, where (a byte offset from the start of the file). A variant caused by another error
+//! (an I/O error, a decompressor's, the mcap crate's, a damaged field) carries it as its
+//! [`source`](std::error::Error::source): [`one_line`] renders the whole chain.
+
+use crate::bytes::FieldError;
 
 /// Why a recording could not be read, or an output not written.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[derive(Debug, thiserror::Error)]
 pub enum AnalysisError {
     /// The input is not an MCAP file at all (empty, or no MCAP magic at its start).
     #[error("not an MCAP file: {0}")]
@@ -13,20 +17,22 @@ pub enum AnalysisError {
     /// The input is damaged: a bad CRC, a chunk that does not decompress, a record that does not
     /// parse, records that contradict each other. `offset` is the byte where the damaged record
     /// starts.
-    #[error("corrupt at byte {offset}: {reason}")]
+    #[error("corrupt at byte {offset}")]
     Corrupt {
         /// Byte offset of the damaged record from the start of the file.
         offset: u64,
-        /// What is wrong, one line.
-        reason: String,
+        /// What is damaged.
+        #[source]
+        cause: Damage,
     },
     /// Reading the input failed (an I/O error of the source itself).
-    #[error("read failed at byte {offset}: {reason}")]
+    #[error("read failed at byte {offset}")]
     Read {
         /// Bytes read before the failure.
         offset: u64,
-        /// The I/O error, one line.
-        reason: String,
+        /// The source's error.
+        #[source]
+        cause: std::io::Error,
     },
     /// Writing an output failed (a recovered file, an export).
     #[error("{0}")]
@@ -42,6 +48,44 @@ pub enum AnalysisError {
     },
 }
 
+/// What is damaged in a file that is [`AnalysisError::Corrupt`].
+#[derive(Debug, thiserror::Error)]
+pub enum Damage {
+    /// A field of a record cannot be read.
+    #[error("{record} record")]
+    Field {
+        /// The kind of record (`chunk`, `schema`, …).
+        record: &'static str,
+        /// What is wrong with the field.
+        #[source]
+        cause: FieldError,
+    },
+    /// A chunk's records do not decompress.
+    #[error("the chunk does not decompress ({compression})")]
+    Decompress {
+        /// The chunk's compression, `zstd` or `lz4`.
+        compression: &'static str,
+        /// The decompressor's error.
+        #[source]
+        cause: std::io::Error,
+    },
+    /// The zstd decompressor could not be made ready for a chunk.
+    #[error("cannot {step} zstd")]
+    ZstdSetup {
+        /// What failed: `start` or `set up`.
+        step: &'static str,
+        /// zstd's error.
+        #[source]
+        cause: std::io::Error,
+    },
+    /// The mcap crate's reader refuses the file's records.
+    #[error(transparent)]
+    Mcap(mcap::McapError),
+    /// Records that contradict the format or each other (sizes, CRCs, ids), in words.
+    #[error("{0}")]
+    Format(String),
+}
+
 impl AnalysisError {
     /// Whether the input is at fault (not an MCAP, truncated, corrupt, unreadable), as opposed
     /// to an output that could not be written. Command lines map the first to a usage/input
@@ -51,8 +95,9 @@ impl AnalysisError {
     }
 }
 
-/// Renders an error and its sources on one line (some library errors span several lines).
-pub(crate) fn one_line(e: &dyn std::error::Error) -> String {
+/// Renders an error and its sources on one line, `error: cause: …` (a source already in the
+/// line is not repeated; some library errors span several lines, or repeat their source).
+pub fn one_line(e: &dyn std::error::Error) -> String {
     let mut text = e.to_string();
     let mut source = e.source();
     while let Some(s) = source {
@@ -74,12 +119,24 @@ mod tests {
     fn renders_on_one_line() {
         let e = AnalysisError::Corrupt {
             offset: 12,
-            reason: "bad chunk CRC".into(),
+            cause: Damage::Format("bad chunk CRC".into()),
         };
-        assert_eq!(e.to_string(), "corrupt at byte 12: bad chunk CRC");
+        assert_eq!(e.to_string(), "corrupt at byte 12");
+        assert_eq!(one_line(&e), "corrupt at byte 12: bad chunk CRC");
         assert!(e.is_input());
         assert!(!AnalysisError::Output("x".into()).is_input());
         let io = std::io::Error::other("line one\n  line two");
         assert_eq!(one_line(&io), "line one line two");
+        let e = AnalysisError::Corrupt {
+            offset: 3,
+            cause: Damage::Decompress {
+                compression: "lz4",
+                cause: io,
+            },
+        };
+        assert_eq!(
+            one_line(&e),
+            "corrupt at byte 3: the chunk does not decompress (lz4): line one line two"
+        );
     }
 }

@@ -4,9 +4,10 @@
 //!   byte slice), one [`Event`] at a time, in memory bounded by the largest record whatever the
 //!   size of the file. It refuses what is not an MCAP file, a file cut inside its header and a
 //!   corrupt one (bad CRC, a chunk that does not decompress, a record that does not parse) with
-//!   one-line [`AnalysisError`]s, and reads a file whose writer was killed (no summary, no end
-//!   magic, maybe a partial last chunk) up to the damage, reporting it as
-//!   [`Completeness::Incomplete`]. Any input gives events or an error, never a panic.
+//!   [`AnalysisError`]s, each one line with its causes ([`one_line`]), and reads a file whose
+//!   writer was killed (no summary, no end magic, maybe a partial last chunk) up to the damage,
+//!   reporting it as [`Completeness::Incomplete`]. Any input gives events or an error, never a
+//!   panic.
 //! - [`Analyzer`]: the run in the paper's terms, in one pass ([`analyze`], [`analyze_bytes`]):
 //!   a summary like `mcap info`, the joint-angle range from `/arm/joint_target` and the
 //!   cable-change range from `/arm/cable_command` with the joint or cable and the time of each
@@ -101,7 +102,8 @@ pub mod text;
 mod tracking;
 
 pub use analyze::{analyze, analyze_bytes, run, Analyzer, Sink};
-pub use error::AnalysisError;
+pub use bytes::FieldError;
+pub use error::{one_line, AnalysisError, Damage};
 pub use export::{ExportFormat, Exported, ExportedFile, Exporter, ParquetLimits};
 pub use plot_sink::PlotSink;
 pub use read::{

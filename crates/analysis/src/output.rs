@@ -107,8 +107,12 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let file = dir.join("f.mcap");
         std::fs::write(&file, b"x").unwrap();
-        assert_eq!(check_replaceable(&file), Ok(()));
-        assert_eq!(check_replaceable(&dir.join("absent.mcap")), Ok(()));
+        // (An AnalysisError may carry an I/O error: it is matched, not compared.)
+        assert!(matches!(check_replaceable(&file), Ok(())));
+        assert!(matches!(
+            check_replaceable(&dir.join("absent.mcap")),
+            Ok(())
+        ));
         let e = check_replaceable(&dir).unwrap_err();
         assert!(
             e.to_string().contains("is a directory, not a regular file"),
@@ -148,13 +152,16 @@ mod tests {
             out.write_all(b"half").unwrap();
             Err::<((), _), _>(AnalysisError::Output("stopped".into()))
         });
-        assert_eq!(failed, Err(AnalysisError::Output("stopped".into())));
+        assert!(
+            matches!(&failed, Err(AnalysisError::Output(m)) if m == "stopped"),
+            "{failed:?}"
+        );
         assert_eq!(std::fs::read(&path).unwrap(), b"old");
         let n = write_replacing(&path, "writing", |mut out| {
             out.write_all(b"new").unwrap();
             Ok((3, out))
         });
-        assert_eq!(n, Ok(3));
+        assert!(matches!(n, Ok(3)), "{n:?}");
         assert_eq!(std::fs::read(&path).unwrap(), b"new");
         // Nothing is left beside it.
         assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 1);

@@ -5,7 +5,7 @@
 mod common;
 
 use analysis::read::{Completeness, McapReader, Missing, ReadOptions};
-use analysis::{analyze_bytes, AnalysisError, Event};
+use analysis::{analyze_bytes, one_line, AnalysisError, Damage, Event};
 use common::{chunks, write, Spec};
 
 fn small() -> Vec<u8> {
@@ -170,12 +170,12 @@ fn a_bit_flip_in_a_chunk_is_refused_as_corrupt() {
     for (at, what) in [(records, "records"), (crc, "CRC"), (size, "size")] {
         let e = analyze_bytes(&flipped(&bytes, at, 3)).unwrap_err();
         match &e {
-            AnalysisError::Corrupt { offset, reason } => {
-                assert_eq!(*offset, start, "{what}: {reason}");
+            AnalysisError::Corrupt { offset, cause } => {
+                assert_eq!(*offset, start, "{what}: {cause}");
             }
             other => panic!("{what}: {other:?}"),
         }
-        let text = e.to_string();
+        let text = one_line(&e);
         assert!(
             text.starts_with(&format!("corrupt at byte {start}: ")),
             "{text}"
@@ -191,10 +191,9 @@ fn a_record_claiming_more_than_the_limit_is_refused_without_allocating_it() {
     let start = list[0].0 as usize;
     let mut b = bytes.clone();
     b[start + 1..start + 9].copy_from_slice(&(1u64 << 40).to_le_bytes());
-    let e = analyze_bytes(&b).unwrap_err();
+    let e = one_line(&analyze_bytes(&b).unwrap_err());
     assert!(
-        e.to_string()
-            .contains("claims 1099511627776 bytes, more than the"),
+        e.contains("claims 1099511627776 bytes, more than the"),
         "{e}"
     );
     // A smaller limit refuses the file's own chunks.
@@ -206,11 +205,8 @@ fn a_record_claiming_more_than_the_limit_is_refused_without_allocating_it() {
         },
     )
     .unwrap_err();
-    assert!(
-        e.to_string()
-            .contains("more than the 1000 this reader accepts"),
-        "{e}"
-    );
+    let e = one_line(&e);
+    assert!(e.contains("more than the 1000 this reader accepts"), "{e}");
 }
 
 #[test]
@@ -229,7 +225,14 @@ fn a_failing_source_is_a_read_error() {
         }
     }
     let e = analysis::analyze(Failing(false)).unwrap_err();
-    assert_eq!(e.to_string(), "read failed at byte 8: device gone");
+    assert_eq!(one_line(&e), "read failed at byte 8: device gone");
+    // The source's own error is the cause, as it was.
+    match &e {
+        AnalysisError::Read { offset: 8, cause } => {
+            assert_eq!(cause.kind(), std::io::ErrorKind::Other);
+        }
+        other => panic!("{other:?}"),
+    }
 }
 
 #[test]
@@ -333,8 +336,17 @@ fn mangled_files_never_panic_and_errors_are_one_line() {
             Ok((_, Completeness::Incomplete(_))) => outcomes[1] += 1,
             Err(e) => {
                 outcomes[2] += 1;
-                let text = e.to_string();
-                assert!(!text.contains('\n') && !text.is_empty(), "{text:?}");
+                let head = e.to_string();
+                assert!(!head.contains('\n') && !head.is_empty(), "{head:?}");
+                if let AnalysisError::Corrupt {
+                    cause: Damage::Format(what),
+                    ..
+                } = &e
+                {
+                    assert!(!what.contains('\n') && !what.is_empty(), "{what:?}");
+                }
+                let text = one_line(&e);
+                assert!(!text.contains('\n') && text.starts_with(&head), "{text:?}");
             }
         }
         // The analysis and the recovery go through the same reader: they must not panic either.

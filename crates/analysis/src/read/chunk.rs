@@ -3,10 +3,13 @@
 
 use std::io::Read;
 
+use mcap::records::op;
+
 use super::event::ChunkStats;
-use super::{corrupt, McapReader};
+use super::records::field_error;
+use super::{corrupt, damaged, McapReader};
 use crate::bytes::Fields;
-use crate::error::one_line;
+use crate::error::Damage;
 use crate::AnalysisError;
 
 /// A chunk record's header, and its compressed records (borrowed from the record's body).
@@ -29,7 +32,7 @@ impl<'a> ChunkHeader<'a> {
     /// Parses the chunk record `body` that starts at byte `at`; sizes beyond what the record
     /// holds, or an uncompressed size beyond `limit`, are corrupt.
     fn parse(body: &'a [u8], at: u64, limit: usize) -> Result<Self, AnalysisError> {
-        let err = |e: crate::bytes::FieldError| corrupt(at, format!("chunk record: {e}"));
+        let err = field_error(at, op::CHUNK);
         let mut f = Fields::new(body);
         let _start_time = f.u64("message start time").map_err(err)?;
         let _end_time = f.u64("message end time").map_err(err)?;
@@ -81,8 +84,7 @@ impl<R: Read> McapReader<R> {
         self.chunk_pos = 0;
         let mut calculated = None;
         if let Some(ready) = self.ready.take() {
-            let (buf, crc) = ready
-                .map_err(|e| corrupt(at, format!("the chunk does not decompress (zstd): {e}")))?;
+            let (buf, crc) = ready.map_err(|cause| undecodable(at, "zstd", cause))?;
             let old = std::mem::replace(&mut self.chunk, buf);
             self.spare.push(old);
             calculated = Some(crc);
@@ -108,34 +110,25 @@ fn decompress(
         "" => out.extend_from_slice(h.data),
         "zstd" => {
             if z.is_none() {
-                let mut d = zstd::bulk::Decompressor::new()
-                    .map_err(|e| corrupt(at, format!("cannot start zstd: {}", one_line(&e))))?;
+                let setup = |step| move |cause| damaged(at, Damage::ZstdSetup { step, cause });
+                let mut d = zstd::bulk::Decompressor::new().map_err(setup("start"))?;
                 // The chunk's own CRC is checked after: hashing each frame a second time
                 // (zstd's content checksum) only costs time.
                 d.set_parameter(zstd::zstd_safe::DParameter::ForceIgnoreChecksum(true))
-                    .map_err(|e| corrupt(at, format!("cannot set up zstd: {}", one_line(&e))))?;
+                    .map_err(setup("set up"))?;
                 *z = Some(d);
             }
             if let Some(d) = z.as_mut() {
                 // Into the spare capacity: zstd refuses to write past it.
                 out.reserve_exact(h.size);
-                d.decompress_to_buffer(h.data, out).map_err(|e| {
-                    corrupt(
-                        at,
-                        format!("the chunk does not decompress (zstd): {}", one_line(&e)),
-                    )
-                })?;
+                d.decompress_to_buffer(h.data, out)
+                    .map_err(|cause| undecodable(at, "zstd", cause))?;
             }
         }
         "lz4" => {
             let res = lz4::Decoder::new(h.data)
                 .and_then(|dec| dec.take(h.uncompressed.saturating_add(1)).read_to_end(out));
-            res.map_err(|e| {
-                corrupt(
-                    at,
-                    format!("the chunk does not decompress (lz4): {}", one_line(&e)),
-                )
-            })?;
+            res.map_err(|cause| undecodable(at, "lz4", cause))?;
         }
         other => {
             return Err(corrupt(
@@ -145,6 +138,11 @@ fn decompress(
         }
     }
     Ok(())
+}
+
+/// The chunk at `at` does not decompress with `compression`, as `cause` says.
+fn undecodable(at: u64, compression: &'static str, cause: std::io::Error) -> AnalysisError {
+    damaged(at, Damage::Decompress { compression, cause })
 }
 
 /// Checks the records in `chunk` against the size and CRC of `h` (`calculated`: their CRC, if

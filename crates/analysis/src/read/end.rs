@@ -8,9 +8,9 @@ use mcap::McapError;
 use serde::{Deserialize, Serialize};
 
 use super::records::{a_record, record_name};
-use super::{corrupt, McapReader, State, RECORD_PREFIX};
+use super::{corrupt, damaged, McapReader, State, RECORD_PREFIX};
 use crate::bytes::Fields;
-use crate::error::one_line;
+use crate::error::Damage;
 use crate::AnalysisError;
 
 /// What an incomplete file lacks.
@@ -197,9 +197,9 @@ impl<R: Read> McapReader<R> {
                     self.limit
                 ),
             )),
-            other => Err(corrupt(
+            other => Err(damaged(
                 self.boundary.max(magic.len() as u64),
-                one_line(&other),
+                Damage::Mcap(other),
             )),
         }
     }
@@ -268,10 +268,7 @@ impl<R: Read> McapReader<R> {
         (&mut self.src)
             .take(self.limit as u64 + 1)
             .read_to_end(&mut rest)
-            .map_err(|e| AnalysisError::Read {
-                offset: at,
-                reason: one_line(&e),
-            })?;
+            .map_err(|cause| AnalysisError::Read { offset: at, cause })?;
         self.consumed += rest.len() as u64;
         if rest.len() > self.limit {
             return Err(corrupt(

@@ -35,7 +35,7 @@ use std::io::{ErrorKind, Read};
 
 use mcap::sans_io::{LinearReader, LinearReaderOptions};
 
-use crate::error::one_line;
+use crate::error::Damage;
 use crate::AnalysisError;
 use ahead::Queue;
 use pool::Workers;
@@ -163,7 +163,7 @@ pub struct McapReader<R> {
     /// threads of their own meanwhile, and how the file ended once that is known.
     ahead: Queue,
     /// A chunk decompressed ahead for the record being handled: its bytes and their CRC.
-    ready: Option<Result<(Vec<u8>, u32), String>>,
+    ready: Option<pool::Decompressed>,
     /// Decompressed chunk buffers done with, for the next chunks.
     spare: Vec<Vec<u8>>,
     /// Bytes of chunk records read so far.
@@ -184,11 +184,14 @@ pub struct McapReader<R> {
     statistics: Option<u64>,
 }
 
-fn corrupt(offset: u64, reason: impl Into<String>) -> AnalysisError {
-    AnalysisError::Corrupt {
-        offset,
-        reason: reason.into(),
-    }
+/// The record at `offset` contradicts the format or the records before it, as `what` says.
+fn corrupt(offset: u64, what: impl Into<String>) -> AnalysisError {
+    damaged(offset, Damage::Format(what.into()))
+}
+
+/// The record at `offset` is damaged, as `cause` says.
+fn damaged(offset: u64, cause: Damage) -> AnalysisError {
+    AnalysisError::Corrupt { offset, cause }
 }
 
 impl<R> McapReader<R> {
@@ -379,7 +382,7 @@ impl<R: Read> McapReader<R> {
                 Err(e) => {
                     return Err(AnalysisError::Read {
                         offset: self.consumed,
-                        reason: one_line(&e),
+                        cause: e,
                     })
                 }
             }

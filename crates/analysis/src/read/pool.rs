@@ -2,10 +2,9 @@
 //! reader compares their CRC) while the reader parses the chunk before them.
 
 use crate::bytes::Fields;
-use crate::error::one_line;
 
-/// Decompressed bytes and their CRC, or why they could not be had.
-pub(super) type Decompressed = Result<(Vec<u8>, u32), String>;
+/// Decompressed bytes and their CRC, or why they could not be had (zstd's error).
+pub(super) type Decompressed = Result<(Vec<u8>, u32), std::io::Error>;
 
 /// A chunk for a decompression thread: the record's body, a buffer to decompress into, the
 /// compressed bytes' range in the body, the uncompressed size.
@@ -82,20 +81,18 @@ fn decompress(
     size: usize,
 ) -> Decompressed {
     if z.is_none() {
-        let mut d = zstd::bulk::Decompressor::new().map_err(|e| one_line(&e))?;
+        let mut d = zstd::bulk::Decompressor::new()?;
         // The chunk's own CRC is checked: zstd's content checksum would hash it twice.
-        d.set_parameter(zstd::zstd_safe::DParameter::ForceIgnoreChecksum(true))
-            .map_err(|e| one_line(&e))?;
+        d.set_parameter(zstd::zstd_safe::DParameter::ForceIgnoreChecksum(true))?;
         *z = Some(d);
     }
     let Some(d) = z.as_mut() else {
-        return Err("no zstd context".into());
+        return Err(std::io::Error::other("no zstd context"));
     };
     out.clear();
     // Into the spare capacity: zstd refuses to write past it.
     out.reserve_exact(size);
-    d.decompress_to_buffer(data, &mut out)
-        .map_err(|e| one_line(&e))?;
+    d.decompress_to_buffer(data, &mut out)?;
     let crc = crc32fast::hash(&out);
     Ok((out, crc))
 }

@@ -6,8 +6,9 @@ use std::io::Read;
 use mcap::records::op;
 
 use super::event::{known_stream, ChannelInfo, SchemaInfo};
-use super::{corrupt, Current, McapReader, Src, RECORD_PREFIX};
-use crate::bytes::Fields;
+use super::{corrupt, damaged, Current, McapReader, Src, RECORD_PREFIX};
+use crate::bytes::{FieldError, Fields};
+use crate::error::Damage;
 use crate::AnalysisError;
 
 /// The name of a record kind by opcode.
@@ -43,13 +44,24 @@ pub(super) fn a_record(opcode: u8) -> String {
     format!("{article} {name}")
 }
 
+/// What makes a field error of the record at `at` with `opcode` an error of the file.
+pub(super) fn field_error(at: u64, opcode: u8) -> impl Fn(FieldError) -> AnalysisError + Copy {
+    move |cause| {
+        damaged(
+            at,
+            Damage::Field {
+                record: record_name(opcode),
+                cause,
+            },
+        )
+    }
+}
+
 impl<R: Read> McapReader<R> {
     /// Handles a top-level record; `true` when it makes an event.
     pub(super) fn process_top(&mut self, opcode: u8) -> Result<bool, AnalysisError> {
         let at = self.record_start;
-        let err = |e: crate::bytes::FieldError| {
-            corrupt(at, format!("{} record: {e}", record_name(opcode)))
-        };
+        let err = field_error(at, opcode);
         if opcode == op::HEADER {
             return self.header_record(at);
         }
@@ -102,9 +114,7 @@ impl<R: Read> McapReader<R> {
 
     /// The header record: the first, and only once.
     fn header_record(&mut self, at: u64) -> Result<bool, AnalysisError> {
-        let err = |e: crate::bytes::FieldError| {
-            corrupt(at, format!("{} record: {e}", record_name(op::HEADER)))
-        };
+        let err = field_error(at, op::HEADER);
         if self.header.is_some() {
             return Err(corrupt(at, "a second header record"));
         }
@@ -118,9 +128,7 @@ impl<R: Read> McapReader<R> {
 
     /// An attachment record, its CRC checked (when it has one).
     fn attachment(&mut self, at: u64) -> Result<bool, AnalysisError> {
-        let err = |e: crate::bytes::FieldError| {
-            corrupt(at, format!("{} record: {e}", record_name(op::ATTACHMENT)))
-        };
+        let err = field_error(at, op::ATTACHMENT);
         let body = &self.scratch;
         let mut f = Fields::new(body);
         let log_time = f.u64("log time").map_err(err)?;
@@ -210,7 +218,7 @@ impl<R: Read> McapReader<R> {
         end: usize,
         at: u64,
     ) -> Result<bool, AnalysisError> {
-        let err = |e: crate::bytes::FieldError| corrupt(at, format!("schema record: {e}"));
+        let err = field_error(at, op::SCHEMA);
         let mut f = Fields::new(self.body(src, start, end));
         let id = f.u16("id").map_err(err)?;
         let name = f.str("name").map_err(err)?;
@@ -246,7 +254,7 @@ impl<R: Read> McapReader<R> {
         end: usize,
         at: u64,
     ) -> Result<bool, AnalysisError> {
-        let err = |e: crate::bytes::FieldError| corrupt(at, format!("channel record: {e}"));
+        let err = field_error(at, op::CHANNEL);
         let mut f = Fields::new(self.body(src, start, end));
         let id = f.u16("id").map_err(err)?;
         let schema_id = f.u16("schema id").map_err(err)?;
@@ -305,7 +313,7 @@ impl<R: Read> McapReader<R> {
         end: usize,
         at: u64,
     ) -> Result<bool, AnalysisError> {
-        let err = |e: crate::bytes::FieldError| corrupt(at, format!("message record: {e}"));
+        let err = field_error(at, op::MESSAGE);
         let mut f = Fields::new(self.body(src, start, end));
         let channel = f.u16("channel id").map_err(err)?;
         let sequence = f.u32("sequence").map_err(err)?;
