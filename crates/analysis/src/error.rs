@@ -95,20 +95,36 @@ impl AnalysisError {
     }
 }
 
-/// Renders an error and its sources on one line, `error: cause: …` (a source already in the
-/// line is not repeated; some library errors span several lines, or repeat their source).
-pub fn one_line(e: &dyn std::error::Error) -> String {
-    let mut text = e.to_string();
+/// Renders an error and its sources on one line, `error: cause: …`. This crate's own messages
+/// are kept as they are (each is one line; a name quoted in one keeps its spaces); other
+/// libraries' are collapsed onto one line (some span several), and a source whose text is
+/// already in the line is not repeated.
+pub fn one_line(e: &(dyn std::error::Error + 'static)) -> String {
+    let mut text = link(e);
     let mut source = e.source();
     while let Some(s) = source {
-        let more = s.to_string();
+        let more = link(s);
         if !text.contains(&more) {
             text.push_str(": ");
             text.push_str(&more);
         }
         source = s.source();
     }
-    text.split_whitespace().collect::<Vec<_>>().join(" ")
+    text
+}
+
+/// One error's own text in a [`one_line`]: as it is if this crate wrote it, else collapsed.
+fn link(e: &(dyn std::error::Error + 'static)) -> String {
+    let ours = e.is::<AnalysisError>()
+        || e.is::<FieldError>()
+        || e.downcast_ref::<Damage>()
+            .is_some_and(|d| !matches!(d, Damage::Mcap(_)));
+    let text = e.to_string();
+    if ours {
+        text
+    } else {
+        text.split_whitespace().collect::<Vec<_>>().join(" ")
+    }
 }
 
 #[cfg(test)]
@@ -137,6 +153,15 @@ mod tests {
         assert_eq!(
             one_line(&e),
             "corrupt at byte 3: the chunk does not decompress (lz4): line one line two"
+        );
+        // A name in the crate's own message keeps its spaces.
+        let e = AnalysisError::Corrupt {
+            offset: 5,
+            cause: Damage::Format("schema \"a  b\" has the id 0".into()),
+        };
+        assert_eq!(
+            one_line(&e),
+            "corrupt at byte 5: schema \"a  b\" has the id 0"
         );
     }
 }

@@ -428,7 +428,7 @@ impl ParquetTable {
 }
 
 /// A write to the file at `path` failed.
-fn write_failed(path: &Path, e: &dyn std::error::Error) -> AnalysisError {
+fn write_failed(path: &Path, e: &(dyn std::error::Error + 'static)) -> AnalysisError {
     AnalysisError::Output(format!("cannot write {}: {}", path.display(), one_line(e)))
 }
 
@@ -454,7 +454,7 @@ impl Table {
         let path = dir.join(&name);
         let partial = dir.join(format!(".{name}.partial"));
         crate::output::check_replaceable(&path)?;
-        let failed = |e: &dyn std::error::Error| write_failed(&path, e);
+        let failed = |e: &(dyn std::error::Error + 'static)| write_failed(&path, e);
         let file = File::create(&partial).map_err(|e| failed(&e))?;
         let cols = columns(stream);
         let out = match format {
@@ -534,7 +534,7 @@ impl Table {
     /// Writes what is left (for Parquet the footer) and syncs the file, still under its
     /// temporary name; what went into it, its final path in [`ExportedFile::path`].
     fn complete(self) -> Result<ExportedFile, AnalysisError> {
-        let failed = |e: &dyn std::error::Error| write_failed(&self.path, e);
+        let failed = |e: &(dyn std::error::Error + 'static)| write_failed(&self.path, e);
         let file = match self.out {
             Out::Csv(w) => w.into_inner().map_err(|e| failed(e.error()))?,
             Out::Parquet(mut t) => {

@@ -89,7 +89,7 @@ pub struct RecoverSink<W: Write + Seek> {
     counts: Recovered,
 }
 
-fn output(e: &dyn std::error::Error) -> AnalysisError {
+fn output(e: &(dyn std::error::Error + 'static)) -> AnalysisError {
     AnalysisError::Output(format!("cannot write the recovered file: {}", one_line(e)))
 }
 
