@@ -101,12 +101,14 @@ fn open(path: &Path) -> Result<(FileReader, Option<ProgressBar>)> {
     Ok((McapReader::new(src), bar))
 }
 
-/// An error of the pass over `path`: the input's fault exits with 2, naming the file.
+/// An error of the pass over `path`, with its causes: the input's fault exits with 2, naming
+/// the file.
 fn failed(path: &Path, e: AnalysisError) -> anyhow::Error {
+    let line = analysis::one_line(&e);
     if e.is_input() {
-        input_error(format!("{}: {e}", path.display()))
+        input_error(format!("{}: {line}", path.display()))
     } else {
-        anyhow!("{e}")
+        anyhow!("{line}")
     }
 }
 
