@@ -1,6 +1,7 @@
 //! What every figure of a run shares: the run's name, the tank, the limits, the time axis.
 
 use analysis::PlotSink;
+use bus::recording_info::RunInfo;
 use scenario::Scenario;
 
 use crate::tank::TankOutline;
@@ -24,12 +25,13 @@ pub(super) struct Setting {
 impl Setting {
     /// The setting of the run `sink` saw, drawn on a raster (PNG) or not (SVG).
     pub(super) fn new(sink: &PlotSink, raster: bool) -> Self {
-        let run_id = sink.run().and_then(|r| r.get("run_id")).map_or_else(
+        let info = sink.run().map(RunInfo::from_metadata).unwrap_or_default();
+        let run_id = info.run_id.as_ref().map_or_else(
             || "run (no id recorded)".to_string(),
             |id| format!("run {id}"),
         );
-        let text = sink.run().and_then(|r| r.get("scenario"));
-        let (sc, note) = match text.map(|t| Scenario::from_toml_str(t)) {
+        let text = info.scenario.as_deref();
+        let (sc, note) = match text.map(Scenario::from_toml_str) {
             Some(Ok(sc)) => (sc, String::new()),
             Some(Err(e)) => (
                 Scenario::default(),
