@@ -32,11 +32,14 @@ mod access;
 mod bus;
 pub mod cdr;
 pub mod codes;
+mod error;
 pub mod field;
 pub mod histogram;
 mod per_stream;
+mod ports;
 mod readers;
 pub mod report;
+mod run_files;
 pub mod runs;
 pub mod samples;
 pub mod schema;
@@ -45,17 +48,19 @@ mod wait;
 
 pub use access::User;
 pub use bus::{
-    bus_root, run_is_live, run_prefix, sweep_dead_runs, Bus, BusError, Publisher, Subscriber,
-    Sweep, DEFAULT_BUFFER, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS,
+    Bus, DEFAULT_BUFFER, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS, MAX_SUBSCRIBERS,
 };
 pub use cdr::{cdr_payload, cdr_payload_of, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
 pub use codes::{
     cable_fault, command_mode, drive_mode, fault, injected, recorder_report, target_flag, Fault,
     Process, ProcessState,
 };
+pub use error::BusError;
 pub use field::{Elements, Field, FieldType, Value};
 pub use per_stream::PerStream;
+pub use ports::{Publisher, Subscriber};
 pub use readers::{AnyReader, CountsReaders, ReaderProbes};
+pub use run_files::{bus_root, run_is_live, run_prefix, sweep_dead_runs, Sweep};
 pub use samples::{
     angle_name, cable_name, CableCommand, CableState, Decoded, JointEstimate, JointTarget,
     RecorderReport, Sample, Status, Stream, Time, ANGLES, CABLES,

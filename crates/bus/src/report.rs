@@ -6,9 +6,9 @@
 //! stream's history sample to a monitor that attached since, which a publisher only does when
 //! it sends.
 
-use crate::bus::{Bus, BusError, Publisher};
 use crate::codes::{recorder_report, Process, ProcessState};
 use crate::samples::{RecorderReport, Status, Stream};
+use crate::{Bus, BusError, Publisher};
 
 /// Mission time between two heartbeats (ns): 10 Hz.
 pub const HEARTBEAT_NS: u64 = 100_000_000;

@@ -12,8 +12,8 @@ use iceoryx2::prelude::{
 };
 use iceoryx2::waitset::WaitSetRunResult;
 
-use crate::bus::{BusError, Subscriber};
 use crate::samples::Sample;
+use crate::{BusError, Subscriber};
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
