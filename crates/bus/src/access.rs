@@ -97,7 +97,33 @@ pub(crate) enum Refusal {
     /// It belongs to another user.
     Foreign(User),
     /// It is not what it should be (a symlink, a file instead of a dir, …), or the OS failed.
-    Other(String),
+    Other(Unusable),
+}
+
+/// What is wrong with a bus directory or file that is this user's (or whose owner is unknown).
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum Unusable {
+    /// It could not be created.
+    #[error("cannot create it")]
+    Create(#[source] io::Error),
+    /// Its metadata could not be read.
+    #[error(transparent)]
+    Stat(io::Error),
+    /// It is not a directory.
+    #[error("it is not a directory")]
+    NotADirectory,
+    /// Its mode could not be set.
+    #[error("cannot set its mode")]
+    SetMode(#[source] io::Error),
+    /// It could not be opened.
+    #[error("cannot open it")]
+    Open(#[source] io::Error),
+    /// It is not a regular file.
+    #[error("it is not a regular file")]
+    NotAFile,
+    /// Its mode could not be made private.
+    #[error("cannot make it private")]
+    MakePrivate(#[source] io::Error),
 }
 
 impl Refusal {
@@ -108,7 +134,11 @@ impl Refusal {
                 io::ErrorKind::PermissionDenied,
                 format!("{} belongs to {owner}, not to this user", path.display()),
             ),
-            Refusal::Other(reason) => io::Error::other(format!("{}: {reason}", path.display())),
+            Refusal::Other(why) => io::Error::other(format!(
+                "{}: {}",
+                path.display(),
+                crate::error::one_line(&why)
+            )),
         }
     }
 }
@@ -119,19 +149,19 @@ pub(crate) fn ensure_own_dir(dir: &Path) -> Result<(), Refusal> {
     match fs::DirBuilder::new().mode(DIR_MODE).create(dir) {
         Ok(()) => {}
         Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
-        Err(e) => return Err(Refusal::Other(format!("cannot create it: {e}"))),
+        Err(e) => return Err(Refusal::Other(Unusable::Create(e))),
     }
-    let meta = fs::symlink_metadata(dir).map_err(|e| Refusal::Other(e.to_string()))?;
+    let meta = fs::symlink_metadata(dir).map_err(|e| Refusal::Other(Unusable::Stat(e)))?;
     if meta.uid() != euid() {
         return Err(Refusal::Foreign(User::from_uid(meta.uid())));
     }
     if !meta.file_type().is_dir() {
-        return Err(Refusal::Other("it is not a directory".into()));
+        return Err(Refusal::Other(Unusable::NotADirectory));
     }
     // Exactly DIR_MODE: a umask may have taken more away, or an older layout left more.
     if meta.mode() & 0o7777 != DIR_MODE {
         fs::set_permissions(dir, fs::Permissions::from_mode(DIR_MODE))
-            .map_err(|e| Refusal::Other(format!("cannot set its mode: {e}")))?;
+            .map_err(|e| Refusal::Other(Unusable::SetMode(e)))?;
     }
     Ok(())
 }
@@ -176,20 +206,22 @@ pub(crate) fn secure_counter(path: &Path) -> Result<bool, Refusal> {
             // Unreadable to us: whose is it?
             return Err(match fs::symlink_metadata(path) {
                 Ok(m) if m.uid() != euid() => Refusal::Foreign(User::from_uid(m.uid())),
-                _ => Refusal::Other(format!("cannot open it: {e}")),
+                _ => Refusal::Other(Unusable::Open(e)),
             });
         }
     };
-    let meta = file.metadata().map_err(|e| Refusal::Other(e.to_string()))?;
+    let meta = file
+        .metadata()
+        .map_err(|e| Refusal::Other(Unusable::Stat(e)))?;
     if meta.uid() != euid() {
         return Err(Refusal::Foreign(User::from_uid(meta.uid())));
     }
     if !meta.file_type().is_file() {
-        return Err(Refusal::Other("it is not a regular file".into()));
+        return Err(Refusal::Other(Unusable::NotAFile));
     }
     if meta.mode() & 0o077 != 0 {
         file.set_permissions(fs::Permissions::from_mode(0o600))
-            .map_err(|e| Refusal::Other(format!("cannot make it private: {e}")))?;
+            .map_err(|e| Refusal::Other(Unusable::MakePrivate(e)))?;
     }
     Ok(true)
 }

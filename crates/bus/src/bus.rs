@@ -9,6 +9,7 @@ use iceoryx2::prelude::{ipc, CallbackProgression, Node, NodeName};
 use iceoryx2::service::service_name::ServiceName;
 
 use crate::access::ensure_own_dir;
+use crate::error::{context, Cause};
 use crate::run_files::{bus_root, create_node, refused, run_config, run_prefix, Tidy};
 use crate::samples::{Sample, Stream};
 use crate::wait::{latch_stop, stop_latched};
@@ -92,21 +93,21 @@ impl Bus {
             return Err(BusError::InvalidName {
                 what: "run id",
                 value: run_id.into(),
-                reason: e.to_string(),
+                source: e.into(),
             });
         }
         let name = NodeName::new(node_name).map_err(|e| BusError::InvalidName {
             what: "node name",
             value: node_name.into(),
-            reason: e.to_string(),
+            source: e.into(),
         })?;
         let root = bus_root();
         ensure_own_dir(&root).map_err(|r| refused(run_id, &root, r))?;
         let prefix = run_prefix(run_id);
-        let config = run_config(&prefix).map_err(|reason| BusError::InvalidName {
+        let config = run_config(&prefix).map_err(|source| BusError::InvalidName {
             what: "run id",
             value: run_id.into(),
-            reason,
+            source,
         })?;
         let node = create_node(run_id, &prefix, &config, Some(&name))?;
         let cleaned = node.try_cleanup_dead_nodes().cleanups;
@@ -269,7 +270,7 @@ impl Bus {
         }
         let name = ServiceName::new(stream.topic()).map_err(|e| BusError::Service {
             stream,
-            reason: e.to_string(),
+            source: e.into(),
         })?;
         let pubsub = self
             .node
@@ -284,7 +285,7 @@ impl Bus {
             .open_or_create()
             .map_err(|e| BusError::Service {
                 stream,
-                reason: e.to_string(),
+                source: e.into(),
             })?;
         Ok((pubsub, self.event_service(stream, Readers::Control)?))
     }
@@ -302,7 +303,7 @@ impl Bus {
         };
         let name = ServiceName::new(&name).map_err(|e| BusError::Service {
             stream,
-            reason: e.to_string(),
+            source: e.into(),
         })?;
         self.node
             .service_builder(&name)
@@ -313,7 +314,7 @@ impl Bus {
             .open_or_create()
             .map_err(|e| BusError::Service {
                 stream,
-                reason: format!("event service: {e}"),
+                source: context("event service", e),
             })
     }
 
@@ -344,7 +345,7 @@ impl Bus {
         });
         listed.map_err(|e| BusError::Service {
             stream,
-            reason: format!("cannot list the nodes: {e}"),
+            source: context("cannot list the nodes", e),
         })?;
         Ok(ids
             .iter()
@@ -353,10 +354,10 @@ impl Bus {
     }
 }
 
-fn port_err(port: &'static str, stream: Stream, e: impl core::fmt::Display) -> BusError {
+fn port_err(port: &'static str, stream: Stream, e: impl Into<Cause>) -> BusError {
     BusError::Port {
         port,
         stream,
-        reason: e.to_string(),
+        source: e.into(),
     }
 }

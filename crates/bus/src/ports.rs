@@ -10,15 +10,16 @@ use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::ipc;
 
+use crate::error::Cause;
 use crate::run_files::Tidy;
 use crate::samples::{Sample, Stream, Time};
 use crate::BusError;
 
-fn io_err(op: &'static str, stream: Stream, e: impl core::fmt::Display) -> BusError {
+fn io_err(op: &'static str, stream: Stream, e: impl Into<Cause>) -> BusError {
     BusError::Io {
         op,
         stream,
-        reason: e.to_string(),
+        source: e.into(),
     }
 }
 

@@ -11,6 +11,7 @@ use crate::access::{
     counter_files, euid, lock_path, owner_of, remove_own, secure_counter, Refusal, RunLock,
     LOCK_SUFFIX,
 };
+use crate::error::{context, Cause};
 use crate::BusError;
 
 /// The bus root of this user (the effective user id): where iceoryx2 keeps the metadata of
@@ -60,12 +61,12 @@ fn user_prefix() -> String {
 /// The iceoryx2 config of the run with file prefix `prefix`: iceoryx2's defaults (no config
 /// file is read) with that prefix and the root path [`bus_root`]. Dead nodes are swept
 /// explicitly after creation, to count them.
-pub(crate) fn run_config(prefix: &str) -> Result<Config, String> {
+pub(crate) fn run_config(prefix: &str) -> Result<Config, Cause> {
     let mut config = Config::default();
     config.global.prefix =
-        FileName::new(prefix.as_bytes()).map_err(|e| format!("prefix {prefix:?}: {e}"))?;
+        FileName::new(prefix.as_bytes()).map_err(|e| context(format!("prefix {prefix:?}"), e))?;
     let root = format!("{}/", bus_root().display());
-    let path = Path::new(root.as_bytes()).map_err(|e| format!("root path {root}: {e}"))?;
+    let path = Path::new(root.as_bytes()).map_err(|e| context(format!("root path {root}"), e))?;
     config.global.set_root_path(&path);
     config.global.node.cleanup_dead_nodes_on_creation = false;
     Ok(config)
@@ -113,9 +114,9 @@ pub(crate) fn refused(run_id: &str, path: &std::path::Path, refusal: Refusal) ->
             path: path.to_path_buf(),
             owner,
         },
-        Refusal::Other(reason) => BusError::Node {
+        Refusal::Other(why) => BusError::Node {
             run_id: run_id.into(),
-            reason: format!("{}: {reason}", path.display()),
+            source: context(path.display().to_string(), why),
         },
     }
 }
@@ -145,11 +146,11 @@ pub(crate) fn create_node(
         Ok(Some(lock)) => Ok(lock),
         Ok(None) => Err(BusError::Node {
             run_id: run_id.into(),
-            reason: format!("{} stays locked by another process", lock_file.display()),
+            source: format!("{} stays locked by another process", lock_file.display()).into(),
         }),
         Err(e) => Err(BusError::Node {
             run_id: run_id.into(),
-            reason: format!("cannot lock {}: {e}", lock_file.display()),
+            source: context(format!("cannot lock {}", lock_file.display()), e),
         }),
     };
     let mut repaired = false;
@@ -199,7 +200,7 @@ pub(crate) fn create_node(
         tidy_run(prefix, config);
         return Err(BusError::Node {
             run_id: run_id.into(),
-            reason: failure.to_string(),
+            source: failure.into(),
         });
     }
 }

@@ -114,7 +114,7 @@ impl<'a> Waiter<'a> {
     pub fn new() -> Result<Waiter<'a>, BusError> {
         let waitset = WaitSetBuilder::new()
             .create::<ipc::Service>()
-            .map_err(|e| BusError::Wait(e.to_string()))?;
+            .map_err(|e| BusError::Wait(e.into()))?;
         Ok(Waiter {
             waitset,
             watched: Vec::new(),
@@ -141,7 +141,7 @@ impl<'a> Waiter<'a> {
     }
 
     fn attach(&self) -> Result<Attached<'_, 'a>, BusError> {
-        let err = |e: iceoryx2::waitset::WaitSetAttachmentError| BusError::Wait(e.to_string());
+        let err = |e: iceoryx2::waitset::WaitSetAttachmentError| BusError::Wait(e.into());
         let mut subs = Vec::with_capacity(self.watched.len());
         for (sub, deadline) in &self.watched {
             let guard = match deadline {
@@ -206,7 +206,7 @@ impl<'a> Waiter<'a> {
                     latch_stop();
                     return Ok(Ended::Signal);
                 }
-                Err(e) => return Err(BusError::Wait(e.to_string())),
+                Err(e) => return Err(BusError::Wait(e.into())),
             }
         }
     }
@@ -244,7 +244,7 @@ impl<'a> Waiter<'a> {
                 Ok(_) if !woke.is_empty() => return Ok(WaitOutcome::Woke(woke)),
                 Ok(_) if left.is_zero() => return Ok(WaitOutcome::Timeout),
                 Ok(_) => {}
-                Err(e) => return Err(BusError::Wait(e.to_string())),
+                Err(e) => return Err(BusError::Wait(e.into())),
             }
         }
     }

@@ -108,7 +108,11 @@ pub fn run<H: Handler>(setup: &Setup, config: H::Config) -> Result<H::Output, H:
         // The error is what the caller is told; one in saying so is only logged.
         Err(_) => {
             if let Err(e) = ctx.failed(stamp_ns, fault::INTERNAL, 0, 0.0) {
-                tracing::debug!("{}: cannot report the failure: {e}", setup.node_name);
+                tracing::debug!(
+                    "{}: cannot report the failure: {}",
+                    setup.node_name,
+                    one_line(&e)
+                );
             }
         }
     }

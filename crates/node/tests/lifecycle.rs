@@ -22,7 +22,7 @@ enum TestError {
 
 impl From<BusError> for TestError {
     fn from(e: BusError) -> TestError {
-        TestError::Bus(e.to_string())
+        TestError::Bus(node::one_line(&e))
     }
 }
 
