@@ -9,6 +9,7 @@
 //! is never refused for it. Priorities are 1 (lowest) to 99; the kernel's own real-time
 //! threads sit at 99 and its real-time throttling keeps a share of every second for the rest.
 
+use std::error::Error;
 use std::fmt;
 
 /// The highest `SCHED_FIFO` priority [`enter`] accepts; the kernel's watchdog and migration
@@ -21,16 +22,47 @@ pub enum RealtimeError {
     /// The priority is outside 1..=[`MAX_PRIORITY`].
     #[error("real-time priority {0} is outside 1..={MAX_PRIORITY}")]
     Priority(i32),
-    /// `sched_setscheduler` failed: the reason in words (e.g. "not permitted").
-    #[error("SCHED_FIFO {priority} {reason}")]
-    Scheduling { priority: i32, reason: String },
-    /// `mlockall` failed.
-    #[error("{0}")]
-    Memory(String),
+    /// `sched_setscheduler` failed; the system's error is the source. [`Outcome`] words it as
+    /// `SCHED_FIFO 80 not permitted`.
+    #[error("SCHED_FIFO {priority}")]
+    Scheduling {
+        /// The priority asked for.
+        priority: i32,
+        /// Why the system refused.
+        #[source]
+        source: Errno,
+    },
+    /// `mlockall` failed: the system's error, as it is.
+    #[error(transparent)]
+    Memory(Errno),
     /// Not available on this operating system.
     #[error("real-time scheduling is not supported on this system")]
     Unsupported,
 }
+
+/// An error number of the system, in words: `not permitted` (`EPERM`), `over the lock limit`
+/// (`ENOMEM`), otherwise the system's own message.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Errno(pub i32);
+
+impl Errno {
+    /// The calling thread's last error number.
+    pub fn last() -> Errno {
+        Errno(std::io::Error::last_os_error().raw_os_error().unwrap_or(0))
+    }
+}
+
+impl fmt::Display for Errno {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.0 {
+            libc::EPERM => f.write_str("not permitted"),
+            libc::ENOMEM => f.write_str("over the lock limit"),
+            n => write!(f, "{}", std::io::Error::from_raw_os_error(n)),
+        }
+    }
+}
+
+impl Error for Errno {}
 
 /// How [`enter`] left the thread.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -63,15 +95,28 @@ impl fmt::Display for Outcome {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match &self.scheduling {
             Ok(p) => write!(f, "SCHED_FIFO {p}")?,
-            Err(e) => write!(f, "normal priority ({e})")?,
+            Err(e) => write!(f, "normal priority ({})", in_words(e))?,
         }
         match &self.memory {
             None => Ok(()),
             Some(Ok(MemoryLock::CurrentAndFuture)) => write!(f, ", memory locked"),
             Some(Ok(MemoryLock::Current)) => write!(f, ", memory mapped so far locked"),
-            Some(Err(e)) => write!(f, ", memory not locked ({e})"),
+            Some(Err(e)) => write!(f, ", memory not locked ({})", in_words(e)),
         }
     }
+}
+
+/// A refusal as the warning words it: the error, then each cause after a space
+/// (`SCHED_FIFO 80 not permitted`).
+fn in_words(e: &RealtimeError) -> String {
+    let mut words = e.to_string();
+    let mut cause = e.source();
+    while let Some(c) = cause {
+        words.push(' ');
+        words.push_str(&c.to_string());
+        cause = c.source();
+    }
+    words
 }
 
 /// Puts the calling thread under `SCHED_FIFO` at `priority` and, if `lock_memory`, locks the
@@ -146,7 +191,7 @@ fn set_fifo(priority: i32) -> Result<i32, RealtimeError> {
         } else {
             Err(RealtimeError::Scheduling {
                 priority,
-                reason: errno_text(),
+                source: Errno::last(),
             })
         }
     }
@@ -171,7 +216,7 @@ fn lock_all_memory() -> Result<MemoryLock, RealtimeError> {
                 MemoryLock::Current
             })
         } else {
-            Err(RealtimeError::Memory(errno_text()))
+            Err(RealtimeError::Memory(Errno::last()))
         }
     }
     #[cfg(not(target_os = "linux"))]
@@ -199,16 +244,6 @@ fn may_lock_without_bound() -> bool {
         let mut limit: libc::rlimit = std::mem::zeroed();
         libc::getrlimit(libc::RLIMIT_MEMLOCK, &mut limit) == 0
             && limit.rlim_cur == libc::RLIM_INFINITY
-    }
-}
-
-#[cfg(target_os = "linux")]
-fn errno_text() -> String {
-    let e = std::io::Error::last_os_error();
-    match e.raw_os_error() {
-        Some(libc::EPERM) => "not permitted".into(),
-        Some(libc::ENOMEM) => "over the lock limit".into(),
-        _ => e.to_string(),
     }
 }
 
@@ -242,8 +277,12 @@ mod tests {
                     leave(0);
                     assert_eq!(current_priority(), None);
                 }
-                Err(RealtimeError::Scheduling { reason, .. }) => {
-                    assert_eq!(reason, "not permitted");
+                Err(RealtimeError::Scheduling { source, .. }) => {
+                    assert_eq!(source.to_string(), "not permitted");
+                    assert_eq!(
+                        out.to_string(),
+                        "normal priority (SCHED_FIFO 10 not permitted)"
+                    );
                     assert_eq!(current_priority(), None);
                 }
                 Err(e) => panic!("unexpected {e}"),
@@ -251,5 +290,29 @@ mod tests {
         })
         .join()
         .unwrap();
+    }
+
+    /// The warning reads as it did when the system's error was spelt into the message: the
+    /// refusal, then its cause after a space.
+    #[test]
+    fn a_refusal_is_worded_with_its_cause() {
+        let out = Outcome {
+            scheduling: Err(RealtimeError::Scheduling {
+                priority: 80,
+                source: Errno(libc::EPERM),
+            }),
+            memory: Some(Err(RealtimeError::Memory(Errno(libc::ENOMEM)))),
+        };
+        assert_eq!(
+            out.to_string(),
+            "normal priority (SCHED_FIFO 80 not permitted), memory not locked (over the lock limit)"
+        );
+        let other = std::io::Error::from_raw_os_error(libc::EINVAL).to_string();
+        assert_eq!(Errno(libc::EINVAL).to_string(), other);
+        let e = RealtimeError::Scheduling {
+            priority: 80,
+            source: Errno(libc::EINVAL),
+        };
+        assert_eq!(in_words(&e), format!("SCHED_FIFO 80 {other}"));
     }
 }
