@@ -52,7 +52,7 @@ pub fn mission_svg(path: &Path, sc: &Scenario, plan: &Plan) -> Result<(), PlotEr
     if plan.ticks.is_empty() {
         return Err(PlotError::Draw {
             what: what(),
-            reason: "the plan has no ticks".into(),
+            source: "the plan has no ticks".into(),
         });
     }
     let scene = Scene::new(sc, plan);
@@ -61,7 +61,7 @@ pub fn mission_svg(path: &Path, sc: &Scenario, plan: &Plan) -> Result<(), PlotEr
     // Drawn into memory, so the only errors here are plotters' own; writing the file comes after.
     draw(&mut svg, &scene, &headline).map_err(|e| PlotError::Draw {
         what: what(),
-        reason: e.to_string(),
+        source: e.into(),
     })?;
     std::fs::write(path, svg).map_err(|source| PlotError::Write {
         what: what(),

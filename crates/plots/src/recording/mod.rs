@@ -65,7 +65,7 @@ pub fn write(dir: &Path, sink: &PlotSink, report: &Report) -> Result<Vec<PathBuf
                 .and_then(|()| root.present())
                 .map_err(|e| PlotError::Draw {
                     what: what(),
-                    reason: e.to_string(),
+                    source: e.into(),
                 })?;
         }
         let mut rgb = vec![255u8; w as usize * h as usize * 3];
@@ -75,12 +75,12 @@ pub fn write(dir: &Path, sink: &PlotSink, report: &Report) -> Result<Vec<PathBuf
                 .and_then(|()| root.present())
                 .map_err(|e| PlotError::Draw {
                     what: what(),
-                    reason: e.to_string(),
+                    source: e.into(),
                 })?;
         }
-        let png = encode_png(&rgb, (w, h)).map_err(|e| PlotError::Encode {
+        let png = encode_png(&rgb, (w, h)).map_err(|source| PlotError::Encode {
             what: what(),
-            reason: e.to_string(),
+            source,
         })?;
         for (ext, bytes) in [("png", png), ("svg", svg.into_bytes())] {
             let path = dir.join(format!("{}.{ext}", fig.name()));
