@@ -1,0 +1,75 @@
+//! Real-time scheduling of the control path and the recorder (`[realtime]`).
+
+use serde::{Deserialize, Serialize};
+
+use crate::ScenarioError;
+
+/// Real-time scheduling (`[realtime]`): in a real-time run the drives, the decoupler, the
+/// planner and the recorder's reader run under `SCHED_FIFO` with their memory locked, so
+/// other work on the machine (a build, a busy process at normal priority) cannot hold them off
+/// the processor. Where the system does not permit it, each process says so once and runs on
+/// at the normal priority. Lockstep runs never use it: they run flat out, and under
+/// `SCHED_FIFO` would starve the rest of the machine for the whole run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RealtimeConfig {
+    /// Ask for real-time scheduling (`cablearm launch --no-realtime` overrides it).
+    pub enabled: bool,
+    /// The drives' `SCHED_FIFO` priority; the decoupler runs 5 below it, the planner 10 below,
+    /// the recorder's reader 20 below (see [`RealtimeRole`]), so the stage nearest the motors
+    /// wins. 21 to 98.
+    pub priority: i32,
+}
+
+impl Default for RealtimeConfig {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            priority: 80,
+        }
+    }
+}
+
+/// A thread that runs under real-time scheduling, by how near the motors it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RealtimeRole {
+    /// The drives' step loop.
+    Drives,
+    /// The decoupler's loop.
+    Decoupler,
+    /// The planner's tick loop.
+    Planner,
+    /// The recorder's reading thread (not its file writer).
+    Recorder,
+}
+
+impl RealtimeConfig {
+    /// Lowest accepted [`RealtimeConfig::priority`]: the recorder runs 20 below it, at 1 or more.
+    pub const MIN_PRIORITY: i32 = 21;
+    /// Highest accepted [`RealtimeConfig::priority`]: 99 is the kernel's own.
+    pub const MAX_PRIORITY: i32 = 98;
+
+    /// The `SCHED_FIFO` priority of `role`.
+    pub fn priority_of(&self, role: RealtimeRole) -> i32 {
+        self.priority
+            - match role {
+                RealtimeRole::Drives => 0,
+                RealtimeRole::Decoupler => 5,
+                RealtimeRole::Planner => 10,
+                RealtimeRole::Recorder => 20,
+            }
+    }
+
+    /// Refuses a priority outside [`Self::MIN_PRIORITY`]..=[`Self::MAX_PRIORITY`], naming the key.
+    pub fn validate(&self) -> Result<(), ScenarioError> {
+        if !(Self::MIN_PRIORITY..=Self::MAX_PRIORITY).contains(&self.priority) {
+            return Err(ScenarioError(format!(
+                "`realtime.priority` = {} must be a whole number from {} to {}",
+                self.priority,
+                Self::MIN_PRIORITY,
+                Self::MAX_PRIORITY
+            )));
+        }
+        Ok(())
+    }
+}
