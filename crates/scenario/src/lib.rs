@@ -9,6 +9,7 @@ mod input;
 mod plant;
 mod realtime;
 mod time;
+mod validate;
 
 use kinematics::params::toml_error_line;
 use kinematics::scene::Tank;
@@ -43,7 +44,9 @@ impl Scenario {
         Self::new(config)
     }
 
-    /// Validates a configuration.
+    /// Validates a configuration: the robot, the tank and each table on its own, then the whole
+    /// ([`validate`]: every value positive, the mission inside the tank and the joint limit, a
+    /// path's segments). The first refusal is the error.
     pub fn new(config: ScenarioConfig) -> Result<Self, ScenarioError> {
         let robot =
             RobotParams::new(config.robot.clone()).map_err(|e| ScenarioError(e.to_string()))?;
@@ -55,98 +58,9 @@ impl Scenario {
         config.plant.validate(&config.drives)?;
         config.control.validate()?;
         config.realtime.validate()?;
-        let m = &config.mission;
-        let positive = [
-            ("mission.approach_standoff_mm", m.approach_standoff_mm),
-            ("mission.circle_standoff_mm", m.circle_standoff_mm),
-            ("mission.circle_radius_mm", m.circle_radius_mm),
-            ("mission.line_up_mm", m.line_up_mm),
-            ("mission.lift_off_radius_mm", m.lift_off_radius_mm),
-            ("mission.lift_off_deg", m.lift_off_deg),
-            ("mission.lift_off_s", m.lift_off_s),
-            ("mission.approach_s", m.approach_s),
-            ("mission.line_up_s", m.line_up_s),
-            ("mission.insert_s", m.insert_s),
-            ("mission.to_circle_s", m.to_circle_s),
-            ("mission.circle_s", m.circle_s),
-            ("mission.from_circle_s", m.from_circle_s),
-            ("mission.withdraw_s", m.withdraw_s),
-            ("limits.min_clearance_mm", config.limits.min_clearance_mm),
-            ("limits.max_tip_error_mm", config.limits.max_tip_error_mm),
-            ("limits.max_angle_deg", config.limits.max_angle_deg),
-            ("limits.cable_stroke_mm", config.limits.cable_stroke_mm),
-            (
-                "limits.max_tracking_error_mm",
-                config.limits.max_tracking_error_mm,
-            ),
-            (
-                "limits.max_cable_error_mm",
-                config.limits.max_cable_error_mm,
-            ),
-            ("limits.stale_ms", config.limits.stale_ms),
-        ];
-        for (key, v) in positive {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(ScenarioError(format!(
-                    "`{key}` = {v} must be a positive number"
-                )));
-            }
-            if key.ends_with("_s") && v > MAX_SEGMENT_S {
-                return Err(ScenarioError(format!(
-                    "`{key}` = {v} s is longer than the {MAX_SEGMENT_S} s a mission segment may last"
-                )));
-            }
-        }
-        let depth = config.tank.far_wall_x_mm - config.tank.near_wall_x_mm;
-        if m.circle_standoff_mm >= depth {
-            return Err(ScenarioError(format!(
-                "`mission.circle_standoff_mm` = {} puts the circle outside the tank (depth {depth} mm)",
-                m.circle_standoff_mm
-            )));
-        }
-        if m.circle_radius_mm >= config.tank.radius_mm {
-            return Err(ScenarioError(format!(
-                "`mission.circle_radius_mm` = {} is not inside the tank (radius {} mm)",
-                m.circle_radius_mm, config.tank.radius_mm
-            )));
-        }
-        if config.limits.max_angle_deg > config.robot.joint_limit_deg {
-            return Err(ScenarioError(format!(
-                "`limits.max_angle_deg` = {} is beyond the robot's `joint_limit_deg` = {}",
-                config.limits.max_angle_deg, config.robot.joint_limit_deg
-            )));
-        }
-        for (i, s) in m.segments.iter().enumerate() {
-            let (d, points): (f64, Vec<&[f64; 3]>) = match s {
-                SegmentConfig::Line { to_mm, duration_s } => (*duration_s, vec![to_mm]),
-                SegmentConfig::Arc {
-                    via_mm,
-                    to_mm,
-                    duration_s,
-                } => (*duration_s, vec![via_mm, to_mm]),
-                SegmentConfig::Circle {
-                    centre_mm,
-                    normal,
-                    duration_s,
-                } => (*duration_s, vec![centre_mm, normal]),
-            };
-            if !(d.is_finite() && d > 0.0) {
-                return Err(ScenarioError(format!(
-                    "`mission.segments[{i}].duration_s` = {d} must be a positive number"
-                )));
-            }
-            if d > MAX_SEGMENT_S {
-                return Err(ScenarioError(format!(
-                    "`mission.segments[{i}].duration_s` = {d} s is longer than the \
-                     {MAX_SEGMENT_S} s a mission segment may last"
-                )));
-            }
-            if points.iter().any(|p| p.iter().any(|v| !v.is_finite())) {
-                return Err(ScenarioError(format!(
-                    "`mission.segments[{i}]` has a coordinate that is not a finite number"
-                )));
-            }
-        }
+        validate::positive(&config)?;
+        validate::mission_fits(&config)?;
+        validate::segments(&config.mission.segments)?;
         Ok(Self {
             config,
             robot,
@@ -232,6 +146,51 @@ mod tests {
             let e = refused(text);
             assert!(e.contains(key), "{text}: {e}");
             assert!(!e.contains('\n'), "{e}");
+        }
+    }
+
+    /// Each step of the whole scenario's validation words its refusal as it always has, and the
+    /// steps run in order: a scenario wrong in several ways is refused for the first.
+    #[test]
+    fn the_whole_scenario_checks_word_their_refusals_in_order() {
+        for (text, line) in [
+            (
+                "[limits]\nstale_ms = nan\n",
+                "scenario: `limits.stale_ms` = NaN must be a positive number",
+            ),
+            (
+                "[mission]\ncircle_s = 4000\n",
+                "scenario: `mission.circle_s` = 4000 s is longer than the 3600 s a mission \
+                 segment may last",
+            ),
+            (
+                "[mission]\ncircle_radius_mm = 1e6\n",
+                "scenario: `mission.circle_radius_mm` = 1000000 is not inside the tank (radius \
+                 160 mm)",
+            ),
+            (
+                "[limits]\nmax_angle_deg = 80\n",
+                "scenario: `limits.max_angle_deg` = 80 is beyond the robot's `joint_limit_deg` = 45",
+            ),
+            (
+                "[[mission.segments]]\nkind = \"line\"\nto_mm = [1, 2, 3]\nduration_s = 0\n",
+                "scenario: `mission.segments[0].duration_s` = 0 must be a positive number",
+            ),
+            (
+                "[[mission.segments]]\nkind = \"line\"\nto_mm = [1, nan, 3]\nduration_s = 1\n",
+                "scenario: `mission.segments[0]` has a coordinate that is not a finite number",
+            ),
+            (
+                "[limits]\nstale_ms = 0\nmax_angle_deg = 80\n[mission]\ncircle_radius_mm = 1e6\n",
+                "scenario: `limits.stale_ms` = 0 must be a positive number",
+            ),
+            (
+                "[limits]\nmax_angle_deg = 80\n[mission]\ncircle_radius_mm = 1e6\n",
+                "scenario: `mission.circle_radius_mm` = 1000000 is not inside the tank (radius \
+                 160 mm)",
+            ),
+        ] {
+            assert_eq!(refused(text), line, "{text}");
         }
     }
 
