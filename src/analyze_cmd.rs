@@ -198,7 +198,8 @@ pub fn run_recover(args: &RecoverArgs) -> Result<()> {
             args.output.display()
         )));
     }
-    analysis::output::check_replaceable(&args.output).map_err(|e| input_error(e.to_string()))?;
+    analysis::output::check_replaceable(&args.output)
+        .map_err(|e| input_error(analysis::one_line(&e)))?;
     let (mut reader, mut bar) = open(&args.input)?;
     if args.output.file_name().is_none() {
         return Err(input_error(format!(

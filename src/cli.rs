@@ -167,7 +167,7 @@ pub fn run() -> Result<()> {
         Some(Command::Monitor(m)) => {
             // A bad --scenario or --meta-file is the user's input: exit code 2.
             let input = |e: monitor::MonitorError| match e.is_input() {
-                true => input_error(e.to_string()),
+                true => input_error(node::one_line(&e)),
                 false => e.into(),
             };
             let summary = monitor::run(&m.args.options().map_err(input)?).map_err(input)?;

@@ -45,7 +45,7 @@ impl LaunchArgs {
 /// Launches the run; the options' faults exit with 2, a protective stop with 3.
 pub fn run(args: &LaunchArgs) -> Result<()> {
     launcher::launch::run(&args.options()?).map_err(|e| match e {
-        e if e.is_input() => input_error(e.to_string()),
+        e if e.is_input() => input_error(node::one_line(&e)),
         Error::ProtectiveStop { line } => StopError { line, quiet: false }.into(),
         e => e.into(),
     })

@@ -56,7 +56,7 @@ impl MissionArgs {
 pub fn run(args: &PlanArgs) -> Result<()> {
     let sc = args.mission.load()?;
     let rate = args.mission.rate;
-    let plan = planner::plan::plan(&sc, rate).map_err(|e| input_error(e.to_string()))?;
+    let plan = planner::plan::plan(&sc, rate).map_err(|e| input_error(node::one_line(&e)))?;
     if let Some(path) = &args.csv {
         let file = std::fs::File::create(path)
             .with_context(|| format!("cannot create --csv {}", path.display()))?;
