@@ -3,10 +3,11 @@
 
 use std::process::Command;
 
-/// A process given a run id the bus refuses names the id and why, on one line, exit code 1.
+/// A process given a run id the bus refuses names the id and why, once each, on one line, exit
+/// code 1.
 #[test]
 fn a_refused_run_id_prints_the_error_and_its_cause_on_one_line() {
-    let why = bus::runs::validate_run_id("a b").unwrap_err();
+    let why = bus::runs::parse_run_id("a b").unwrap_err();
     let out = Command::new(env!("CARGO_BIN_EXE_cablearm"))
         .args(["decoupler", "--run", "a b", "--lockstep"])
         .output()
@@ -17,4 +18,5 @@ fn a_refused_run_id_prints_the_error_and_its_cause_on_one_line() {
         stderr.trim_end(),
         format!("error: invalid run id \"a b\": {why}")
     );
+    assert_eq!(stderr.matches("invalid run id").count(), 1, "{stderr}");
 }

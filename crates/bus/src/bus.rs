@@ -89,11 +89,12 @@ impl Bus {
             iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error)
         });
         // A run id names files and shared-memory segments: a safe character set only.
-        if let Err(e) = crate::runs::validate_run_id(run_id) {
+        // The reason only: the error names the id itself.
+        if let Err(reason) = crate::runs::parse_run_id(run_id) {
             return Err(BusError::InvalidName {
                 what: "run id",
                 value: run_id.into(),
-                source: e.into(),
+                source: reason.into(),
             });
         }
         let name = NodeName::new(node_name).map_err(|e| BusError::InvalidName {

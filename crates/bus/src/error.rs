@@ -120,9 +120,10 @@ pub(crate) fn context(what: impl Into<String>, source: impl Into<Cause>) -> Caus
     })
 }
 
-/// An error and its chain of causes on one line, `outer: inner: …`: for where a cause has to
-/// become text (an `io::Error` made from it).
-pub(crate) fn one_line(e: &dyn Error) -> String {
+/// An error and its chain of causes on one line, `outer: inner: …` (a line break in any of
+/// them becomes a space): how every cablearm binary prints an error, and the text of a cause
+/// that has to become an `io::Error`.
+pub fn one_line(e: &dyn Error) -> String {
     let mut line = e.to_string();
     let mut cause = e.source();
     while let Some(c) = cause {
@@ -130,7 +131,7 @@ pub(crate) fn one_line(e: &dyn Error) -> String {
         line.push_str(&c.to_string());
         cause = c.source();
     }
-    line
+    line.replace('\n', " ")
 }
 
 #[cfg(test)]
@@ -241,8 +242,10 @@ mod tests {
         let why = NodeName::new(&long).unwrap_err();
         assert_eq!(one_line(&e), format!("invalid node name {long:?}: {why}"));
         let e = crate::Bus::open("a b", "n").unwrap_err();
-        let why = crate::runs::validate_run_id("a b").unwrap_err();
-        assert_eq!(one_line(&e), format!("invalid run id \"a b\": {why}"));
+        assert_eq!(
+            one_line(&e),
+            "invalid run id \"a b\": ' ' is not allowed (only letters, digits, '-' and '_')"
+        );
         let e = crate::Waiter::new()
             .unwrap()
             .wait(core::time::Duration::ZERO)

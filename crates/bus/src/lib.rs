@@ -56,7 +56,7 @@ pub use codes::{
     cable_fault, command_mode, drive_mode, fault, injected, recorder_report, target_flag, Fault,
     Process, ProcessState,
 };
-pub use error::BusError;
+pub use error::{one_line, BusError};
 pub use field::{Elements, Field, FieldType, Value};
 pub use per_stream::PerStream;
 pub use ports::{Publisher, Subscriber};

@@ -12,7 +12,7 @@ use std::process::Command;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 mod common;
-use common::{chain, leftovers};
+use common::leftovers;
 
 use bus::{run_prefix, sweep_dead_runs, Bus, JointTarget, Stream};
 
@@ -40,14 +40,15 @@ fn counter(run: &str) -> Option<(u64, u64)> {
 /// the same file from just after its open to just before its drop.
 fn churn(run: &str, who: &str, n: usize) {
     for i in 0..n {
-        let bus = Bus::open(run, who).unwrap_or_else(|e| panic!("{who}, open {i}: {}", chain(&e)));
+        let bus = Bus::open(run, who)
+            .unwrap_or_else(|e| panic!("{who}, open {i}: {}", bus::one_line(&e)));
         let at_open = counter(run);
         assert!(at_open.is_some(), "{who}, open {i}: no node counter");
         if i % 4 == 0 {
             // Some nodes also open a stream, so creations meet service files too.
             let _sub = bus
                 .subscriber::<JointTarget>(Stream::JointTarget)
-                .unwrap_or_else(|e| panic!("{who}, subscriber {i}: {}", chain(&e)));
+                .unwrap_or_else(|e| panic!("{who}, subscriber {i}: {}", bus::one_line(&e)));
         }
         assert_eq!(
             counter(run),
@@ -98,7 +99,7 @@ fn tidying_a_run_never_meets_a_node_being_created() {
         let keeper = s.spawn(|| {
             for round in 0..KEEPS {
                 let bus = Bus::open(&run, "keeper")
-                    .unwrap_or_else(|e| panic!("keeper, round {round}: {}", chain(&e)));
+                    .unwrap_or_else(|e| panic!("keeper, round {round}: {}", bus::one_line(&e)));
                 let at_open = counter(&run);
                 let sub = bus.subscriber::<JointTarget>(Stream::JointTarget).unwrap();
                 let mut publisher = bus.publisher::<JointTarget>(Stream::JointTarget).unwrap();

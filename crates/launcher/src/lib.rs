@@ -37,7 +37,7 @@ pub struct ChildSpec {
 /// Why supervision failed.
 #[derive(Debug, thiserror::Error)]
 pub enum LaunchError {
-    #[error("cannot start {name}: {source}")]
+    #[error("cannot start {name}")]
     Spawn {
         name: String,
         #[source]

@@ -29,9 +29,10 @@ mod context;
 mod handler;
 mod logging;
 
+pub use bus::one_line;
 pub use context::Context;
 pub use handler::{Event, Handler, Schedule};
-pub use logging::{exit, init_logging, one_line};
+pub use logging::{exit, init_logging};
 
 pub use bus::Ended;
 

@@ -21,20 +21,8 @@ pub fn exit<E: Error>(result: Result<(), E>, code: impl FnOnce(&E) -> u8) -> Exi
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", one_line(&e));
+            eprintln!("error: {}", bus::one_line(&e));
             ExitCode::from(code(&e))
         }
     }
-}
-
-/// An error and its chain of causes on one line, `outer: inner: …`.
-pub fn one_line(e: &dyn Error) -> String {
-    let mut line = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        line.push_str(": ");
-        line.push_str(&c.to_string());
-        cause = c.source();
-    }
-    line.replace('\n', " ")
 }

@@ -42,16 +42,7 @@ mod tests {
     use super::*;
     use plotters::drawing::DrawingAreaErrorKind;
 
-    fn chain(e: &dyn std::error::Error) -> String {
-        let mut line = e.to_string();
-        let mut cause = e.source();
-        while let Some(c) = cause {
-            line.push_str(": ");
-            line.push_str(&c.to_string());
-            cause = c.source();
-        }
-        line
-    }
+    use bus::one_line as chain;
 
     /// Joined with its cause, each error reads as its message did when the cause was spelt into
     /// it.

@@ -25,15 +25,3 @@ pub fn leftovers(run: &str) -> Vec<String> {
     walk(Path::new("/dev/shm"), &run_prefix(run), &mut out);
     out
 }
-
-/// An error and its causes on one line, `outer: inner: …`, for a failure message.
-pub fn chain(e: &dyn std::error::Error) -> String {
-    let mut line = e.to_string();
-    let mut cause = e.source();
-    while let Some(c) = cause {
-        line.push_str(": ");
-        line.push_str(&c.to_string());
-        cause = c.source();
-    }
-    line
-}
