@@ -69,7 +69,7 @@ impl MonitorArgs {
                 MonitorError::MetaFile {
                     key: key.clone(),
                     path: file.into(),
-                    reason,
+                    source: reason.into(),
                 }
             })?;
             metadata.push((key.clone(), text));
@@ -97,7 +97,7 @@ impl MonitorArgs {
 fn scenario_limits(path: &Path) -> Result<Limits, MonitorError> {
     let err = |reason: String| MonitorError::Scenario {
         path: path.into(),
-        reason,
+        source: reason.into(),
     };
     let text = scenario::read_text_file(path).map_err(|e| err(format!("cannot be read: {e}")))?;
     let sc = Scenario::from_toml_str(&text).map_err(|e| err(e.0))?;
@@ -208,7 +208,7 @@ mod tests {
             .unwrap();
         assert_eq!(default.limits, Limits::default());
 
-        let msg = bad_err.to_string();
+        let msg = bus::one_line(&bad_err);
         assert!(bad_err.is_input(), "{msg}");
         assert!(
             msg.starts_with(&format!("--scenario {}: ", bad.display()))
@@ -216,7 +216,7 @@ mod tests {
                 && !msg.contains('\n'),
             "{msg}"
         );
-        let msg = missing_err.to_string();
+        let msg = bus::one_line(&missing_err);
         assert!(missing_err.is_input(), "{msg}");
         assert!(
             msg.contains("x.toml: cannot be read: ") && !msg.contains('\n'),

@@ -86,7 +86,7 @@ mod stats;
 mod view;
 
 pub use args::MonitorArgs;
-pub use options::{MonitorError, MonitorOptions};
+pub use options::{Cause, MonitorError, MonitorOptions};
 pub use output::{EndReason, MonitorSummary, StatsLine, StreamSummary};
 pub use stats::{Faults, Latency, ProtectiveStop, StreamLine, Tracking};
 pub use view::Limits;

@@ -6,6 +6,9 @@ use std::time::Duration;
 
 use bus::{BusError, Process};
 
+/// The cause under a [`MonitorError`]: an I/O, MCAP or scenario error, or one said in words.
+pub type Cause = Box<dyn std::error::Error + Send + Sync>;
+
 use crate::Limits;
 
 /// What the monitor does.
@@ -83,30 +86,33 @@ pub enum MonitorError {
     #[error(transparent)]
     Bus(#[from] BusError),
     /// The MCAP file could not be created or written.
-    #[error("cannot record to {}: {reason}", path.display())]
+    #[error("cannot record to {}", path.display())]
     Record {
         /// The file.
         path: PathBuf,
         /// What failed.
-        reason: String,
+        #[source]
+        source: Cause,
     },
     /// A `--meta-file` could not be read.
-    #[error("cannot read --meta-file {key}={}: {reason}", path.display())]
+    #[error("cannot read --meta-file {key}={}", path.display())]
     MetaFile {
         /// The metadata key.
         key: String,
         /// The file.
         path: PathBuf,
         /// What failed.
-        reason: String,
+        #[source]
+        source: Cause,
     },
     /// The `--scenario` file could not be read or is not a valid scenario.
-    #[error("--scenario {}: {reason}", path.display())]
+    #[error("--scenario {}", path.display())]
     Scenario {
         /// The file.
         path: PathBuf,
         /// What is wrong with it.
-        reason: String,
+        #[source]
+        source: Cause,
     },
 }
 

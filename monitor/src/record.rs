@@ -109,7 +109,7 @@ impl Recorder {
             })
             .map_err(|e| MonitorError::Record {
                 path: path.to_path_buf(),
-                reason: format!("cannot start the writer thread: {e}"),
+                source: format!("cannot start the writer thread: {e}").into(),
             })?;
         Ok(Recorder {
             queue: Some(queue),
@@ -153,7 +153,7 @@ impl Recorder {
         self.queue = None;
         Err(self.join().err().unwrap_or_else(|| MonitorError::Record {
             path: self.path.clone(),
-            reason: "the writer thread has stopped".into(),
+            source: "the writer thread has stopped".into(),
         }))
     }
 
@@ -162,7 +162,7 @@ impl Recorder {
             Some(Ok(result)) => result,
             Some(Err(_)) => Err(MonitorError::Record {
                 path: self.path.clone(),
-                reason: "the writer thread panicked".into(),
+                source: "the writer thread panicked".into(),
             }),
             None => Ok(()),
         }
@@ -193,7 +193,7 @@ impl FileWriter {
     fn create(path: &Path, run: &RunInfo) -> Result<FileWriter, MonitorError> {
         let err = |e: &dyn std::fmt::Display| MonitorError::Record {
             path: path.to_path_buf(),
-            reason: e.to_string(),
+            source: e.to_string().into(),
         };
         let file = File::create(path).map_err(|e| err(&e))?;
         let mut writer = WriteOptions::new()
@@ -233,10 +233,10 @@ impl FileWriter {
         })
     }
 
-    fn error(&self, e: impl std::fmt::Display) -> MonitorError {
+    fn error(&self, e: impl Into<crate::options::Cause>) -> MonitorError {
         MonitorError::Record {
             path: self.path.clone(),
-            reason: e.to_string(),
+            source: e.into(),
         }
     }
 
@@ -288,7 +288,7 @@ impl FileWriter {
             .flush()
             .map_err(|e| MonitorError::Record {
                 path,
-                reason: e.to_string(),
+                source: e.into(),
             })
     }
 }
