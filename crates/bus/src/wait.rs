@@ -17,6 +17,10 @@ use crate::{BusError, Subscriber};
 
 static STOP: AtomicBool = AtomicBool::new(false);
 
+/// How often a [`Waiter::run`] with neither deadlines nor an interval looks for notifications
+/// it was not woken for (see [`Waiter`]).
+pub const RECOVERY_PERIOD: Duration = Duration::from_millis(10);
+
 pub(crate) fn latch_stop() {
     STOP.store(true, Ordering::SeqCst);
 }
@@ -89,6 +93,13 @@ pub enum WaitOutcome {
 /// Waits on several subscribers' listeners, optional per-subscriber deadlines and an optional
 /// interval, in one iceoryx2 `WaitSet`. Borrows the subscribers, which stay usable (`try_recv`
 /// takes `&self`), so the callback of [`Waiter::run`] can read them.
+///
+/// Lost wake-ups: iceoryx2 0.10 can leave a listener marked as notified with nothing in its
+/// socket (a notification landing while the listener empties it); later notifiers then send
+/// nothing, and a wait on it alone would never end. So every tick, missed deadline and timeout
+/// first drains every watched listener, reporting [`Wake::Data`] for each that held events, and
+/// [`Waiter::run`] without deadlines or an interval ticks every [`RECOVERY_PERIOD`] for that
+/// alone. A lost notification costs at most that long; a spurious `Data` reads nothing.
 pub struct Waiter<'a> {
     waitset: WaitSet<ipc::Service>,
     watched: Vec<(&'a dyn Listens, Option<Duration>)>,
@@ -107,6 +118,8 @@ impl core::fmt::Debug for Waiter<'_> {
 struct Attached<'w, 'a> {
     subs: Vec<WaitSetGuard<'w, 'a, ipc::Service>>,
     tick: Option<WaitSetGuard<'w, 'static, ipc::Service>>,
+    /// The recovery tick of a [`Waiter::run`] with nothing else periodic.
+    recovery: Option<WaitSetGuard<'w, 'static, ipc::Service>>,
 }
 
 impl<'a> Waiter<'a> {
@@ -140,7 +153,7 @@ impl<'a> Waiter<'a> {
         self.interval = Some(period);
     }
 
-    fn attach(&self) -> Result<Attached<'_, 'a>, BusError> {
+    fn attach(&self, recovery: bool) -> Result<Attached<'_, 'a>, BusError> {
         let err = |e: iceoryx2::waitset::WaitSetAttachmentError| BusError::Wait(e.into());
         let mut subs = Vec::with_capacity(self.watched.len());
         for (sub, deadline) in &self.watched {
@@ -155,7 +168,51 @@ impl<'a> Waiter<'a> {
             Some(p) => Some(self.waitset.attach_interval(p).map_err(err)?),
             None => None,
         };
-        Ok(Attached { subs, tick })
+        let periodic = tick.is_some() || self.watched.iter().any(|(_, d)| d.is_some());
+        let recovery = match recovery && !periodic {
+            true => Some(self.waitset.attach_interval(RECOVERY_PERIOD).map_err(err)?),
+            false => None,
+        };
+        Ok(Attached {
+            subs,
+            tick,
+            recovery,
+        })
+    }
+
+    /// Drains every watched listener; a [`Wake::Data`] for each that held notifications it was
+    /// not woken for.
+    fn recover(&self, woke: &mut Vec<Wake>) {
+        for (i, (sub, _)) in self.watched.iter().enumerate() {
+            if sub.listener().try_wait(|_| {}).unwrap_or(0) > 0 {
+                woke.push(Wake::Data(i));
+            }
+        }
+    }
+
+    /// What attachment `id` means, recovered wake-ups first: one [`Wake::Data`] as it comes,
+    /// or, on a tick or a missed deadline, what [`Waiter::recover`] finds and then the tick or
+    /// the miss (a miss of a subscriber that held data is none).
+    fn wakes(
+        &self,
+        at: &Attached<'_, 'a>,
+        id: &WaitSetAttachmentId<ipc::Service>,
+        woke: &mut Vec<Wake>,
+    ) {
+        match self.classify(at, id) {
+            Some(Wake::Data(i)) => woke.push(Wake::Data(i)),
+            Some(other) => {
+                self.recover(woke);
+                match other {
+                    Wake::Missed(i) if woke.contains(&Wake::Data(i)) => {}
+                    _ => woke.push(other),
+                }
+            }
+            None if at.recovery.as_ref().is_some_and(|r| id.has_event_from(r)) => {
+                self.recover(woke)
+            }
+            None => {}
+        }
     }
 
     /// Which attachment `id` is; consumes a subscriber's pending notifications.
@@ -191,10 +248,15 @@ impl<'a> Waiter<'a> {
         if self.watched.is_empty() && self.interval.is_none() {
             return Err(BusError::Wait("nothing to wait on".into()));
         }
-        let at = self.attach()?;
-        let mut callback = |id: WaitSetAttachmentId<ipc::Service>| match self.classify(&at, &id) {
-            Some(w) if on_wake(w).is_break() => CallbackProgression::Stop,
-            _ => CallbackProgression::Continue,
+        let at = self.attach(true)?;
+        let mut woke = Vec::with_capacity(self.watched.len() + 1);
+        let mut callback = |id: WaitSetAttachmentId<ipc::Service>| {
+            woke.clear();
+            self.wakes(&at, &id, &mut woke);
+            match woke.iter().any(|w| on_wake(*w).is_break()) {
+                true => CallbackProgression::Stop,
+                false => CallbackProgression::Continue,
+            }
         };
         loop {
             match self.waitset.wait_and_process_once(&mut callback) {
@@ -221,7 +283,7 @@ impl<'a> Waiter<'a> {
             return Err(BusError::Wait("nothing to wait on".into()));
         }
         let end = Instant::now().checked_add(timeout);
-        let at = self.attach()?;
+        let at = self.attach(false)?;
         let mut woke = Vec::new();
         loop {
             let left = end.map_or(Duration::MAX, |e| {
@@ -229,9 +291,7 @@ impl<'a> Waiter<'a> {
             });
             let result = self.waitset.wait_and_process_once_with_timeout(
                 |id| {
-                    if let Some(w) = self.classify(&at, &id) {
-                        woke.push(w);
-                    }
+                    self.wakes(&at, &id, &mut woke);
                     CallbackProgression::Continue
                 },
                 left,
@@ -242,7 +302,13 @@ impl<'a> Waiter<'a> {
                     return Ok(WaitOutcome::Signal);
                 }
                 Ok(_) if !woke.is_empty() => return Ok(WaitOutcome::Woke(woke)),
-                Ok(_) if left.is_zero() => return Ok(WaitOutcome::Timeout),
+                Ok(_) if left.is_zero() => {
+                    self.recover(&mut woke);
+                    return Ok(match woke.is_empty() {
+                        true => WaitOutcome::Timeout,
+                        false => WaitOutcome::Woke(woke),
+                    });
+                }
                 Ok(_) => {}
                 Err(e) => return Err(BusError::Wait(e.into())),
             }
