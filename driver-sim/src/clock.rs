@@ -3,8 +3,9 @@
 //! Drives on a distributed clock latch their setpoint at a fixed shift after the controller's
 //! cycle, so the delay from command to measurement is the same at every step. [`StepClock`] does
 //! the same against the published cable commands: at each step it sees how old the freshest
-//! new command is, and moves the next step by a bounded fraction of the difference from the
-//! wanted shift. A late or missing command changes nothing: the clock runs on at its period.
+//! new command is, measured against the step's own tick ([`age_at_tick`]), and moves the next
+//! step by a bounded fraction of the difference from the wanted shift. A late or missing
+//! command changes nothing: the clock runs on at its period.
 //! Pure arithmetic on seconds, so it is tested without a clock.
 
 /// Fraction of the phase error corrected per step.
@@ -52,6 +53,19 @@ impl StepClock {
         }
         (missed as u64 + 1).min(MAX_CATCH_UP)
     }
+}
+
+/// How old a command is (s) against the step of tick `step_tick`, when it is `age` s old now
+/// and is for tick `command_tick`: its age less the periods between the tick at which it went
+/// out and the step's. Commands go out `lead` ticks before their own (the first `lead` of a
+/// run all at its start), so for the step's own command this is its age; a command one tick
+/// newer is a period older than that, one a tick older a period younger. Locking this to the
+/// shift keeps each step on its own command: a phase that drifted past a command's publish
+/// (while a backlog of commands cleared, say) comes back, a period's worth at the slew limit,
+/// instead of leaving the drives a period behind the commands for the rest of the run.
+pub fn age_at_tick(age: f64, period: f64, step_tick: u64, command_tick: u64, lead: u64) -> f64 {
+    let sent_at = command_tick.saturating_sub(lead);
+    age + (sent_at as f64 - step_tick as f64) * period
 }
 
 #[cfg(test)]
@@ -124,6 +138,66 @@ mod tests {
             assert!((due - (0.25e-3 + k as f64 * DT)).abs() < 1e-9);
             clock.stepped(due + 40e-6, None);
         }
+    }
+
+    /// Drives that count their ticks from `first_tick` and step on the clock against commands
+    /// published every period for the tick `LEAD` ahead (tick `n + LEAD` at `n` periods), each
+    /// wake-up 10 µs late; `by_tick` measures the commands' age against the step's own tick.
+    /// Per step: (the step's tick, the tick the freshest command says it is, the step's time).
+    fn drives(first_tick: u64, start: f64, by_tick: bool) -> Vec<(u64, u64, f64)> {
+        const LEAD: u64 = 50;
+        let mut clock = StepClock::new(start, DT, SHIFT);
+        let mut out = Vec::new();
+        for tick in first_tick..first_tick + 400 {
+            let now = clock.next_step() + 10e-6;
+            let current = (now / DT).floor() as u64;
+            let (command, age) = (current + LEAD, now - current as f64 * DT);
+            let age = match by_tick {
+                true => age_at_tick(age, DT, tick, command, LEAD),
+                false => age,
+            };
+            assert_eq!(clock.stepped(now, Some(age)), 1);
+            out.push((tick, current, now));
+        }
+        out
+    }
+
+    #[test]
+    fn drives_a_tick_behind_the_commands_catch_up_without_skipping_one() {
+        // Locked at the shift after the freshest command, but counting a tick behind: what a
+        // phase that drifted past a command's publish at the start leaves.
+        let behind = drives(0, 0.39e-3, false);
+        assert!(behind[200..].iter().all(|(t, now, _)| t + 1 == *now));
+        let steps = drives(0, 0.39e-3, true);
+        for (tick, now, _) in &steps[100..] {
+            assert_eq!(tick, now, "still behind at tick {tick}");
+        }
+        // One step per tick, never two periods' motion in one: at most the slew limit faster.
+        for w in steps.windows(2) {
+            assert_eq!(w[1].0, w[0].0 + 1);
+            assert!(w[1].2 - w[0].2 >= DT * (1.0 - MAX_SLEW) - 1e-12);
+        }
+        // Already in step, it stays there, at the shift after its own command.
+        let aligned = drives(0, -0.61e-3, true);
+        for (tick, now, t) in &aligned[100..] {
+            assert_eq!(tick, now);
+            assert!(
+                (t - *now as f64 * DT - SHIFT).abs() < 2e-6,
+                "tick {tick} at {t}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_command_is_aged_against_its_own_tick() {
+        // The step's own command: its age.
+        assert_eq!(age_at_tick(0.4e-3, DT, 10, 60, 50), 0.4e-3);
+        // One tick newer (the drives a tick behind): a period older.
+        assert!((age_at_tick(0.4e-3, DT, 10, 61, 50) - 1.4e-3).abs() < 1e-15);
+        // One tick older (the drives a tick ahead): a period younger.
+        assert!((age_at_tick(0.4e-3, DT, 10, 59, 50) + 0.6e-3).abs() < 1e-15);
+        // The run's first commands all go out at its start, tick 0's time.
+        assert_eq!(age_at_tick(0.4e-3, DT, 0, 30, 50), 0.4e-3);
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! one) is extrapolated to it. Lockstep: one step per command, at the command's own mission
 //! time, as fast as commands come, so a run is deterministic.
 
-use crate::clock::StepClock;
+use crate::clock::{age_at_tick, StepClock};
 use crate::model::{DriveConfig, Drives, PlantConfig, Setpoint};
 use bus::{
     fault, Bus, CableCommand, CableState, Process, Publisher, Sample, Stream, Subscriber, Time,
@@ -203,7 +203,13 @@ impl DriverSim {
         let now = self.clocked.started.elapsed().as_secs_f64();
         let wall = Time::now().as_nanos();
         let newest = self.take_commands(inputs);
-        let age = newest.map(|c| (wall - c.publish_time().as_nanos()) as f64 * 1e-9);
+        // Against the tick this wake-up steps first, so the steps stay on their own commands.
+        let step_tick = self.clocked.tick.unwrap_or(0);
+        let (lead, dt) = (self.clocked.lead, self.axes.dt);
+        let age = newest.map(|c| {
+            let age = (wall - c.publish_time().as_nanos()) as f64 * 1e-9;
+            age_at_tick(age, dt, step_tick, self.axes.tick_of(&c), lead)
+        });
         for _ in 0..self.clocked.clock.stepped(now, age) {
             self.step_due(ctx)?;
         }
