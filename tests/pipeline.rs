@@ -138,10 +138,18 @@ fn a_lockstep_run_records_every_stream_without_gaps_and_the_maps_hold() {
 #[test]
 fn two_lockstep_runs_record_the_same_payloads() {
     let (a, b) = (temp_dir("det-a"), temp_dir("det-b"));
-    let (ra, rb) = (
-        payloads(&launch(&a, Some(SHORT))),
-        payloads(&launch(&b, Some(SHORT))),
-    );
+    // The second one's recorder compresses with zstd, as its scenario asks; the first one's
+    // with LZ4, the default. The payloads are the same.
+    let zstd = format!("{SHORT}\n[recording]\ncompression = \"zstd\"\n");
+    let (fa, fb) = (launch(&a, Some(SHORT)), launch(&b, Some(&zstd)));
+    for (file, want) in [(&fa, "lz4"), (&fb, "zstd")] {
+        let summary = mcap::Summary::read(file).unwrap().expect("a summary");
+        assert!(!summary.chunk_indexes.is_empty());
+        for c in &summary.chunk_indexes {
+            assert_eq!(c.compression, want);
+        }
+    }
+    let (ra, rb) = (payloads(&fa), payloads(&fb));
     for s in [
         Stream::JointTarget,
         Stream::CableCommand,

@@ -51,6 +51,9 @@ pub struct MonitorArgs {
     /// normal priority.
     #[arg(long, value_name = "PRIORITY", value_parser = clap::value_parser!(i32).range(1..=98))]
     pub realtime: Option<i32>,
+    /// How the recording's chunks are compressed (`[recording] compression` in a launch)
+    #[arg(long, value_enum, default_value_t = scenario::Compression::Lz4)]
+    pub compression: scenario::Compression,
 }
 
 fn key_value(s: &str) -> Result<(String, String), String> {
@@ -89,6 +92,7 @@ impl MonitorArgs {
             node_name: self.node_name.clone(),
             limits,
             realtime: self.realtime,
+            compression: self.compression,
         })
     }
 }

@@ -278,7 +278,7 @@ impl Handler for Monitor {
             Some(path) => {
                 // The options name the run's entries as the caller gave them.
                 let run = RunInfo::from_metadata(&run_metadata(opts, &a.run_id));
-                Some(Recorder::create(path, &run, writer)?)
+                Some(Recorder::create(path, &run, writer, opts.compression)?)
             }
             None => None,
         };

@@ -38,6 +38,8 @@ pub struct MonitorOptions {
     /// Read the streams under `SCHED_FIFO` at this priority, memory locked (where permitted);
     /// the file writer then runs under `SCHED_FIFO` 1, below the reads, above normal work.
     pub realtime: Option<i32>,
+    /// How the recording's chunks are compressed.
+    pub compression: scenario::Compression,
 }
 
 impl Default for MonitorOptions {
@@ -55,6 +57,7 @@ impl Default for MonitorOptions {
             node_name: Process::Monitor.name().into(),
             limits: Limits::default(),
             realtime: None,
+            compression: scenario::Compression::default(),
         }
     }
 }

@@ -1,5 +1,5 @@
-//! The MCAP recorder: one schema and one channel per stream, zstd chunks closed at least twice
-//! a second, a "run" metadata record first and a "recording" one last (their entries:
+//! The MCAP recorder: one schema and one channel per stream, chunks (LZ4 by default) closed at
+//! least twice a second, a "run" metadata record first and a "recording" one last (their entries:
 //! `bus::recording_info`); written on a thread of its own.
 
 use std::collections::BTreeMap;
@@ -86,13 +86,15 @@ struct FileWriter {
 impl Recorder {
     /// Creates (or truncates) `path` and writes the header, the schemas, the channels and the
     /// "run" metadata record `run`, then flushes so even an empty recording is readable; then
-    /// starts the writer thread, scheduled as `writer` says.
+    /// starts the writer thread, scheduled as `writer` says; chunks compressed as
+    /// `compression` says.
     pub(crate) fn create(
         path: &Path,
         run: &RunInfo,
         writer: WriterPriority,
+        compression: scenario::Compression,
     ) -> Result<Recorder, MonitorError> {
-        let file = FileWriter::create(path, run)?;
+        let file = FileWriter::create(path, run, compression)?;
         let (queue, jobs) = sync_channel(QUEUE);
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
@@ -190,14 +192,27 @@ impl Drop for Recorder {
 }
 
 impl FileWriter {
-    fn create(path: &Path, run: &RunInfo) -> Result<FileWriter, MonitorError> {
+    fn create(
+        path: &Path,
+        run: &RunInfo,
+        compression: scenario::Compression,
+    ) -> Result<FileWriter, MonitorError> {
         let err = |e: &dyn std::fmt::Display| MonitorError::Record {
             path: path.to_path_buf(),
             source: e.to_string().into(),
         };
         let file = File::create(path).map_err(|e| err(&e))?;
+        // Not zstd by default: it compresses a block every ~55 ms in 2 to 4 ms of CPU at once,
+        // and in a real-time run the writer is above every normal process, so the monitors
+        // queued behind it on that core waited as long (their p99 was 3 to 12 times a bare
+        // reader's). LZ4 takes at most 0.8 ms a block and a third of the CPU time.
+        let compression = match compression {
+            scenario::Compression::Lz4 => Some(Compression::Lz4),
+            scenario::Compression::Zstd => Some(Compression::Zstd),
+            scenario::Compression::None => None,
+        };
         let mut writer = WriteOptions::new()
-            .compression(Some(Compression::Zstd))
+            .compression(compression)
             // zstd's default is a worker thread per core; on a small, loaded machine the
             // recorder should not compete with the control loop for every core.
             .compression_threads(0)

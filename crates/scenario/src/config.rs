@@ -4,7 +4,7 @@ use kinematics::scene::TankConfig;
 use kinematics::RobotConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::{ControlConfig, DriveConfig, PlantConfig, RealtimeConfig};
+use crate::{ControlConfig, DriveConfig, PlantConfig, RealtimeConfig, RecordingConfig};
 
 /// A whole scenario as written in TOML. Every table and key is optional; unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -27,6 +27,8 @@ pub struct ScenarioConfig {
     pub plant: PlantConfig,
     /// Real-time scheduling of the control path and the recorder (real-time runs only).
     pub realtime: RealtimeConfig,
+    /// How the recorder writes its file.
+    pub recording: RecordingConfig,
 }
 
 /// The mission: by default the paper's (approach, insert, go to the circle of P, once around,

@@ -8,6 +8,7 @@ mod drives;
 mod input;
 mod plant;
 mod realtime;
+mod recording;
 mod time;
 mod validate;
 
@@ -21,6 +22,7 @@ pub use drives::{DriveConfig, DriveConfigError};
 pub use input::{read_text_file, ProcessArgs, MAX_TEXT_FILE};
 pub use plant::{GainError, InjectedFault, PlantConfig};
 pub use realtime::{RealtimeConfig, RealtimeRole};
+pub use recording::{Compression, RecordingConfig};
 pub use time::{check_rate, stamp_tick, tick_stamp_ns, MAX_SEGMENT_S, MAX_TICKS, RATE_RANGE_HZ};
 
 /// Why a scenario was refused. One line, naming the key.
@@ -81,6 +83,24 @@ mod tests {
 
     fn refused(text: &str) -> String {
         Scenario::from_toml_str(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn the_recording_is_lz4_unless_the_scenario_names_another_compression() {
+        let default = Scenario::from_toml_str("").unwrap();
+        assert_eq!(default.config.recording.compression, Compression::Lz4);
+        for (name, want) in [
+            ("zstd", Compression::Zstd),
+            ("none", Compression::None),
+            ("lz4", Compression::Lz4),
+        ] {
+            let sc = Scenario::from_toml_str(&format!("[recording]\ncompression = \"{name}\"\n"))
+                .unwrap();
+            assert_eq!(sc.config.recording.compression, want);
+            assert_eq!(want.name(), name);
+        }
+        let e = refused("[recording]\ncompression = \"gzip\"\n");
+        assert!(e.contains("gzip") && e.contains("lz4"), "{e}");
     }
 
     #[test]

@@ -183,6 +183,8 @@ fn monitor_args(
     // The recorder announces that it has subscribed to every stream; in lockstep it also
     // acknowledges each estimate, which the planner waits for.
     args.push(if opts.lockstep { "--ack" } else { "--announce" }.into());
+    args.push("--compression".into());
+    args.push(opts.scenario.config.recording.compression.name().into());
     if let Some(rt) = realtime {
         args.push("--realtime".into());
         args.push(rt.priority_of(scenario::RealtimeRole::Recorder).to_string());
