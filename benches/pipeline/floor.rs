@@ -8,8 +8,10 @@ use iceoryx2::prelude::*;
 use crate::ping::{
     ping_config, ping_services, ping_writer, send_ping, Ping, PingService, PingWriter, LAST,
 };
+use crate::quiet::{mark, Quiet};
 use crate::stats::{pct, Pct};
-use crate::{pings, HOPS, PERIOD, PING_WORDS};
+use crate::{pings, priority, HOPS, PERIOD, PING_WORDS};
+use scenario::RealtimeRole;
 
 /// One floor measurement, in µs.
 pub(crate) struct Floor {
@@ -20,6 +22,8 @@ pub(crate) struct Floor {
     pub(crate) drive: Pct,
     /// Per stream, every reader's latency pooled (none without readers).
     pub(crate) watchers: Vec<(Pct, u64)>,
+    /// The machine meanwhile.
+    pub(crate) quiet: Quiet,
 }
 
 /// Reads the JSON a ping process printed: per hop, (latencies ns, gaps).
@@ -42,8 +46,12 @@ fn ping_output(child: Child) -> Vec<(Vec<i64>, u64)> {
         .collect()
 }
 
-/// Pings through the pipeline's shape at 1 kHz with `watchers` extra readers of every stream.
+/// Pings through the pipeline's shape at 1 kHz with `watchers` extra readers of every stream,
+/// each process scheduled as the one in its place: the origin as the planner, the relay as
+/// the decoupler, the drive as the drives, the first reader as the recorder's reader and the
+/// others, as the extra monitors, at normal priority.
 pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
+    let start = mark();
     let prefix = format!(
         "pingbench_{}_{}_{watchers}_",
         std::process::id(),
@@ -56,21 +64,26 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
     let origin = ping_writer(&node, 0);
     let services: Vec<_> = (0..HOPS).map(|k| ping_services(&node, k).0).collect();
     let exe = std::env::current_exe().expect("exe");
-    let spawn = |role: &str| {
-        Command::new(&exe)
-            .env("CABLEARM_PING_ROLE", role)
+    let spawn = |role: &str, realtime: Option<RealtimeRole>| {
+        let mut c = Command::new(&exe);
+        c.env("CABLEARM_PING_ROLE", role)
             .env("CABLEARM_PING_PREFIX", &prefix)
-            .stdout(Stdio::piped())
-            .spawn()
-            .expect("ping process")
+            .stdout(Stdio::piped());
+        if let Some(p) = realtime.and_then(priority) {
+            c.env("CABLEARM_PING_FIFO", p.to_string());
+        }
+        c.spawn().expect("ping process")
     };
-    let relay = spawn("relay");
-    let drive = spawn("drive");
-    let watching: Vec<Child> = (0..watchers).map(|_| spawn("watch")).collect();
+    let relay = spawn("relay", Some(RealtimeRole::Decoupler));
+    let drive = spawn("drive", Some(RealtimeRole::Drives));
+    let watching: Vec<Child> = (0..watchers)
+        .map(|k| spawn("watch", (k == 0).then_some(RealtimeRole::Recorder)))
+        .collect();
     await_subscribers(&services, watchers);
     std::thread::sleep(Duration::from_millis(200));
     let pings = send_pings(&node, &origin);
-    let floor = collect(relay, drive, watching);
+    let mut floor = collect(relay, drive, watching);
+    floor.quiet = start.since();
     print_floor(when, pings, watchers, &floor);
     floor
 }
@@ -97,6 +110,7 @@ fn await_subscribers(services: &[PingService], watchers: usize) {
 /// Sends the pings at 1 kHz, timed as the planner's ticks, then the last one; returns how many.
 fn send_pings(node: &Node<ipc::Service>, origin: &PingWriter) -> u64 {
     bus::tight_timer_slack();
+    let realtime = priority(RealtimeRole::Planner).map(|p| realtime::enter("origin", p, false));
     let start = Instant::now();
     let mut ping = Ping {
         seq: 0,
@@ -111,6 +125,9 @@ fn send_pings(node: &Node<ipc::Service>, origin: &PingWriter) -> u64 {
         }
         ping.seq = if seq == pings { LAST } else { seq };
         send_ping(origin, ping);
+    }
+    if realtime.is_some_and(|r| r.is_realtime()) {
+        realtime::leave(0);
     }
     pings
 }
@@ -141,6 +158,7 @@ fn collect(relay: Child, drive: Child, watching: Vec<Child>) -> Floor {
         relay,
         drive,
         watchers,
+        quiet: mark().since(),
     }
 }
 
@@ -149,6 +167,7 @@ fn print_floor(when: &str, pings: u64, watchers: usize, floor: &Floor) {
         "\n## Floor ({when}): bare iceoryx2 in the pipeline's shape, {pings} pings at 1 kHz, \
          {watchers} extra readers of every stream\n"
     );
+    println!("{}\n", floor.quiet);
     println!("| hop | samples | gaps | p50 µs | p99 µs | max µs |");
     println!("|---|---|---|---|---|---|");
     let row = |name: &str, p: &Pct, gaps: u64| {

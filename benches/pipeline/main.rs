@@ -28,11 +28,25 @@
 //! table gives every round and the median: our two decoupler hops (target to command, state to
 //! estimate) against the relay's two, and the median over streams and monitors of our monitors'
 //! per-stream p50 (p99) against the floor's readers.
+//!
+//! The floor's processes are scheduled as the ones in their places: when the scenario asks for
+//! real time, the origin at the planner's `SCHED_FIFO` priority, the relay at the decoupler's,
+//! the drive at the drives', the first reader at the recorder's and the other three, as the
+//! extra monitors, at normal priority.
+//!
+//! Beside every ratio stand the floor's own figure, the load average and the CPU the rest of
+//! the machine used meanwhile (`/proc/stat` less this benchmark's processes). A round is left
+//! out of the medians, and shown in brackets, when a floor around it has a p99 tail more than
+//! twice the quietest floor of the run, or when other work used more than 0.3 cores beside it.
+//! `CABLEARM_BENCH_LOAD=N` runs everything beside N busy processes
+//! (`python3 -c 'while 1: pass'`), the load of `cargo bench --bench load`; their CPU is not
+//! counted as other work.
 
 #[path = "../common/mod.rs"]
 mod common;
 mod floor;
 mod ping;
+mod quiet;
 mod ratio;
 mod reaction;
 mod realtime;
@@ -69,6 +83,12 @@ const PING_WORDS: usize = size_of::<bus::JointTarget>() / 8;
 fn main() {
     if let Ok(role) = std::env::var("CABLEARM_PING_ROLE") {
         let prefix = std::env::var("CABLEARM_PING_PREFIX").expect("prefix");
+        if let Some(p) = std::env::var("CABLEARM_PING_FIFO")
+            .ok()
+            .and_then(|p| p.parse().ok())
+        {
+            ::realtime::enter(&format!("ping {role}"), p, true);
+        }
         match role.as_str() {
             "relay" => ping::relay(&prefix),
             "drive" => ping::drive(&prefix),
@@ -82,6 +102,8 @@ fn main() {
         .collect();
     let wants = |what: &str| asked.is_empty() || asked.iter().any(|a| a == what);
     println!("# Pipeline benchmark, {}", machine());
+    let load = Load::start();
+    println!("\n{}; {}", scheduling(), load);
     // The shape alone, and with as many extra readers as the real-time run has monitors.
     let floors_of = |when: &str| {
         [0, MONITORS + 1]
@@ -108,7 +130,67 @@ fn main() {
     if wants("reaction") {
         reaction::reaction();
     }
+    drop(load);
     remove_floor_leftovers();
+}
+
+/// The busy processes the whole benchmark runs beside: `CABLEARM_BENCH_LOAD` (default 0)
+/// CPU-bound processes at normal priority, the load of `cargo bench --bench load`'s `busy`.
+struct Load(Vec<std::process::Child>);
+
+impl Load {
+    fn start() -> Load {
+        let n: usize = common::env_or("CABLEARM_BENCH_LOAD", 0);
+        let load: Vec<_> = (0..n)
+            .map(|_| {
+                std::process::Command::new("python3")
+                    .args(["-c", "while 1: pass"])
+                    .spawn()
+                    .expect("python3 for the load")
+            })
+            .collect();
+        let _ = quiet::ADDED_LOAD.set(load.iter().map(std::process::Child::id).collect());
+        Load(load)
+    }
+}
+
+impl std::fmt::Display for Load {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0.len() {
+            0 => write!(f, "no load added"),
+            n => write!(
+                f,
+                "under load: {n} × `python3 -c 'while 1: pass'` throughout"
+            ),
+        }
+    }
+}
+
+impl Drop for Load {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// How the run and the floor are scheduled, as the scenario's `[realtime]` asks.
+fn scheduling() -> String {
+    match priority(scenario::RealtimeRole::Drives) {
+        Some(p) => format!(
+            "real time asked (SCHED_FIFO from {p}), the floor's processes at the priorities of \
+             the ones in their places"
+        ),
+        None => "real time off, the floor at normal priority".into(),
+    }
+}
+
+/// The `SCHED_FIFO` priority the run gives `role`, if the scenario asks for real time: the
+/// floor's process in its place asks for the same.
+fn priority(role: scenario::RealtimeRole) -> Option<i32> {
+    let rt = &bench_scenario().config.realtime;
+    rt.enabled.then(|| rt.priority_of(role))
 }
 
 /// Removes the one file each floor leaves in `/dev/shm` (iceoryx2's node counter of its
@@ -128,6 +210,11 @@ fn remove_floor_leftovers() {
 
 /// The scenario's `[control] lead_ms`: how long before its tick a command comes.
 fn lead_ms() -> f64 {
+    bench_scenario().config.control.lead_ms
+}
+
+/// The scenario of the run: `CABLEARM_BENCH_SCENARIO`, else the built-in one.
+fn bench_scenario() -> scenario::Scenario {
     std::env::var("CABLEARM_BENCH_SCENARIO")
         .ok()
         .map(|path| {
@@ -135,9 +222,6 @@ fn lead_ms() -> f64 {
             scenario::Scenario::from_toml_str(&text).expect("scenario")
         })
         .unwrap_or_default()
-        .config
-        .control
-        .lead_ms
 }
 
 fn temp_dir(tag: &str) -> PathBuf {

@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use bus::Stream;
 
+use crate::quiet::{mark, Quiet};
 use crate::recording::Recording;
 use crate::stats::{pct, Pct};
 use crate::{lead_ms, temp_dir, CABLEARM, MONITORS, PERIOD};
@@ -25,13 +26,17 @@ pub(crate) struct Ours {
     pub(crate) estimate: Pct,
     /// A cable command's publish to that of the first cable state that answers it.
     pub(crate) drive: Pct,
+    /// The machine meanwhile.
+    pub(crate) quiet: Quiet,
 }
 
 pub(crate) fn realtime(round: usize) -> Ours {
     let dir = temp_dir("realtime");
     let record = dir.join("run.mcap");
     let run = format!("bench-{}", std::process::id());
+    let start = mark();
     let (out, summaries) = launch_watched(&run, &dir, &record);
+    let quiet = start.since();
 
     let bytes = std::fs::read(&record).expect("recording");
     let rec = Recording::read(&bytes);
@@ -40,6 +45,7 @@ pub(crate) fn realtime(round: usize) -> Ours {
     println!(
         "\n## Real time, round {round}: the whole mission at 1 kHz, recorded, {MONITORS} extra monitors\n"
     );
+    println!("{quiet}\n");
     let (hop_p50, hop_p99) = print_readers(&readers(&rec, &summaries));
     print_stages(&rec);
     print_ticks(&rec);
@@ -56,6 +62,7 @@ pub(crate) fn realtime(round: usize) -> Ours {
         hop_p99,
         decoupler: pct(&mut hop),
         estimate: pct(&mut estimate),
+        quiet,
     }
 }
 
