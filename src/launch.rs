@@ -10,7 +10,7 @@ use std::path::PathBuf;
 pub struct LaunchArgs {
     /// Scenario and rate, for every process.
     #[command(flatten)]
-    mission: crate::plan_cmd::MissionArgs,
+    mission: scenario::MissionArgs,
     /// As fast as possible, each stage waiting for the one before it: deterministic runs.
     #[arg(long)]
     lockstep: bool,
@@ -31,7 +31,7 @@ impl LaunchArgs {
     /// before anything starts.
     fn options(&self) -> Result<LaunchOptions> {
         Ok(LaunchOptions {
-            scenario: self.mission.load()?,
+            scenario: crate::plan_cmd::load_mission(&self.mission)?,
             scenario_file: self.mission.scenario.clone(),
             rate_hz: self.mission.rate,
             lockstep: self.lockstep,

@@ -3,7 +3,7 @@
 
 use crate::cli::input_error;
 use anyhow::{Context, Result};
-use planner::scenario::Scenario;
+use planner::scenario::{MissionArgs, Scenario};
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
@@ -18,43 +18,15 @@ pub struct PlanArgs {
     svg: Option<PathBuf>,
 }
 
-/// The scenario file and the control rate, as `plan` and `launch` take them.
-#[derive(Debug, Clone, clap::Args)]
-pub struct MissionArgs {
-    /// Scenario (TOML: robot, tank, mission, limits, drives); the paper's oil-tank task when
-    /// absent.
-    #[arg(long, value_name = "FILE.toml")]
-    pub scenario: Option<PathBuf>,
-    /// Control rate, Hz.
-    #[arg(
-        long,
-        value_name = "HZ",
-        default_value_t = 1000.0,
-        allow_negative_numbers = true
-    )]
-    pub rate: f64,
-}
-
-impl Default for MissionArgs {
-    fn default() -> Self {
-        Self {
-            scenario: None,
-            rate: 1000.0,
-        }
-    }
-}
-
-impl MissionArgs {
-    /// The scenario (the file, or the default one) after checking the rate; both refusals are
-    /// input errors.
-    pub fn load(&self) -> Result<Scenario> {
-        scenario::check_rate("--rate", self.rate).map_err(input_error)?;
-        crate::cli::load_file("--scenario", &self.scenario, Scenario::from_toml_str)
-    }
+/// The scenario `m` names (the file, or the default one) after checking the rate; both
+/// refusals are input errors.
+pub fn load_mission(m: &MissionArgs) -> Result<Scenario> {
+    scenario::check_rate("--rate", m.rate).map_err(input_error)?;
+    crate::cli::load_file("--scenario", &m.scenario, Scenario::from_toml_str)
 }
 
 pub fn run(args: &PlanArgs) -> Result<()> {
-    let sc = args.mission.load()?;
+    let sc = load_mission(&args.mission)?;
     let rate = args.mission.rate;
     let plan = planner::plan::plan(&sc, rate).map_err(|e| input_error(node::one_line(&e)))?;
     if let Some(path) = &args.csv {

@@ -562,7 +562,7 @@ pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
     let config = Config {
         sc,
         lockstep: args.lockstep,
-        rate: args.rate,
+        rate: args.rate(),
     };
     node::run::<Decoupler>(&setup, config)
 }

@@ -77,7 +77,7 @@ pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
     let sc = args.load()?;
     run(&Options {
         run: args.run.clone(),
-        rate_hz: args.rate,
+        rate_hz: args.rate(),
         lockstep: args.lockstep,
         robot: sc.robot.clone(),
         drives: sc.config.drives.clone(),

@@ -400,7 +400,7 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
     let sc = args.load()?;
     // Said before anything moves: a mission that cannot be done is refused here. What was
     // checked is what is sent.
-    let checked = plan(&sc, args.rate)?;
+    let checked = plan(&sc, args.rate())?;
     tracing::info!(
         "mission checked: {} ticks, least clearance {:.3} mm",
         checked.summary.ticks,

@@ -31,15 +31,12 @@ pub fn read_text_file(path: &std::path::Path) -> Result<String, String> {
     })
 }
 
-/// The command line every process of a run takes (`cablearm planner …`, `cablearm decoupler …`,
-/// and the standalone binaries alike).
+/// The scenario file and the control rate: what every command that plans or runs the mission
+/// takes (`plan`, `launch`, and each process of a run).
 #[derive(Debug, Clone, clap::Args)]
-pub struct ProcessArgs {
-    /// The run to join: its id names the bus prefix, so runs never meet.
-    #[arg(long, value_name = "ID")]
-    pub run: String,
-    /// Scenario (TOML); the built-in oil-tank task when absent. Every process of a run reads the
-    /// same file.
+pub struct MissionArgs {
+    /// Scenario (TOML: robot, tank, mission, limits, drives, …); the paper's oil-tank task when
+    /// absent. Every process of a run reads the same file.
     #[arg(long, value_name = "FILE.toml")]
     pub scenario: Option<std::path::PathBuf>,
     /// Control rate, Hz.
@@ -50,6 +47,43 @@ pub struct ProcessArgs {
         allow_negative_numbers = true
     )]
     pub rate: f64,
+}
+
+impl Default for MissionArgs {
+    /// The built-in scenario at 1 kHz.
+    fn default() -> Self {
+        Self {
+            scenario: None,
+            rate: 1000.0,
+        }
+    }
+}
+
+impl MissionArgs {
+    /// The scenario these arguments name (validated), after checking the rate.
+    pub fn load(&self) -> Result<Scenario, ScenarioError> {
+        check_rate("--rate", self.rate).map_err(ScenarioError)?;
+        match &self.scenario {
+            None => Ok(Scenario::default()),
+            Some(p) => {
+                let text = read_text_file(p)
+                    .map_err(|e| ScenarioError(format!("cannot read {}: {e}", p.display())))?;
+                Scenario::from_toml_str(&text)
+                    .map_err(|e| ScenarioError(format!("{}: {}", p.display(), e.0)))
+            }
+        }
+    }
+}
+
+/// The command line every process of a run takes (`cablearm planner …`, `cablearm decoupler …`,
+/// and the standalone binaries alike).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ProcessArgs {
+    /// The run to join: its id names the bus prefix, so runs never meet.
+    #[arg(long, value_name = "ID")]
+    pub run: String,
+    #[command(flatten)]
+    pub mission: MissionArgs,
     /// Each stage waits for the one before it, as fast as possible: deterministic runs.
     #[arg(long)]
     pub lockstep: bool,
@@ -66,17 +100,13 @@ impl ProcessArgs {
         (rt.enabled && !self.lockstep && !self.no_realtime).then(|| rt.priority_of(role))
     }
 
-    /// The scenario these arguments name (validated), and the checked rate.
+    /// The scenario these arguments name (validated), after checking the rate.
     pub fn load(&self) -> Result<Scenario, ScenarioError> {
-        check_rate("--rate", self.rate).map_err(ScenarioError)?;
-        match &self.scenario {
-            None => Ok(Scenario::default()),
-            Some(p) => {
-                let text = read_text_file(p)
-                    .map_err(|e| ScenarioError(format!("cannot read {}: {e}", p.display())))?;
-                Scenario::from_toml_str(&text)
-                    .map_err(|e| ScenarioError(format!("{}: {}", p.display(), e.0)))
-            }
-        }
+        self.mission.load()
+    }
+
+    /// The control rate, Hz.
+    pub fn rate(&self) -> f64 {
+        self.mission.rate
     }
 }

@@ -19,7 +19,7 @@ use kinematics::RobotParams;
 pub use config::{LimitsConfig, MissionConfig, ScenarioConfig, SegmentConfig};
 pub use control::ControlConfig;
 pub use drives::{DriveConfig, DriveConfigError};
-pub use input::{read_text_file, ProcessArgs, MAX_TEXT_FILE};
+pub use input::{read_text_file, MissionArgs, ProcessArgs, MAX_TEXT_FILE};
 pub use plant::{GainError, InjectedFault, PlantConfig};
 pub use realtime::{RealtimeConfig, RealtimeRole};
 pub use recording::{Compression, RecordingConfig};
