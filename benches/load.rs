@@ -55,13 +55,7 @@ impl Load {
             "quiet" => {}
             "busy" => {
                 for _ in 0..2 {
-                    load.children.push(
-                        Command::new("python3")
-                            .args(["-c", "while 1: pass"])
-                            .process_group(0)
-                            .spawn()
-                            .expect("python3"),
-                    );
+                    load.children.push(common::busy_process());
                 }
             }
             "build" => {

@@ -65,6 +65,17 @@ pub fn load_average() -> String {
         .unwrap_or_else(|_| "?".into())
 }
 
+/// A CPU-bound process at normal priority, in a process group of its own
+/// (`python3 -c 'while 1: pass'`): the unit of the benchmarks' busy load.
+pub fn busy_process() -> std::process::Child {
+    use std::os::unix::process::CommandExt;
+    std::process::Command::new("python3")
+        .args(["-c", "while 1: pass"])
+        .process_group(0)
+        .spawn()
+        .expect("python3 for the load")
+}
+
 /// A fresh, empty directory `cablearm-<bench>-<tag>-<pid>` in the temporary directory.
 pub fn scratch_dir(bench: &str, tag: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("cablearm-{bench}-{tag}-{}", std::process::id()));

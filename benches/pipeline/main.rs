@@ -141,14 +141,7 @@ struct Load(Vec<std::process::Child>);
 impl Load {
     fn start() -> Load {
         let n: usize = common::env_or("CABLEARM_BENCH_LOAD", 0);
-        let load: Vec<_> = (0..n)
-            .map(|_| {
-                std::process::Command::new("python3")
-                    .args(["-c", "while 1: pass"])
-                    .spawn()
-                    .expect("python3 for the load")
-            })
-            .collect();
+        let load: Vec<_> = (0..n).map(|_| common::busy_process()).collect();
         let _ = quiet::ADDED_LOAD.set(load.iter().map(std::process::Child::id).collect());
         Load(load)
     }

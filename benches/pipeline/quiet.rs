@@ -34,9 +34,14 @@ struct Cpu {
     steal: f64,
 }
 
-fn machine_cpu() -> Cpu {
+/// The kernel's clock ticks per second, the unit of `/proc/stat` and `/proc/PID/stat` times.
+fn clock_ticks() -> f64 {
     // SAFETY: a plain query of a constant.
-    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
+    unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64
+}
+
+fn machine_cpu() -> Cpu {
+    let hz = clock_ticks();
     let text = std::fs::read_to_string("/proc/stat").unwrap_or_default();
     let f: Vec<f64> = text
         .lines()
@@ -76,8 +81,7 @@ fn cpu_of(pid: u32, hz: f64) -> f64 {
 
 /// CPU time of this process, of every child it has waited for, and of the added load, s.
 fn our_cpu() -> f64 {
-    // SAFETY: a plain query of a constant.
-    let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) }.max(1) as f64;
+    let hz = clock_ticks();
     let load: f64 = ADDED_LOAD
         .get()
         .map_or(0.0, |pids| pids.iter().map(|&p| cpu_of(p, hz)).sum());
@@ -92,10 +96,9 @@ fn our_cpu() -> f64 {
 }
 
 fn load_1min() -> f64 {
-    std::fs::read_to_string("/proc/loadavg")
-        .ok()
-        .and_then(|l| l.split_whitespace().next().and_then(|x| x.parse().ok()))
-        .unwrap_or(f64::NAN)
+    let averages = crate::common::load_average();
+    let one = averages.split_whitespace().next();
+    one.and_then(|x| x.parse().ok()).unwrap_or(f64::NAN)
 }
 
 /// Marks now as a measurement's start.

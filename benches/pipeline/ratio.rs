@@ -112,7 +112,7 @@ fn tail(f: &[Floor]) -> [f64; 3] {
 fn disturbed(ours: &Ours, around: &[&Vec<Floor>], quietest: [f64; 3]) -> Option<String> {
     let mut why = Vec::new();
     for (k, f) in around.iter().enumerate() {
-        let when = ["before", "after"][k.min(1)];
+        let when = ["before", "after"][k];
         let worst = tail(f)
             .iter()
             .zip(quietest)
