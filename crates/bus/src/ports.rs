@@ -198,6 +198,11 @@ impl<T: Sample> Subscriber<T> {
         }
     }
 
+    /// Whether samples are waiting to be read (an error reads as none).
+    pub fn has_unread(&self) -> bool {
+        self.port.has_samples().unwrap_or(false)
+    }
+
     /// The oldest unread sample, copied out, `Ok(None)` if there is none.
     pub fn recv(&self) -> Result<Option<T>, BusError> {
         let Some(sample) = self

@@ -50,11 +50,17 @@ pub fn tight_timer_slack() {
 pub trait Listens {
     /// The listener woken by each publish on the stream.
     fn listener(&self) -> &Listener<ipc::Service>;
+    /// Whether samples are waiting to be read, notified or not.
+    fn has_unread(&self) -> bool;
 }
 
 impl<T: Sample> Listens for Subscriber<T> {
     fn listener(&self) -> &Listener<ipc::Service> {
         Subscriber::listener(self)
+    }
+
+    fn has_unread(&self) -> bool {
+        Subscriber::has_unread(self)
     }
 }
 
@@ -181,10 +187,13 @@ impl<'a> Waiter<'a> {
     }
 
     /// Drains every watched listener; a [`Wake::Data`] for each that held notifications it was
-    /// not woken for.
+    /// not woken for, or whose subscriber holds samples no notification announced (a listener
+    /// that came up after the notify, or one consumed by an earlier wake-up whose reader
+    /// stopped short).
     fn recover(&self, woke: &mut Vec<Wake>) {
         for (i, (sub, _)) in self.watched.iter().enumerate() {
-            if sub.listener().try_wait(|_| {}).unwrap_or(0) > 0 {
+            let notified = sub.listener().try_wait(|_| {}).unwrap_or(0) > 0;
+            if notified || sub.has_unread() {
                 woke.push(Wake::Data(i));
             }
         }
