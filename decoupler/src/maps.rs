@@ -2,7 +2,7 @@
 //! cables back to the arm's pose.
 
 use kinematics::cables::{cables_to_joints_from, joints_to_cables_with_jacobian, DecoupleOptions};
-use kinematics::fk::forward;
+use kinematics::fk::body_polyline;
 use kinematics::scene::Tank;
 use kinematics::{angle_name, cable_name, Angles, CableChanges, KinError, RobotParams};
 use nalgebra::Vector3;
@@ -210,13 +210,11 @@ impl Estimator {
     pub fn estimate(&mut self, dl: &CableChanges) -> Result<Estimate, KinError> {
         let sol = cables_to_joints_from(&self.robot, dl, &self.last, &self.opts)?;
         self.last = sol.q;
-        let frames = forward(&self.robot, &sol.q);
-        let clearance = self
-            .tank
-            .clearance(&frames.body_polyline(), self.robot.body_radius())?;
+        let body = body_polyline(&self.robot, &sol.q);
+        let clearance = self.tank.clearance(&body, self.robot.body_radius())?;
         Ok(Estimate {
             q: sol.q,
-            tip: frames.tip.origin,
+            tip: body[body.len() - 1],
             clearance: clearance.value,
             link: clearance.segment,
             residual: sol.residual,
@@ -228,6 +226,7 @@ impl Estimator {
 mod tests {
     use super::*;
     use kinematics::cables::joints_to_cables;
+    use kinematics::fk::forward;
 
     fn guard() -> Guard {
         Guard::new(RobotParams::default(), 0.020, 0.060)

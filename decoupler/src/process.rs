@@ -324,8 +324,8 @@ impl Decoupler {
         Ok(())
     }
 
-    /// A measured state: the cables filtered and solved back to the pose, the supervisor's
-    /// judgement, the feedback, the estimate sent; after a stop, whether the arm is held.
+    /// A measured state: the cables filtered and solved back to the pose, the estimate sent, the
+    /// supervisor's judgement, the feedback; after a stop, whether the arm is held.
     fn on_state(&mut self, s: CableState, ctx: &mut Context) -> Result<(), ProcessError> {
         self.state_seen = Some(Instant::now());
         self.in_flight = self.in_flight.saturating_sub(1);
@@ -343,6 +343,12 @@ impl Decoupler {
             (Ok(e), Some(p)) => Some((e.tip - p.tip).norm()),
             _ => None,
         };
+        // The estimate goes out first: the supervisor and the feedback change nothing in it.
+        let pose = pose_of(&estimate, tip_error);
+        let cable_error = plan.map_or(0.0, |p| (p.dl - dl).abs().max());
+        let est = self.estimate_of(&s, estimate, tip_error, cable_error);
+        self.estimates.send(&est)?;
+        self.last_estimate = Some(est);
         let obs = Observation {
             plan_gap: self.plan_gap(tick),
             stamp_ns: s.stamp_ns,
@@ -351,7 +357,7 @@ impl Decoupler {
             dl,
             rate,
             plan: plan.map(|p| (p.dl, p.rate)),
-            pose: pose_of(&estimate, tip_error),
+            pose,
         };
         if let Some(trip) = self.supervisor.observe(&obs) {
             self.stop(trip, ctx)?;
@@ -360,10 +366,6 @@ impl Decoupler {
                 self.controller.measured(e);
             }
         }
-        let cable_error = plan.map_or(0.0, |p| (p.dl - dl).abs().max());
-        let est = self.estimate_of(&s, estimate, tip_error, cable_error);
-        self.estimates.send(&est)?;
-        self.last_estimate = Some(est);
         self.after_stop(&s, tick, ctx)?;
         self.pump(ctx)
     }

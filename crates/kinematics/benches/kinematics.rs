@@ -79,6 +79,12 @@ fn benches(c: &mut Criterion) {
     c.bench_function("cables_to_joints_warm_start", |b| {
         b.iter(|| cables_to_joints_from(black_box(&p), black_box(&dl), black_box(&q), &opts))
     });
+    // The live decoupler's case: started from the last tick's pose, 1 ms behind a joint
+    // motion of up to 0.1 rad/s.
+    let behind = q - Angles::from_fn(|j, _| 1e-4 * (1.3 * j as f64).cos());
+    c.bench_function("cables_to_joints_from_last_tick", |b| {
+        b.iter(|| cables_to_joints_from(black_box(&p), black_box(&dl), black_box(&behind), &opts))
+    });
     c.bench_function("body_clearance_to_tank", |b| {
         b.iter(|| tank.clearance(black_box(&body), p.body_radius()).unwrap())
     });

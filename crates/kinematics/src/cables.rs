@@ -145,7 +145,7 @@ fn solve(
             dirs[m] = p.cable_dir(c);
         }
         let limit = p.joint_limit();
-        let (x, res) = solve_joint_global(
+        let x = solve_joint_global(
             &target,
             &dirs,
             r,
@@ -164,6 +164,13 @@ fn solve(
                 });
             }
         }
+        // The misfit at the angles themselves (the solve's own figure is that before its last,
+        // unevaluated step), from the sines and cosines the later joints' shares use too.
+        let t = JointTrig::new(x[0], x[1]);
+        let res = (0..3)
+            .map(|m| (t.cable(dirs[m].0, dirs[m].1, r, d) - target[m]).powi(2))
+            .sum::<f64>()
+            .sqrt();
         if res.is_nan() || res > opts.tolerance {
             return Err(KinError::Inconsistent {
                 joint: k + 1,
@@ -174,7 +181,6 @@ fn solve(
         q[2 * k] = x[0];
         q[2 * k + 1] = x[1];
         joint_residuals[k] = res;
-        let t = JointTrig::new(x[0], x[1]);
         for (c, s) in share.iter_mut().enumerate().skip(3 * (k + 1)) {
             let (cb, sb) = p.cable_dir(c);
             *s += t.cable(cb, sb, r, d);
@@ -201,7 +207,7 @@ fn solve_joint_global(
     start: Option<[f64; 2]>,
     limit: f64,
     opts: &DecoupleOptions,
-) -> ([f64; 2], f64) {
+) -> [f64; 2] {
     let good = |x: &[f64; 2], res: f64| {
         res <= opts.tolerance && x.iter().all(|v| v.abs() <= limit + opts.limit_margin)
     };
@@ -221,7 +227,7 @@ fn solve_joint_global(
             (x, res, _) = solve_joint(target, dirs, r, d, x, opts.max_iterations);
         }
         if good(&x, res) {
-            return (x, res);
+            return x;
         }
         // Prefer an answer within the limits, then the smaller misfit.
         let inside = x.iter().all(|v| v.abs() <= limit + opts.limit_margin);
@@ -233,8 +239,7 @@ fn solve_joint_global(
             best = Some((x, res, inside));
         }
     }
-    let (x, res, _) = best.expect("at least one start was tried");
-    (x, res)
+    best.expect("at least one start was tried").0
 }
 
 /// Small-angle estimate: near the straight pose `f − d ≈ r (sβ α − cβ ψ)`, and the three azimuths
@@ -274,8 +279,12 @@ fn gauss_newton_step(e: &[f64; 3], j: &[[f64; 2]; 3], r: f64) -> [f64; 2] {
     ]
 }
 
+/// A Gauss–Newton step below this (rad, both angles together) is the last: taken, not evaluated.
+const FINAL_STEP: f64 = 1e-7;
+
 /// Gauss–Newton with backtracking on one joint's three cable equations. Returns the angles, the
-/// Euclidean misfit (m) and whether it converged (its last step was below rounding).
+/// Euclidean misfit (m) before the last step and whether it converged (its last step was below
+/// [`FINAL_STEP`]).
 fn solve_joint(
     target: &[f64; 3],
     dirs: &[(f64, f64); 3],
@@ -305,16 +314,12 @@ fn solve_joint(
         if !(step[0].is_finite() && step[1].is_finite()) {
             break;
         }
-        // Converged: Gauss–Newton is quadratic here, so this last step lands on the floor of
-        // rounding; take it and stop instead of line-searching in the noise.
-        if step[0].abs() + step[1].abs() < 1e-9 {
-            let xn = [x[0] + step[0], x[1] + step[1]];
-            let (en, _) = eval(xn);
-            let cn = cost(&en);
-            if cn <= c {
-                x = xn;
-                c = cn;
-            }
+        // Converged: Gauss–Newton is quadratic here (the misfit after a step of h rad is of the
+        // order of h² times the cable's curvature over its slope, below 1e-15 rad for this
+        // threshold), so this last step is taken without evaluating it, and without
+        // line-searching in the noise. The misfit returned is the one before it.
+        if step[0].abs() + step[1].abs() < FINAL_STEP {
+            x = [x[0] + step[0], x[1] + step[1]];
             converged = true;
             break;
         }

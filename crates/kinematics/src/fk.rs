@@ -118,6 +118,14 @@ pub fn tip_state(p: &RobotParams, q: &Angles) -> TipState {
     }
 }
 
+/// The body's centre line alone (base origin, Q_1 … Q_10, tip; 12 points, m), as
+/// [`ArmFrames::body_polyline`] without the disk frames.
+pub fn body_polyline(p: &RobotParams, q: &Angles) -> [Vector3<f64>; JOINTS + 2] {
+    let mut joint_centres = [Vector3::zeros(); JOINTS];
+    let tip = walk(p, q, None, &mut joint_centres, None);
+    polyline(&joint_centres, &tip.origin)
+}
+
 /// The tip frame alone.
 pub fn tip(p: &RobotParams, q: &Angles) -> Frame {
     let mut joint_centres = [Vector3::zeros(); JOINTS];
