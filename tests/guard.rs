@@ -81,6 +81,11 @@ fn feed(tag: &str, bad: [f64; 20]) -> (Vec<CableCommand>, Vec<Status>, [f64; 20]
             }
         }
         if reports.iter().any(|s| s.fault == fault::ARM_HELD) {
+            // The commands sent between the read above and that status are in the buffer by
+            // now: a publish delivers before it returns, and the decoupler sent them first.
+            while let Some(c) = commands.try_recv() {
+                got.push(c);
+            }
             break;
         }
         let subs: [&dyn Listens; 2] = [&commands, &statuses];
