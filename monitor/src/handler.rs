@@ -22,6 +22,9 @@ use crate::{
     StreamSummary,
 };
 
+/// Samples of one stream a drain pass takes at most before it reads the next stream.
+const DRAIN_BATCH: usize = 64;
+
 /// The longest the monitor sleeps: how late a flush or a report can be.
 const TICK: Duration = Duration::from_millis(100);
 /// How often statistics are reported.
@@ -89,10 +92,14 @@ pub(crate) struct Monitor {
 }
 
 impl Monitor {
-    /// One wake-up: drain, flush when due, report once a second, and about ten times a second
-    /// read the keys and draw the terminal view.
-    fn step(&mut self, subs: &Subscribers) -> Result<ControlFlow<EndReason>, MonitorError> {
-        self.drain(subs)?;
+    /// One wake-up (by stream `woken`, if a stream woke it): drain, flush when due, report once
+    /// a second, and about ten times a second read the keys and draw the terminal view.
+    fn step(
+        &mut self,
+        subs: &Subscribers,
+        woken: Option<usize>,
+    ) -> Result<ControlFlow<EndReason>, MonitorError> {
+        self.drain(subs, woken)?;
         let now = Instant::now();
         let period = now.duration_since(self.last_report);
         if period >= REPORT_PERIOD {
@@ -133,16 +140,28 @@ impl Monitor {
         Ok(ControlFlow::Continue(()))
     }
 
-    /// Reads every subscriber until it has nothing left.
-    fn drain(&mut self, subs: &Subscribers) -> Result<(), MonitorError> {
-        // One sample per stream per pass, so a busy stream cannot starve the others (whose
-        // buffers would overflow meanwhile).
+    /// Reads every subscriber until it has nothing left, the stream that woke it (`first`)
+    /// first, so its sample is stamped before any other read.
+    fn drain(&mut self, subs: &Subscribers, first: Option<usize>) -> Result<(), MonitorError> {
+        let all = subs.0.values();
+        let first = first.filter(|i| *i < all.len());
+        let order = first
+            .into_iter()
+            .chain((0..all.len()).filter(move |i| Some(*i) != first));
+        // At most DRAIN_BATCH samples of a stream per pass, so a busy stream cannot starve the
+        // others (whose buffers would overflow meanwhile); another pass only while one stopped
+        // at the batch. A stream that stopped short is empty, so a wake-up with one sample
+        // costs one empty read per stream, not a whole pass of them.
         loop {
-            let mut got = false;
-            for (_, sub) in subs.0.iter() {
-                got |= self.take(sub.as_ref())?;
+            let mut full = false;
+            for i in order.clone() {
+                let mut n = 0;
+                while n < DRAIN_BATCH && self.take(all[i].as_ref())? {
+                    n += 1;
+                }
+                full |= n == DRAIN_BATCH;
             }
-            if !got {
+            if !full {
                 break;
             }
         }
@@ -334,10 +353,14 @@ impl Handler for Monitor {
     fn process(
         &mut self,
         subs: &Subscribers,
-        _event: Event,
+        event: Event,
         _ctx: &mut Context,
     ) -> Result<ControlFlow<()>, MonitorError> {
-        match self.step(subs)? {
+        let woken = match event {
+            Event::Data(i) => Some(i),
+            _ => None,
+        };
+        match self.step(subs, woken)? {
             ControlFlow::Continue(()) => Ok(ControlFlow::Continue(())),
             ControlFlow::Break(reason) => {
                 self.ended = reason;
@@ -357,7 +380,7 @@ impl Handler for Monitor {
         _ctx: &mut Context,
     ) -> Result<MonitorSummary, MonitorError> {
         let looped = ended.and_then(|_| {
-            self.drain(subs)?;
+            self.drain(subs, None)?;
             while self.take(subs.0[Stream::Status].as_ref())? {}
             Ok(())
         });
