@@ -8,15 +8,10 @@
 //! Its own test binary: the watchdog that ends a stalled wait does so with SIGTERM, which every
 //! wait of the process then sees.
 
-use core::ops::ControlFlow;
-use std::time::Duration;
+mod common;
 
-use bus::{Bus, Ended, JointTarget, Stream, Waiter, Wake};
+use bus::{Bus, Ended, JointTarget, Stream};
 use iceoryx2::prelude::FileDescriptorBased;
-
-/// How long the waiter may stall before the test calls it stuck. Only a bound, far above the
-/// waiter's own recovery period, so a slow machine does not fail it.
-const STUCK_AFTER: Duration = Duration::from_secs(60);
 
 #[test]
 fn a_waiter_wakes_for_samples_whose_notification_was_lost() {
@@ -35,29 +30,7 @@ fn a_waiter_wakes_for_samples_whose_notification_was_lost() {
     // Marked notified, socket empty: this notification sends nothing.
     targets.publish(|_| {}).unwrap();
 
-    // SAFETY: the id of this, the waiting, thread.
-    let waiting = unsafe { libc::pthread_self() };
-    std::thread::spawn(move || {
-        std::thread::sleep(STUCK_AFTER);
-        // SAFETY: signals the waiting thread (alive: the process is), whose wait then ends.
-        unsafe { libc::pthread_kill(waiting, libc::SIGTERM) };
-    });
-    let mut waiter = Waiter::new().unwrap();
-    let watched = waiter.watch(&sub);
-    let mut received = 0;
-    let ended = waiter
-        .run(|wake| {
-            if wake == Wake::Data(watched) {
-                while sub.try_recv().is_some() {
-                    received += 1;
-                }
-            }
-            match received {
-                2 => ControlFlow::Break(()),
-                _ => ControlFlow::Continue(()),
-            }
-        })
-        .unwrap();
+    let (ended, received) = common::read_until(&sub, 2);
     assert_eq!(
         ended,
         Ended::Stopped,

@@ -5,13 +5,9 @@
 //! Its own test binary: the watchdog that ends a stalled wait does so with SIGTERM, which every
 //! wait of the process then sees.
 
-use core::ops::ControlFlow;
-use std::time::Duration;
+mod common;
 
-use bus::{Bus, Ended, JointTarget, Stream, Waiter, Wake};
-
-/// How long the waiter may stall before the test calls it stuck: far above its recovery period.
-const STUCK_AFTER: Duration = Duration::from_secs(60);
+use bus::{Bus, Ended, JointTarget, Stream};
 
 #[test]
 fn a_waiter_wakes_for_samples_no_notification_announced() {
@@ -26,29 +22,7 @@ fn a_waiter_wakes_for_samples_no_notification_announced() {
     assert!(sub.listener().try_wait(|_| {}).unwrap() > 0);
     assert!(sub.has_unread());
 
-    // SAFETY: the id of this, the waiting, thread.
-    let waiting = unsafe { libc::pthread_self() };
-    std::thread::spawn(move || {
-        std::thread::sleep(STUCK_AFTER);
-        // SAFETY: signals the waiting thread (alive: the process is), whose wait then ends.
-        unsafe { libc::pthread_kill(waiting, libc::SIGTERM) };
-    });
-    let mut waiter = Waiter::new().unwrap();
-    let watched = waiter.watch(&sub);
-    let mut received = 0;
-    let ended = waiter
-        .run(|wake| {
-            if wake == Wake::Data(watched) {
-                while sub.try_recv().is_some() {
-                    received += 1;
-                }
-            }
-            match received {
-                3 => ControlFlow::Break(()),
-                _ => ControlFlow::Continue(()),
-            }
-        })
-        .unwrap();
+    let (ended, received) = common::read_until(&sub, 3);
     assert_eq!(
         ended,
         Ended::Stopped,
