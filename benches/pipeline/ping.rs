@@ -59,6 +59,7 @@ pub(crate) fn ping_services(
     let event = |name: &str| {
         node.service_builder(&ServiceName::new(name).expect("name"))
             .event()
+            .event_id_max_value(bus::EVENT_ID_MAX)
             .max_listeners(bus::MAX_SUBSCRIBERS)
             .max_notifiers(bus::MAX_PUBLISHERS)
             .max_nodes(bus::MAX_NODES)

@@ -28,6 +28,10 @@ pub const MAX_NODES: usize = 32;
 /// Largest subscriber buffer a stream offers (samples): at 1 kHz, 128 ms of a stalled reader
 /// or of a late writer catching up. The control path and the monitors ask for this.
 pub const MAX_BUFFER: usize = 128;
+/// The largest event id of a stream's event services: every publish notifies with id 0, and
+/// a listener's every wait clears each id up to this one (one atomic swap in shared memory
+/// apiece, so iceoryx2's default of 255 costs a reader about 0.8 µs a wake-up for nothing).
+pub const EVENT_ID_MAX: usize = 0;
 /// Buffer of a [`Bus::subscriber`] (samples); when full the oldest sample is overwritten.
 pub const DEFAULT_BUFFER: usize = 4;
 
@@ -309,6 +313,7 @@ impl Bus {
         self.node
             .service_builder(&name)
             .event()
+            .event_id_max_value(EVENT_ID_MAX)
             .max_listeners(MAX_SUBSCRIBERS)
             .max_notifiers(MAX_PUBLISHERS)
             .max_nodes(MAX_NODES)
