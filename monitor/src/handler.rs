@@ -140,30 +140,30 @@ impl Monitor {
         Ok(ControlFlow::Continue(()))
     }
 
-    /// Reads every subscriber until it has nothing left, the stream that woke it (`first`)
-    /// first, so its sample is stamped before any other read.
-    fn drain(&mut self, subs: &Subscribers, first: Option<usize>) -> Result<(), MonitorError> {
+    /// Reads the stream that woke it (`woken`) until it has nothing left, or, on a tick or at the
+    /// end, every stream. A stream with samples has its own notification pending, which wakes
+    /// this loop for it in turn (the waiter's recovery on every tick finds any that got lost),
+    /// so a wake-up spends no empty reads on the other streams.
+    fn drain(&mut self, subs: &Subscribers, woken: Option<usize>) -> Result<(), MonitorError> {
         let all = subs.0.values();
-        let first = first.filter(|i| *i < all.len());
-        let order = first
-            .into_iter()
-            .chain((0..all.len()).filter(move |i| Some(*i) != first));
-        // At most DRAIN_BATCH samples of a stream per pass, so a busy stream cannot starve the
-        // others (whose buffers would overflow meanwhile); another pass only while one stopped
-        // at the batch. A stream that stopped short is empty, so a wake-up with one sample
-        // costs one empty read per stream, not a whole pass of them.
-        loop {
-            let mut full = false;
-            for i in order.clone() {
-                let mut n = 0;
-                while n < DRAIN_BATCH && self.take(all[i].as_ref())? {
-                    n += 1;
+        match woken.filter(|i| *i < all.len()) {
+            Some(i) => while self.take(all[i].as_ref())? {},
+            None => loop {
+                // At most DRAIN_BATCH samples of a stream per pass, so a busy stream cannot
+                // starve the others (whose buffers would overflow meanwhile); another pass only
+                // while one stopped at the batch.
+                let mut full = false;
+                for sub in all {
+                    let mut n = 0;
+                    while n < DRAIN_BATCH && self.take(sub.as_ref())? {
+                        n += 1;
+                    }
+                    full |= n == DRAIN_BATCH;
                 }
-                full |= n == DRAIN_BATCH;
-            }
-            if !full {
-                break;
-            }
+                if !full {
+                    break;
+                }
+            },
         }
         // Acknowledge only now: in lockstep each ack lets the pipeline publish again, and
         // acknowledging inside the loop would keep it from ever running dry.
