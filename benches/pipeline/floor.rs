@@ -5,6 +5,7 @@ use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::*;
 
+use crate::cpu::{print_sched, Sched};
 use crate::ping::{
     ping_config, ping_services, ping_writer, send_ping, Ping, PingService, PingWriter, LAST,
 };
@@ -22,16 +23,23 @@ pub(crate) struct Floor {
     pub(crate) drive: Pct,
     /// Per stream, every reader's latency pooled (none without readers).
     pub(crate) watchers: Vec<(Pct, u64)>,
+    /// What each ping process cost the processors: the relay, the drive, then the readers.
+    pub(crate) sched: Vec<Sched>,
     /// The machine meanwhile.
     pub(crate) quiet: Quiet,
 }
 
-/// Reads the JSON a ping process printed: per hop, (latencies ns, gaps).
-fn ping_output(child: Child) -> Vec<(Vec<i64>, u64)> {
+/// One hop as a ping process saw it: latencies (ns) and gaps.
+type HopSeen = (Vec<i64>, u64);
+
+/// Reads the JSON a ping process printed: per hop, (latencies ns, gaps); and its scheduler
+/// statistics.
+fn ping_output(child: Child) -> (Vec<HopSeen>, Sched) {
     let out = child.wait_with_output().expect("ping output");
     assert!(out.status.success(), "a ping process failed");
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("ping json");
-    v.as_array()
+    let hops = v["hops"]
+        .as_array()
         .expect("hops")
         .iter()
         .map(|h| {
@@ -43,7 +51,8 @@ fn ping_output(child: Child) -> Vec<(Vec<i64>, u64)> {
                 .collect();
             (lat, h["gaps"].as_u64().unwrap_or(0))
         })
-        .collect()
+        .collect();
+    (hops, Sched::from_json(&v["sched"]))
 }
 
 /// Pings through the pipeline's shape at 1 kHz with `watchers` extra readers of every stream,
@@ -81,10 +90,11 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
         .collect();
     await_subscribers(&services, watchers);
     std::thread::sleep(Duration::from_millis(200));
+    let sent = Instant::now();
     let pings = send_pings(&node, &origin);
     let mut floor = collect(relay, drive, watching);
     floor.quiet = start.since();
-    print_floor(when, pings, watchers, &floor);
+    print_floor(when, pings, watchers, &floor, sent.elapsed().as_secs_f64());
     floor
 }
 
@@ -135,16 +145,21 @@ fn send_pings(node: &Node<ipc::Service>, origin: &PingWriter) -> u64 {
 /// What the ping processes saw, once each has printed it and ended: the watchers' pooled by
 /// stream.
 fn collect(relay: Child, drive: Child, watching: Vec<Child>) -> Floor {
-    let stats = |(mut lat, gaps): (Vec<i64>, u64)| (pct(&mut lat), gaps);
-    let mut relayed = ping_output(relay).into_iter().map(stats);
+    let stats = |(mut lat, gaps): HopSeen| (pct(&mut lat), gaps);
+    let (relayed, relay_sched) = ping_output(relay);
+    let mut relayed = relayed.into_iter().map(stats);
     let relay = [
         relayed.next().expect("hop A"),
         relayed.next().expect("hop C"),
     ];
-    let drive = stats(ping_output(drive).remove(0)).0;
-    let mut pooled: Vec<(Vec<i64>, u64)> = (0..HOPS).map(|_| (Vec::new(), 0)).collect();
+    let (mut driven, drive_sched) = ping_output(drive);
+    let drive = stats(driven.remove(0)).0;
+    let mut sched = vec![relay_sched, drive_sched];
+    let mut pooled: Vec<HopSeen> = (0..HOPS).map(|_| (Vec::new(), 0)).collect();
     for w in watching {
-        for (k, (lat, gaps)) in ping_output(w).into_iter().enumerate() {
+        let (hops, s) = ping_output(w);
+        sched.push(s);
+        for (k, (lat, gaps)) in hops.into_iter().enumerate() {
             pooled[k].0.extend(lat);
             pooled[k].1 += gaps;
         }
@@ -158,11 +173,12 @@ fn collect(relay: Child, drive: Child, watching: Vec<Child>) -> Floor {
         relay,
         drive,
         watchers,
+        sched,
         quiet: mark().since(),
     }
 }
 
-fn print_floor(when: &str, pings: u64, watchers: usize, floor: &Floor) {
+fn print_floor(when: &str, pings: u64, watchers: usize, floor: &Floor, seconds: f64) {
     println!(
         "\n## Floor ({when}): bare iceoryx2 in the pipeline's shape, {pings} pings at 1 kHz, \
          {watchers} extra readers of every stream\n"
@@ -195,4 +211,19 @@ fn print_floor(when: &str, pings: u64, watchers: usize, floor: &Floor) {
     for (k, (p, gaps)) in floor.watchers.iter().enumerate() {
         row(&format!("ping/{k} → {watchers} readers"), p, *gaps);
     }
+    let rows: Vec<_> = floor
+        .sched
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let (name, role) = match i {
+                0 => ("relay".to_string(), "decoupler"),
+                1 => ("drive".to_string(), "driver-sim"),
+                2 => ("reader 1".to_string(), "recorder"),
+                k => (format!("reader {}", k - 1), "monitor"),
+            };
+            (name, role.to_string(), *s)
+        })
+        .collect();
+    print_sched(&rows, seconds);
 }

@@ -34,6 +34,11 @@
 //! the drive at the drives', the first reader at the recorder's and the other three, as the
 //! extra monitors, at normal priority.
 //!
+//! Each floor and each round also list what every process cost the processors, from the
+//! kernel's scheduler statistics (`/proc/PID/task/*/schedstat`): runs a second, µs on a CPU and
+//! µs waiting for one per run (a run is about a wake-up). A last table sets the decoupler, the
+//! recorder and the monitors against the floor's processes in their places.
+//!
 //! Beside every ratio stand the floor's own figure, the load average and the CPU the rest of
 //! the machine used meanwhile (`/proc/stat` less this benchmark's processes). A round is left
 //! out of the medians, and shown in brackets, when a floor around it has a p99 tail more than
@@ -44,6 +49,7 @@
 
 #[path = "../common/mod.rs"]
 mod common;
+mod cpu;
 mod floor;
 mod ping;
 mod quiet;

@@ -158,7 +158,13 @@ pub(crate) fn relay(prefix: &str) {
     // have surely taken the last ping.
     std::thread::sleep(Duration::from_millis(500));
     let all: Vec<_> = seen.iter().map(Seen::json).collect();
-    println!("{}", serde_json::json!(all));
+    print_seen(&all);
+}
+
+/// Prints what a ping process saw of each hop and what it cost the processors, as JSON.
+fn print_seen(hops: &[serde_json::Value]) {
+    let sched = crate::cpu::Sched::own().json();
+    println!("{}", serde_json::json!({ "hops": hops, "sched": sched }));
 }
 
 /// The drives' place: reads `ping/1` without being woken by it, on the drives' clock locked to
@@ -214,7 +220,7 @@ pub(crate) fn drive(prefix: &str) {
     ping.seq = LAST;
     send_ping(&out, ping);
     std::thread::sleep(Duration::from_millis(500));
-    println!("{}", serde_json::json!([seen.json()]));
+    print_seen(&[seen.json()]);
 }
 
 /// A bare reader of every stream, as a monitor reads every stream: one WaitSet over the four
@@ -253,7 +259,7 @@ pub(crate) fn watcher(prefix: &str) {
         check(r, "watcher");
     }
     let all: Vec<_> = seen.iter().map(Seen::json).collect();
-    println!("{}", serde_json::json!(all));
+    print_seen(&all);
 }
 
 fn check(r: Result<WaitSetRunResult, impl std::fmt::Debug>, who: &str) {

@@ -1,6 +1,7 @@
 //! Each round's latencies against the floors measured before and after it, with how quiet the
 //! machine was: a round whose floor was disturbed is shown but not counted.
 
+use crate::cpu::Sched;
 use crate::floor::Floor;
 use crate::quiet::Quiet;
 use crate::realtime::Ours;
@@ -192,6 +193,64 @@ pub(crate) fn ratio(ours: &[Ours], floors: &[Vec<Floor>]) {
         }
     }
     summary(&rounds, &flags, ours, floors, quietest);
+    cpu_summary(ours, floors);
+}
+
+/// A row of [`cpu_summary`]: its name, which of our processes (by name) and which of the
+/// floor's (by index: relay, drive, then the readers).
+type CpuRow<'a> = (&'a str, &'a dyn Fn(&str) -> bool, &'a dyn Fn(usize) -> bool);
+
+/// On-CPU µs per run of our processes against the floor's in their places (with readers,
+/// the floors around each round pooled): what each wake-up costs the processors beyond bare
+/// iceoryx2's.
+fn cpu_summary(ours: &[Ours], floors: &[Vec<Floor>]) {
+    let on = |s: &Sched| s.per_run_us().0;
+    let ours_of = |o: &Ours, pick: &dyn Fn(&str) -> bool| {
+        median(
+            o.sched
+                .iter()
+                .filter(|(n, _)| pick(n))
+                .map(|(_, s)| on(s))
+                .collect(),
+        )
+    };
+    let floor_of = |k: usize, pick: &dyn Fn(usize) -> bool| {
+        median(
+            floors[k..=k + 1]
+                .iter()
+                .flat_map(|f| f[1].sched.iter().enumerate())
+                .filter(|(i, _)| pick(*i))
+                .map(|(_, s)| on(s))
+                .collect(),
+        )
+    };
+    println!(
+        "\n## CPU per wake-up: on-CPU µs per run, ours against the floor's process in its place \
+         (its µs in brackets)\n"
+    );
+    let heads: Vec<String> = (1..=ours.len()).map(|k| format!("round {k}")).collect();
+    println!("| | {} |", heads.join(" | "));
+    println!("|---|{}", "---|".repeat(ours.len()));
+    let rows: [CpuRow; 3] = [
+        ("decoupler vs relay", &|n| n == "decoupler", &|i| i == 0),
+        ("recorder vs reader 1", &|n| n == "recorder", &|i| i == 2),
+        (
+            "monitors vs readers 2–4 (medians)",
+            &|n| n.starts_with("monitor "),
+            &|i| i > 2,
+        ),
+    ];
+    for (name, mine, theirs) in rows {
+        let cells: Vec<String> = ours
+            .iter()
+            .enumerate()
+            .map(|(k, o)| {
+                let (a, b) = (ours_of(o, mine), floor_of(k, theirs));
+                format!("{a:.1} ({b:.1}) {:.2}×", a / b)
+            })
+            .collect();
+        println!("| {name} | {} |", cells.join(" | "));
+    }
 }
 
 /// The table of every round's ratios, each with the floor's own figure beside it, and the

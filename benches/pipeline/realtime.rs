@@ -8,6 +8,7 @@ use std::time::{Duration, Instant};
 
 use bus::Stream;
 
+use crate::cpu::{children_of, print_sched, Sched, Watch};
 use crate::quiet::{mark, Quiet};
 use crate::recording::Recording;
 use crate::stats::{pct, Pct};
@@ -26,6 +27,9 @@ pub(crate) struct Ours {
     pub(crate) estimate: Pct,
     /// A cable command's publish to that of the first cable state that answers it.
     pub(crate) drive: Pct,
+    /// What each process cost the processors: the run's (planner, decoupler, driver-sim,
+    /// recorder), then the extra monitors (`monitor 1`, …).
+    pub(crate) sched: BTreeMap<String, Sched>,
     /// The machine meanwhile.
     pub(crate) quiet: Quiet,
 }
@@ -35,7 +39,9 @@ pub(crate) fn realtime(round: usize) -> Ours {
     let record = dir.join("run.mcap");
     let run = format!("bench-{}", std::process::id());
     let start = mark();
-    let (out, summaries) = launch_watched(&run, &dir, &record);
+    let t0 = Instant::now();
+    let (out, summaries, sched) = launch_watched(&run, &dir, &record);
+    let seconds = t0.elapsed().as_secs_f64();
     let quiet = start.since();
 
     let bytes = std::fs::read(&record).expect("recording");
@@ -49,6 +55,20 @@ pub(crate) fn realtime(round: usize) -> Ours {
     let (hop_p50, hop_p99) = print_readers(&readers(&rec, &summaries));
     print_stages(&rec);
     print_ticks(&rec);
+    let rows: Vec<_> = sched
+        .iter()
+        .map(|(name, s)| {
+            let role = match name.as_str() {
+                "decoupler" => "relay",
+                "driver-sim" => "drive",
+                "recorder" => "reader 1",
+                "planner" => "origin",
+                _ => "readers 2–4",
+            };
+            (name.clone(), format!("vs {role}"), *s)
+        })
+        .collect();
+    print_sched(&rows, seconds);
     println!(
         "Launcher output:\n```\n{}```",
         String::from_utf8_lossy(&out.stdout)
@@ -62,17 +82,23 @@ pub(crate) fn realtime(round: usize) -> Ours {
         hop_p99,
         decoupler: pct(&mut hop),
         estimate: pct(&mut estimate),
+        sched,
         quiet,
     }
 }
 
 /// Launches run `run` recording to `record`, attaches the extra monitors once it is up, waits
-/// for it to end and stops them: the launcher's output and each monitor's summary.
+/// for it to end and stops them: the launcher's output, each monitor's summary and what each
+/// process cost the processors.
 fn launch_watched(
     run: &str,
     dir: &Path,
     record: &Path,
-) -> (std::process::Output, Vec<serde_json::Value>) {
+) -> (
+    std::process::Output,
+    Vec<serde_json::Value>,
+    BTreeMap<String, Sched>,
+) {
     let t0 = Instant::now();
     let mut launch = Command::new(CABLEARM);
     launch
@@ -86,6 +112,16 @@ fn launch_watched(
         .stderr(Stdio::null())
         .spawn()
         .expect("launch");
+    let launcher = launch.id();
+    let run_procs = Watch::start(4, move || {
+        children_of(launcher)
+            .into_iter()
+            .map(|(name, pid)| match name.as_str() {
+                "monitor" => ("recorder".to_string(), pid),
+                _ => (name, pid),
+            })
+            .collect()
+    });
     while !bus::runs::active_runs().iter().any(|r| r == run) {
         assert!(
             t0.elapsed() < Duration::from_secs(30),
@@ -107,8 +143,15 @@ fn launch_watched(
             (child, summary)
         })
         .collect();
+    let ids: Vec<(String, u32)> = (1..=MONITORS)
+        .map(|k| format!("monitor {k}"))
+        .zip(monitors.iter().map(|(c, _)| c.id()))
+        .collect();
+    let monitor_procs = Watch::start(MONITORS, move || ids.clone());
     let out = launch.wait_with_output().expect("launch output");
     assert!(out.status.success(), "the launch failed");
+    let mut sched = run_procs.finish();
+    sched.extend(monitor_procs.finish());
     let mut summaries = Vec::new();
     for (mut child, summary) in monitors {
         let pid = nix::unistd::Pid::from_raw(child.id() as i32);
@@ -117,7 +160,7 @@ fn launch_watched(
         let text = std::fs::read_to_string(&summary).expect("monitor summary");
         summaries.push(serde_json::from_str::<serde_json::Value>(&text).expect("summary json"));
     }
-    (out, summaries)
+    (out, summaries, sched)
 }
 
 /// Every reader of the run: the recorder (from the recording), then the monitors in turn

@@ -1,5 +1,5 @@
-//! The monitor's loop, as the node harness runs it: every stream drained at each wake-up,
-//! recorded, acknowledged, counted and reported.
+//! The monitor's loop, as the node harness runs it: the stream that woke it drained (every
+//! stream on a tick), recorded, acknowledged, counted and reported.
 
 use std::collections::BTreeMap;
 use std::io::IsTerminal;
