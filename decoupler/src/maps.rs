@@ -200,6 +200,11 @@ impl Estimator {
                 // Measured cables carry encoder noise: allow the solved angles that much past
                 // the limits (0.01°) before calling the set out of reach.
                 limit_margin: 2e-4,
+                // The angles need no more than the encoder resolves: from the last tick's pose
+                // (1e-4 rad away at 0.1 rad/s) the first step is the last, and what a step of
+                // up to 1e-3 rad leaves is below 1e-8 rad, 1e-10 m of cable, a ten-thousandth
+                // of the encoder's grid. It saves an evaluation of every joint at every tick.
+                final_step: 1e-3,
                 ..DecoupleOptions::default()
             },
             last: Angles::zeros(),
@@ -306,8 +311,14 @@ mod tests {
         let q = Angles::from_fn(|j, _| 0.2 * (0.9 * j as f64).sin());
         let dl = joints_to_cables(&robot, &q);
         let est = e.estimate(&dl).unwrap();
-        assert!((est.q - q).abs().max() < 1e-12);
-        assert!((est.tip - forward(&robot, &q).tip.origin).norm() < 1e-12);
+        // Within what its last, unevaluated steps leave (`DecoupleOptions::final_step`).
+        assert!(
+            (est.q - q).abs().max() < 1e-8,
+            "{}",
+            (est.q - q).abs().max()
+        );
+        let tip = (est.tip - forward(&robot, &q).tip.origin).norm();
+        assert!(tip < 1e-8, "{tip}");
         // A quantised reading (1 µm grid) still solves, within the noise bound.
         let grid = dl.map(|v| (v / 1e-6).round() * 1e-6);
         let est = e.estimate(&grid).unwrap();

@@ -85,6 +85,14 @@ fn benches(c: &mut Criterion) {
     c.bench_function("cables_to_joints_from_last_tick", |b| {
         b.iter(|| cables_to_joints_from(black_box(&p), black_box(&dl), black_box(&behind), &opts))
     });
+    // As the decoupler's estimator solves it: the first step from there taken unevaluated.
+    let coarse = DecoupleOptions {
+        final_step: 1e-3,
+        ..opts
+    };
+    c.bench_function("cables_to_joints_from_last_tick_final_step_1e-3", |b| {
+        b.iter(|| cables_to_joints_from(black_box(&p), black_box(&dl), black_box(&behind), &coarse))
+    });
     c.bench_function("body_clearance_to_tank", |b| {
         b.iter(|| tank.clearance(black_box(&body), p.body_radius()).unwrap())
     });

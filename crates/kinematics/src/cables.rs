@@ -65,6 +65,11 @@ pub struct DecoupleOptions {
     pub limit_margin: f64,
     /// Gauss–Newton iterations per joint at most.
     pub max_iterations: usize,
+    /// A Gauss–Newton step below this (rad, both angles together) is a joint's last: taken,
+    /// not evaluated. Near the solution the error after a step of `h` is of the order of `h²`
+    /// (rad): the default, [`FINAL_STEP`], leaves below 1e-14 rad; a caller whose cables are
+    /// known only to a micrometre may take larger last steps and save an evaluation.
+    pub final_step: f64,
 }
 
 impl Default for DecoupleOptions {
@@ -73,6 +78,7 @@ impl Default for DecoupleOptions {
             tolerance: 10e-6,
             limit_margin: 1e-9,
             max_iterations: 40,
+            final_step: FINAL_STEP,
         }
     }
 }
@@ -220,11 +226,11 @@ fn solve_joint_global(
         .chain([[0.0, 0.0]])
         .chain(grid.iter().flat_map(|&a| grid.iter().map(move |&b| [a, b])));
     for x0 in candidates {
-        let (mut x, mut res, converged) = solve_joint(target, dirs, r, d, x0, opts.max_iterations);
+        let (mut x, mut res, converged) = solve_joint(target, dirs, r, d, x0, opts);
         if good(&x, res) && !converged {
             // Within the tolerance but still creeping (a far start spends its iterations on
             // damped steps): finish from here, where Gauss–Newton is quadratic.
-            (x, res, _) = solve_joint(target, dirs, r, d, x, opts.max_iterations);
+            (x, res, _) = solve_joint(target, dirs, r, d, x, opts);
         }
         if good(&x, res) {
             return x;
@@ -279,19 +285,19 @@ fn gauss_newton_step(e: &[f64; 3], j: &[[f64; 2]; 3], r: f64) -> [f64; 2] {
     ]
 }
 
-/// A Gauss–Newton step below this (rad, both angles together) is the last: taken, not evaluated.
-const FINAL_STEP: f64 = 1e-7;
+/// The default [`DecoupleOptions::final_step`], rad.
+pub const FINAL_STEP: f64 = 1e-7;
 
 /// Gauss–Newton with backtracking on one joint's three cable equations. Returns the angles, the
 /// Euclidean misfit (m) before the last step and whether it converged (its last step was below
-/// [`FINAL_STEP`]).
+/// `opts.final_step`).
 fn solve_joint(
     target: &[f64; 3],
     dirs: &[(f64, f64); 3],
     r: f64,
     d: f64,
     start: [f64; 2],
-    max_iterations: usize,
+    opts: &DecoupleOptions,
 ) -> ([f64; 2], f64, bool) {
     let eval = |x: [f64; 2]| {
         let t = JointTrig::new(x[0], x[1]);
@@ -309,16 +315,16 @@ fn solve_joint(
     let (mut e, mut j) = eval(x);
     let mut c = cost(&e);
     let mut converged = false;
-    for _ in 0..max_iterations {
+    for _ in 0..opts.max_iterations {
         let step = gauss_newton_step(&e, &j, r);
         if !(step[0].is_finite() && step[1].is_finite()) {
             break;
         }
-        // Converged: Gauss–Newton is quadratic here (the misfit after a step of h rad is of the
-        // order of h² times the cable's curvature over its slope, below 1e-15 rad for this
-        // threshold), so this last step is taken without evaluating it, and without
-        // line-searching in the noise. The misfit returned is the one before it.
-        if step[0].abs() + step[1].abs() < FINAL_STEP {
+        // Converged: Gauss–Newton is quadratic here (the error after a step of h rad is of the
+        // order of h² times the cable's curvature over its slope), so this last step is taken
+        // without evaluating it, and without line-searching in the noise. The misfit returned
+        // is the one before it.
+        if step[0].abs() + step[1].abs() < opts.final_step {
             x = [x[0] + step[0], x[1] + step[1]];
             converged = true;
             break;
@@ -384,6 +390,28 @@ mod tests {
         let dl = joints_to_cables(&p, &q);
         let f = crate::joint::cable_length(0.2, 0.1, p.azimuth(2), p.hole_radius(), p.disk_gap());
         assert!((dl[6] - (f - p.disk_gap())).abs() < 1e-16);
+    }
+
+    /// Started 1e-4 rad behind (a tick of a joint at 0.1 rad/s), a solve whose last step may be
+    /// as large as 1e-3 rad ends within 1e-8 rad of the pose, and the default within rounding.
+    #[test]
+    fn a_larger_final_step_costs_about_its_square() {
+        let p = RobotParams::default();
+        let q = Angles::from_fn(|j, _| 0.15 * (0.7 * j as f64 + 0.3).sin());
+        let dl = joints_to_cables(&p, &q);
+        let behind = q - Angles::from_fn(|j, _| 1e-4 * (1.3 * j as f64).cos());
+        let error = |final_step: f64| {
+            let opts = DecoupleOptions {
+                final_step,
+                ..DecoupleOptions::default()
+            };
+            let sol = cables_to_joints_from(&p, &dl, &behind, &opts).unwrap();
+            (sol.q - q).abs().max()
+        };
+        let (fine, coarse) = (error(FINAL_STEP), error(1e-3));
+        assert!(fine < 1e-13, "{fine}");
+        // The start's own first step is taken unevaluated: what it leaves shows.
+        assert!(coarse < 1e-8 && coarse > 10.0 * fine, "{coarse} vs {fine}");
     }
 
     #[test]
