@@ -146,10 +146,11 @@ pub(crate) fn children_of(parent: u32) -> Vec<(String, u32)> {
     found
 }
 
-/// Prints one row per process: `(name, in place of, statistics over seconds)`.
+/// Prints one row per process: `(name, its counterpart, statistics)`, the rates over
+/// `seconds`. The counterpart is the floor's process in its place, or ours in the floor's.
 pub(crate) fn print_sched(rows: &[(String, String, Sched)], seconds: f64) {
     println!("\nCPU per process (scheduler statistics over its life; a run is about a wake-up):\n");
-    println!("| process | as | runs/s | on CPU µs per run | waiting µs per run | CPU % |");
+    println!("| process | counterpart | runs/s | on CPU µs per run | waiting µs per run | CPU % |");
     println!("|---|---|---|---|---|---|");
     for (name, role, s) in rows {
         let (on, waited) = s.per_run_us();

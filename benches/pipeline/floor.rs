@@ -23,8 +23,8 @@ pub(crate) struct Floor {
     pub(crate) drive: Pct,
     /// Per stream, every reader's latency pooled (none without readers).
     pub(crate) watchers: Vec<(Pct, u64)>,
-    /// What each ping process cost the processors: the relay, the drive, then the readers.
-    pub(crate) sched: Vec<Sched>,
+    /// What each ping process cost the processors, by name: `relay`, `drive`, `reader 1`, …
+    pub(crate) sched: Vec<(String, Sched)>,
     /// The machine meanwhile.
     pub(crate) quiet: Quiet,
 }
@@ -154,11 +154,11 @@ fn collect(relay: Child, drive: Child, watching: Vec<Child>) -> Floor {
     ];
     let (mut driven, drive_sched) = ping_output(drive);
     let drive = stats(driven.remove(0)).0;
-    let mut sched = vec![relay_sched, drive_sched];
+    let mut sched = vec![("relay".into(), relay_sched), ("drive".into(), drive_sched)];
     let mut pooled: Vec<HopSeen> = (0..HOPS).map(|_| (Vec::new(), 0)).collect();
-    for w in watching {
+    for (k, w) in watching.into_iter().enumerate() {
         let (hops, s) = ping_output(w);
-        sched.push(s);
+        sched.push((format!("reader {}", k + 1), s));
         for (k, (lat, gaps)) in hops.into_iter().enumerate() {
             pooled[k].0.extend(lat);
             pooled[k].1 += gaps;
@@ -214,15 +214,14 @@ fn print_floor(when: &str, pings: u64, watchers: usize, floor: &Floor, seconds: 
     let rows: Vec<_> = floor
         .sched
         .iter()
-        .enumerate()
-        .map(|(i, s)| {
-            let (name, role) = match i {
-                0 => ("relay".to_string(), "decoupler"),
-                1 => ("drive".to_string(), "driver-sim"),
-                2 => ("reader 1".to_string(), "recorder"),
-                k => (format!("reader {}", k - 1), "monitor"),
+        .map(|(name, s)| {
+            let ours = match name.as_str() {
+                "relay" => "decoupler",
+                "drive" => "driver-sim",
+                "reader 1" => "recorder",
+                _ => "monitor",
             };
-            (name, role.to_string(), *s)
+            (name.clone(), ours.to_string(), *s)
         })
         .collect();
     print_sched(&rows, seconds);

@@ -196,33 +196,29 @@ pub(crate) fn ratio(ours: &[Ours], floors: &[Vec<Floor>]) {
     cpu_summary(ours, floors);
 }
 
-/// A row of [`cpu_summary`]: its name, which of our processes (by name) and which of the
-/// floor's (by index: relay, drive, then the readers).
-type CpuRow<'a> = (&'a str, &'a dyn Fn(&str) -> bool, &'a dyn Fn(usize) -> bool);
+/// A row of [`cpu_summary`]: its name, which of our processes and which of the floor's (by
+/// name).
+type CpuRow<'a> = (&'a str, &'a dyn Fn(&str) -> bool, &'a dyn Fn(&str) -> bool);
 
 /// On-CPU µs per run of our processes against the floor's in their places (with readers,
 /// the floors around each round pooled): what each wake-up costs the processors beyond bare
 /// iceoryx2's.
 fn cpu_summary(ours: &[Ours], floors: &[Vec<Floor>]) {
-    let on = |s: &Sched| s.per_run_us().0;
-    let ours_of = |o: &Ours, pick: &dyn Fn(&str) -> bool| {
+    let on_cpu = |named: &mut dyn Iterator<Item = (&String, &Sched)>,
+                  pick: &dyn Fn(&str) -> bool| {
         median(
-            o.sched
-                .iter()
+            named
                 .filter(|(n, _)| pick(n))
-                .map(|(_, s)| on(s))
+                .map(|(_, s)| s.per_run_us().0)
                 .collect(),
         )
     };
-    let floor_of = |k: usize, pick: &dyn Fn(usize) -> bool| {
-        median(
-            floors[k..=k + 1]
-                .iter()
-                .flat_map(|f| f[1].sched.iter().enumerate())
-                .filter(|(i, _)| pick(*i))
-                .map(|(_, s)| on(s))
-                .collect(),
-        )
+    let ours_of = |o: &Ours, pick: &dyn Fn(&str) -> bool| on_cpu(&mut o.sched.iter(), pick);
+    let floor_of = |k: usize, pick: &dyn Fn(&str) -> bool| {
+        let mut named = floors[k..=k + 1]
+            .iter()
+            .flat_map(|f| f[1].sched.iter().map(|(n, s)| (n, s)));
+        on_cpu(&mut named, pick)
     };
     println!(
         "\n## CPU per wake-up: on-CPU µs per run, ours against the floor's process in its place \
@@ -232,12 +228,16 @@ fn cpu_summary(ours: &[Ours], floors: &[Vec<Floor>]) {
     println!("| | {} |", heads.join(" | "));
     println!("|---|{}", "---|".repeat(ours.len()));
     let rows: [CpuRow; 3] = [
-        ("decoupler vs relay", &|n| n == "decoupler", &|i| i == 0),
-        ("recorder vs reader 1", &|n| n == "recorder", &|i| i == 2),
+        ("decoupler vs relay", &|n| n == "decoupler", &|n| {
+            n == "relay"
+        }),
+        ("recorder vs reader 1", &|n| n == "recorder", &|n| {
+            n == "reader 1"
+        }),
         (
             "monitors vs readers 2–4 (medians)",
             &|n| n.starts_with("monitor "),
-            &|i| i > 2,
+            &|n| n.starts_with("reader ") && n != "reader 1",
         ),
     ];
     for (name, mine, theirs) in rows {

@@ -65,7 +65,7 @@ pub(crate) fn realtime(round: usize) -> Ours {
                 "planner" => "origin",
                 _ => "readers 2–4",
             };
-            (name.clone(), format!("vs {role}"), *s)
+            (name.clone(), role.to_string(), *s)
         })
         .collect();
     print_sched(&rows, seconds);

@@ -312,11 +312,8 @@ mod tests {
         let dl = joints_to_cables(&robot, &q);
         let est = e.estimate(&dl).unwrap();
         // Within what its last, unevaluated steps leave (`DecoupleOptions::final_step`).
-        assert!(
-            (est.q - q).abs().max() < 1e-8,
-            "{}",
-            (est.q - q).abs().max()
-        );
+        let angles = (est.q - q).abs().max();
+        assert!(angles < 1e-8, "{angles}");
         let tip = (est.tip - forward(&robot, &q).tip.origin).norm();
         assert!(tip < 1e-8, "{tip}");
         // A quantised reading (1 µm grid) still solves, within the noise bound.

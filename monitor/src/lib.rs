@@ -43,8 +43,9 @@
 //! `/arm/recorder` a [`bus::RecorderReport`] with `kind` = ack, `estimate_seq` = that estimate's
 //! `seq`, `estimates` = estimates received so far, `stamp_ns` = its `stamp_ns`. A lockstep
 //! planner waits for it, so such a run never outruns the recorder. The acks of one wake-up go out
-//! once all its samples are drained (the stream that woke it first, then the others, at most 64
-//! samples of a stream per pass, so no stream starves the others). These reports are on the bus, so they are recorded too.
+//! once all its samples are drained: those of the stream that woke it, or on a tick those of
+//! every stream, at most 64 of a stream per pass so that none starves the others. These reports
+//! are on the bus, so they are recorded too.
 //!
 //! # Output
 //!

@@ -30,7 +30,8 @@ pub const MAX_NODES: usize = 32;
 pub const MAX_BUFFER: usize = 128;
 /// The largest event id of a stream's event services: every publish notifies with id 0, and
 /// a listener's every wait clears each id up to this one (one atomic swap in shared memory
-/// apiece, so iceoryx2's default of 255 costs a reader about 0.8 µs a wake-up for nothing).
+/// apiece: iceoryx2's default of 255 costs a reader about 0.6 µs a wake-up for nothing,
+/// `cargo bench -p bus --bench listener`).
 pub const EVENT_ID_MAX: usize = 0;
 /// Buffer of a [`Bus::subscriber`] (samples); when full the oldest sample is overwritten.
 pub const DEFAULT_BUFFER: usize = 4;
