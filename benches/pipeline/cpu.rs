@@ -146,16 +146,42 @@ pub(crate) fn children_of(parent: u32) -> Vec<(String, u32)> {
     found
 }
 
-/// Prints one row per process: `(name, its counterpart, statistics)`, the rates over
-/// `seconds`. The counterpart is the floor's process in its place, or ours in the floor's.
-pub(crate) fn print_sched(rows: &[(String, String, Sched)], seconds: f64) {
+/// Our processes and the floor's in their places (the extra monitors and the other readers
+/// aside).
+const COUNTERPARTS: [(&str, &str); 4] = [
+    ("planner", "origin"),
+    ("decoupler", "relay"),
+    ("driver-sim", "drive"),
+    ("recorder", "reader 1"),
+];
+
+/// The floor's process in the place of ours named `name`, or ours in the place of the floor's.
+fn counterpart(name: &str) -> &'static str {
+    for (ours, floor) in COUNTERPARTS {
+        if name == ours {
+            return floor;
+        }
+        if name == floor {
+            return ours;
+        }
+    }
+    match name.starts_with("monitor ") {
+        true => "readers 2–4",
+        false => "monitors",
+    }
+}
+
+/// Prints one row per process (name, statistics) with its counterpart, the rates over
+/// `seconds`.
+pub(crate) fn print_sched<'a>(rows: impl Iterator<Item = (&'a str, &'a Sched)>, seconds: f64) {
     println!("\nCPU per process (scheduler statistics over its life; a run is about a wake-up):\n");
     println!("| process | counterpart | runs/s | on CPU µs per run | waiting µs per run | CPU % |");
     println!("|---|---|---|---|---|---|");
-    for (name, role, s) in rows {
+    for (name, s) in rows {
         let (on, waited) = s.per_run_us();
         println!(
-            "| {name} | {role} | {:.0} | {on:.1} | {waited:.1} | {:.1} |",
+            "| {name} | {} | {:.0} | {on:.1} | {waited:.1} | {:.1} |",
+            counterpart(name),
             s.runs as f64 / seconds,
             s.on_cpu_ns as f64 / seconds / 1e7
         );

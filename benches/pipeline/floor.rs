@@ -211,18 +211,5 @@ fn print_floor(when: &str, pings: u64, watchers: usize, floor: &Floor, seconds: 
     for (k, (p, gaps)) in floor.watchers.iter().enumerate() {
         row(&format!("ping/{k} → {watchers} readers"), p, *gaps);
     }
-    let rows: Vec<_> = floor
-        .sched
-        .iter()
-        .map(|(name, s)| {
-            let ours = match name.as_str() {
-                "relay" => "decoupler",
-                "drive" => "driver-sim",
-                "reader 1" => "recorder",
-                _ => "monitor",
-            };
-            (name.clone(), ours.to_string(), *s)
-        })
-        .collect();
-    print_sched(&rows, seconds);
+    print_sched(floor.sched.iter().map(|(n, s)| (n.as_str(), s)), seconds);
 }

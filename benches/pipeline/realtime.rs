@@ -55,20 +55,7 @@ pub(crate) fn realtime(round: usize) -> Ours {
     let (hop_p50, hop_p99) = print_readers(&readers(&rec, &summaries));
     print_stages(&rec);
     print_ticks(&rec);
-    let rows: Vec<_> = sched
-        .iter()
-        .map(|(name, s)| {
-            let role = match name.as_str() {
-                "decoupler" => "relay",
-                "driver-sim" => "drive",
-                "recorder" => "reader 1",
-                "planner" => "origin",
-                _ => "readers 2–4",
-            };
-            (name.clone(), role.to_string(), *s)
-        })
-        .collect();
-    print_sched(&rows, seconds);
+    print_sched(sched.iter().map(|(n, s)| (n.as_str(), s)), seconds);
     println!(
         "Launcher output:\n```\n{}```",
         String::from_utf8_lossy(&out.stdout)
