@@ -75,20 +75,22 @@ impl<T: Sample> Publisher<T> {
         }
     }
 
-    /// Loans a zeroed sample in shared memory, lets `fill` write it (everything but `seq` and
-    /// `publish_time`, which are set afterwards), sends it and notifies the listeners.
-    /// Returns the sample's `seq` (0, 1, 2, … on this publisher).
+    /// Lets `fill` write a zeroed sample (everything but `seq` and `publish_time`, which are
+    /// set afterwards), stamps it, copies it into a loaned slot of shared memory, sends it and
+    /// notifies the listeners. Returns the sample's `seq` (0, 1, 2, … on this publisher).
     pub fn publish(&mut self, fill: impl FnOnce(&mut T)) -> Result<u64, BusError> {
         let seq = self.next_seq;
         let stream = self.stream;
-        let mut sample = self
+        // Filled on the stack, whose lines are this core's, and written to shared memory once:
+        // the slot's lines were last read by the subscribers, on other cores.
+        let mut value = T::zeroed();
+        fill(&mut value);
+        value.set_header(seq, Time::now());
+        let sample = self
             .port
             .loan_uninit()
             .map_err(|e| io_err("loan", stream, e))?
-            .write_payload(T::zeroed());
-        let payload = sample.payload_mut();
-        fill(payload);
-        payload.set_header(seq, Time::now());
+            .write_payload(value);
         sample.send().map_err(|e| io_err("send", stream, e))?;
         self.next_seq += 1;
         self.notifier
