@@ -1,7 +1,7 @@
 //! The decoupler's two maps, without the bus: targets to cable commands, guarded, and measured
 //! cables back to the arm's pose.
 
-use kinematics::cables::{cables_to_joints_from, joints_to_cables_with_jacobian, DecoupleOptions};
+use kinematics::cables::{cables_to_joints_from, joints_to_cables_with_rates, DecoupleOptions};
 use kinematics::fk::body_polyline;
 use kinematics::scene::Tank;
 use kinematics::{angle_name, cable_name, Angles, CableChanges, KinError, RobotParams};
@@ -82,8 +82,7 @@ impl Guard {
                 limit_deg: self.robot.config().joint_limit_deg,
             });
         }
-        let (dl, jacobian) = joints_to_cables_with_jacobian(&self.robot, q);
-        let rate = jacobian * qd;
+        let (dl, rate) = joints_to_cables_with_rates(&self.robot, q, qd);
         if let Some(c) = dl.iter().position(|v| v.abs() > self.stroke) {
             return Err(Rejection::BeyondStroke {
                 name: cable_name(c),

@@ -6,7 +6,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use kinematics::cables::{
     cables_to_joints, cables_to_joints_from, joints_to_cables, joints_to_cables_with_jacobian,
-    DecoupleOptions,
+    joints_to_cables_with_rates, DecoupleOptions,
 };
 use kinematics::fk::{base_rotation, forward_with_jacobian, tip_state};
 use kinematics::ik::{centring_motion, position_step, DlsOptions};
@@ -72,6 +72,11 @@ fn benches(c: &mut Criterion) {
     });
     c.bench_function("joints_to_cables_with_jacobian", |b| {
         b.iter(|| joints_to_cables_with_jacobian(black_box(&p), black_box(&q)))
+    });
+    // The guard's case: the cable rates of the joint rates, without the matrix.
+    let qd = q.map(|v| 0.1 * v);
+    c.bench_function("joints_to_cables_with_rates", |b| {
+        b.iter(|| joints_to_cables_with_rates(black_box(&p), black_box(&q), black_box(&qd)))
     });
     c.bench_function("cables_to_joints", |b| {
         b.iter(|| cables_to_joints(black_box(&p), black_box(&dl), &opts))

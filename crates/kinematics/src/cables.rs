@@ -7,24 +7,75 @@
 //! See docs/model.md for the cable order and azimuths.
 
 use crate::joint::{all_trig, JointTrig};
+use crate::params::CABLE_LANES;
 use crate::{
     angle_name, Angles, CableChanges, CableJacobian, KinError, RobotParams, CABLES, JOINTS,
 };
+use wide::f64x4;
+
+/// Vectors of four cables: cables `4g…4g+3` are group `g`.
+const GROUPS: usize = CABLE_LANES / 4;
+
+/// Which lanes of group `g` are cables at or past `first`: 1 for those, 0 for the others.
+#[inline]
+fn lanes_from(g: usize, first: usize) -> f64x4 {
+    f64x4::new([0, 1, 2, 3].map(|l| f64::from(u8::from(4 * g + l >= first))))
+}
+
+/// The 30 cables from their padded groups, less `k·d` for the k joints each runs through.
+#[inline]
+fn cable_changes(sums: &[f64x4; GROUPS], d: f64) -> CableChanges {
+    let mut out = CableChanges::zeros();
+    for (g, v) in sums.iter().enumerate() {
+        for (l, x) in v.to_array().into_iter().enumerate() {
+            let c = 4 * g + l;
+            if c < CABLES {
+                out[c] = x - (c / 3 + 1) as f64 * d;
+            }
+        }
+    }
+    out
+}
 
 /// Eq. (13): the 30 cable length changes (m) for joint angles `q` (rad).
 pub fn joints_to_cables(p: &RobotParams, q: &Angles) -> CableChanges {
-    let (r, d) = (p.hole_radius(), p.disk_gap());
-    let mut dl = CableChanges::zeros();
+    let h = 0.5 * p.disk_gap();
+    let mut sums = [f64x4::ZERO; GROUPS];
     for (i, t) in all_trig(q).iter().enumerate() {
-        for c in 3 * i..CABLES {
-            let (cb, sb) = p.cable_dir(c);
-            dl[c] += t.cable(cb, sb, r, d);
+        // Joint i carries the cables of joints i… : from cable 3i on.
+        let first = 3 * i;
+        for (g, sum) in sums.iter_mut().enumerate().skip(first / 4) {
+            let (wx, wy) = p.holes4(g);
+            *sum += t.cables4(wx, wy, h) * lanes_from(g, first);
         }
     }
-    for c in 0..CABLES {
-        dl[c] -= (c / 3 + 1) as f64 * d;
+    cable_changes(&sums, p.disk_gap())
+}
+
+/// Eq. (13) for joint angles `q` (rad), and how fast each cable changes (m/s) while the joints
+/// move at `qd` (rad/s): `ΔL(q)` and `(∂ΔL/∂q)·qd`, without forming the Jacobian.
+pub fn joints_to_cables_with_rates(
+    p: &RobotParams,
+    q: &Angles,
+    qd: &Angles,
+) -> (CableChanges, CableChanges) {
+    let h = 0.5 * p.disk_gap();
+    let mut sums = [f64x4::ZERO; GROUPS];
+    let mut rates = [f64x4::ZERO; GROUPS];
+    for (i, t) in all_trig(q).iter().enumerate() {
+        let first = 3 * i;
+        for g in first / 4..GROUPS {
+            let (wx, wy) = p.holes4(g);
+            let (f, fd) = t.cables4_with_rates(wx, wy, h, qd[2 * i], qd[2 * i + 1]);
+            let on = lanes_from(g, first);
+            sums[g] += f * on;
+            rates[g] += fd * on;
+        }
     }
-    dl
+    (
+        cable_changes(&sums, p.disk_gap()),
+        cable_changes(&rates, 0.0),
+    )
 }
 
 /// Eq. (13) and its analytic 30×20 Jacobian `∂ΔL/∂q` (m/rad), lower block-triangular: cable c of
@@ -138,8 +189,11 @@ fn solve(
         }
     }
     let (r, d) = (p.hole_radius(), p.disk_gap());
-    // Running share of the already solved joints in every cable's length (m).
-    let mut share = [0.0; CABLES];
+    let h = 0.5 * d;
+    // Running share of the already solved joints in every cable's length (m), by groups of four.
+    let mut share = [f64x4::ZERO; GROUPS];
+    // The sines and cosines at the start, all at once.
+    let start_trig = start.map(all_trig);
     let mut q = Angles::zeros();
     let mut joint_residuals = [0.0; JOINTS];
     for k in 0..JOINTS {
@@ -147,16 +201,18 @@ fn solve(
         let mut dirs = [(0.0, 0.0); 3];
         for m in 0..3 {
             let c = 3 * k + m;
-            target[m] = dl[c] + (k + 1) as f64 * d - share[c];
+            target[m] = dl[c] + (k + 1) as f64 * d - share[c / 4].to_array()[c % 4];
             dirs[m] = p.cable_dir(c);
         }
         let limit = p.joint_limit();
-        let x = solve_joint_global(
+        let (x, t) = solve_joint_global(
             &target,
             &dirs,
             r,
             d,
-            start.map(|s| [s[2 * k], s[2 * k + 1]]),
+            start
+                .zip(start_trig)
+                .map(|(s, t)| ([s[2 * k], s[2 * k + 1]], t[k])),
             limit,
             opts,
         );
@@ -172,7 +228,6 @@ fn solve(
         }
         // The misfit at the angles themselves (the solve's own figure is that before its last,
         // unevaluated step), from the sines and cosines the later joints' shares use too.
-        let t = JointTrig::new(x[0], x[1]);
         let res = (0..3)
             .map(|m| (t.cable(dirs[m].0, dirs[m].1, r, d) - target[m]).powi(2))
             .sum::<f64>()
@@ -187,9 +242,10 @@ fn solve(
         q[2 * k] = x[0];
         q[2 * k + 1] = x[1];
         joint_residuals[k] = res;
-        for (c, s) in share.iter_mut().enumerate().skip(3 * (k + 1)) {
-            let (cb, sb) = p.cable_dir(c);
-            *s += t.cable(cb, sb, r, d);
+        let first = 3 * (k + 1);
+        for (g, s) in share.iter_mut().enumerate().skip(first / 4) {
+            let (wx, wy) = p.holes4(g);
+            *s += t.cables4(wx, wy, h) * lanes_from(g, first);
         }
     }
     let residual = joint_residuals.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -210,42 +266,58 @@ fn solve_joint_global(
     dirs: &[(f64, f64); 3],
     r: f64,
     d: f64,
-    start: Option<[f64; 2]>,
+    start: Option<([f64; 2], JointTrig)>,
     limit: f64,
     opts: &DecoupleOptions,
-) -> [f64; 2] {
+) -> ([f64; 2], JointTrig) {
     let good = |x: &[f64; 2], res: f64| {
         res <= opts.tolerance && x.iter().all(|v| v.abs() <= limit + opts.limit_margin)
     };
     let guess = linear_guess(target, dirs, r, d);
-    let mut best: Option<([f64; 2], f64, bool)> = None;
+    let mut best: Option<(Solved, bool)> = None;
     let grid = [-0.5, 0.5].map(|g| g * limit);
-    let candidates = start
-        .into_iter()
-        .chain(std::iter::once(guess))
-        .chain([[0.0, 0.0]])
-        .chain(grid.iter().flat_map(|&a| grid.iter().map(move |&b| [a, b])));
+    let candidates = start.into_iter().chain(
+        std::iter::once(guess)
+            .chain([[0.0, 0.0]])
+            .chain(grid.iter().flat_map(|&a| grid.iter().map(move |&b| [a, b])))
+            .map(|x| (x, JointTrig::new(x[0], x[1]))),
+    );
     for x0 in candidates {
-        let (mut x, mut res, converged) = solve_joint(target, dirs, r, d, x0, opts);
-        if good(&x, res) && !converged {
+        let mut sol = solve_joint(target, dirs, r, d, x0, opts);
+        if good(&sol.x, sol.res) && !sol.converged {
             // Within the tolerance but still creeping (a far start spends its iterations on
             // damped steps): finish from here, where Gauss–Newton is quadratic.
-            (x, res, _) = solve_joint(target, dirs, r, d, x, opts);
+            sol = solve_joint(target, dirs, r, d, (sol.x, sol.trig), opts);
         }
+        let (x, res) = (sol.x, sol.res);
         if good(&x, res) {
-            return x;
+            return (x, sol.trig);
         }
         // Prefer an answer within the limits, then the smaller misfit.
         let inside = x.iter().all(|v| v.abs() <= limit + opts.limit_margin);
-        let better = match best {
+        let better = match &best {
             None => true,
-            Some((_, bres, binside)) => (inside && !binside) || (inside == binside && res < bres),
+            Some((b, binside)) => (inside && !*binside) || (inside == *binside && res < b.res),
         };
         if better {
-            best = Some((x, res, inside));
+            best = Some((sol, inside));
         }
     }
-    best.expect("at least one start was tried").0
+    let (sol, _) = best.expect("at least one start was tried");
+    (sol.x, sol.trig)
+}
+
+/// One joint's Gauss–Newton as it ended.
+#[derive(Debug, Clone, Copy)]
+struct Solved {
+    /// The angles, rad.
+    x: [f64; 2],
+    /// Their sines and cosines.
+    trig: JointTrig,
+    /// The Euclidean misfit before the last step, m.
+    res: f64,
+    /// The last step was below `DecoupleOptions::final_step`.
+    converged: bool,
 }
 
 /// Small-angle estimate: near the straight pose `f − d ≈ r (sβ α − cβ ψ)`, and the three azimuths
@@ -288,19 +360,17 @@ fn gauss_newton_step(e: &[f64; 3], j: &[[f64; 2]; 3], r: f64) -> [f64; 2] {
 /// The default [`DecoupleOptions::final_step`], rad.
 pub const FINAL_STEP: f64 = 1e-7;
 
-/// Gauss–Newton with backtracking on one joint's three cable equations. Returns the angles, the
-/// Euclidean misfit (m) before the last step and whether it converged (its last step was below
-/// `opts.final_step`).
+/// Gauss–Newton with backtracking on one joint's three cable equations, from `start` (rad)
+/// and its sines and cosines.
 fn solve_joint(
     target: &[f64; 3],
     dirs: &[(f64, f64); 3],
     r: f64,
     d: f64,
-    start: [f64; 2],
+    start: ([f64; 2], JointTrig),
     opts: &DecoupleOptions,
-) -> ([f64; 2], f64, bool) {
-    let eval = |x: [f64; 2]| {
-        let t = JointTrig::new(x[0], x[1]);
+) -> Solved {
+    let eval = |t: &JointTrig| {
         let mut e = [0.0; 3];
         let mut j = [[0.0; 2]; 3];
         for m in 0..3 {
@@ -311,8 +381,8 @@ fn solve_joint(
         (e, j)
     };
     let cost = |e: &[f64; 3]| e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
-    let mut x = start;
-    let (mut e, mut j) = eval(x);
+    let (mut x, mut t) = start;
+    let (mut e, mut j) = eval(&t);
     let mut c = cost(&e);
     let mut converged = false;
     for _ in 0..opts.max_iterations {
@@ -325,6 +395,7 @@ fn solve_joint(
         // without evaluating it, and without line-searching in the noise. The misfit returned
         // is the one before it.
         if step[0].abs() + step[1].abs() < opts.final_step {
+            t = t.stepped(x, step);
             x = [x[0] + step[0], x[1] + step[1]];
             converged = true;
             break;
@@ -333,10 +404,12 @@ fn solve_joint(
         let mut accepted = false;
         for _ in 0..30 {
             let xn = [x[0] + lambda * step[0], x[1] + lambda * step[1]];
-            let (en, jn) = eval(xn);
+            let tn = JointTrig::new(xn[0], xn[1]);
+            let (en, jn) = eval(&tn);
             let cn = cost(&en);
             if cn < c {
                 x = xn;
+                t = tn;
                 e = en;
                 j = jn;
                 c = cn;
@@ -351,7 +424,12 @@ fn solve_joint(
             break;
         }
     }
-    (x, c.sqrt(), converged)
+    Solved {
+        x,
+        trig: t,
+        res: c.sqrt(),
+        converged,
+    }
 }
 
 #[cfg(test)]

@@ -6,6 +6,7 @@
 //! See docs/model.md.
 
 use nalgebra::{Isometry3, Matrix3, Translation3, UnitQuaternion, Vector3};
+use wide::f64x4;
 
 /// `Rot(X, α) · Rot(Y, ψ)`: the rotation of one joint.
 pub fn rotation(alpha: f64, psi: f64) -> Matrix3<f64> {
@@ -44,7 +45,6 @@ pub(crate) struct JointTrig {
 /// Sines and cosines of all joints' angles, four angles per vector instruction.
 #[inline]
 pub(crate) fn all_trig(q: &crate::Angles) -> [JointTrig; crate::JOINTS] {
-    use wide::f64x4;
     let mut out = [JointTrig {
         ca: 1.0,
         sa: 0.0,
@@ -82,6 +82,30 @@ impl JointTrig {
         Self { ca, sa, cp, sp }
     }
 
+    /// The sines and cosines at `x + step` (rad) from these, at `x`: by the angle sums, the
+    /// step's own by their series where it is small (below 10⁻² rad each, where the series'
+    /// first term left out is below 10⁻¹⁷), by `sin_cos` otherwise.
+    #[inline]
+    pub(crate) fn stepped(&self, x: [f64; 2], step: [f64; 2]) -> Self {
+        if step.iter().any(|s| s.abs() > 1e-2) {
+            return Self::new(x[0] + step[0], x[1] + step[1]);
+        }
+        let small = |h: f64| {
+            let h2 = h * h;
+            let sin = h * (1.0 - h2 / 6.0 * (1.0 - h2 / 20.0));
+            let cos = 1.0 - h2 / 2.0 * (1.0 - h2 / 12.0 * (1.0 - h2 / 30.0));
+            (sin, cos)
+        };
+        let (sh, ch) = small(step[0]);
+        let (sk, ck) = small(step[1]);
+        Self {
+            sa: self.sa * ch + self.ca * sh,
+            ca: self.ca * ch - self.sa * sh,
+            sp: self.sp * ck + self.cp * sk,
+            cp: self.cp * ck - self.sp * sk,
+        }
+    }
+
     /// `Rot(X, α) · Rot(Y, ψ)`.
     #[inline]
     pub fn rotation(&self) -> Matrix3<f64> {
@@ -104,6 +128,50 @@ impl JointTrig {
     #[inline]
     pub fn cable(&self, cb: f64, sb: f64, r: f64, d: f64) -> f64 {
         self.span(r * cb, r * sb, 0.5 * d).norm()
+    }
+
+    /// [`JointTrig::span`] of four cables at once, their holes at `wx`, `wy` (m).
+    #[inline]
+    fn span4(&self, wx: f64x4, wy: f64x4, h: f64) -> [f64x4; 3] {
+        let Self { ca, sa, cp, sp } = *self;
+        let s = f64x4::splat;
+        let rx = s(cp) * wx + s(sp * h);
+        let ry = s(sa * sp) * wx + s(ca) * wy - s(sa * cp * h);
+        let rz = s(-ca * sp) * wx + s(sa) * wy + s(ca * cp * h);
+        [rx - wx, ry - wy, rz + s(h)]
+    }
+
+    /// The lengths (m) of four cables across this joint, their holes at `wx`, `wy` (m): four
+    /// [`JointTrig::cable`] at once.
+    #[inline]
+    pub fn cables4(&self, wx: f64x4, wy: f64x4, h: f64) -> f64x4 {
+        let [x, y, z] = self.span4(wx, wy, h);
+        (x * x + y * y + z * z).sqrt()
+    }
+
+    /// The lengths (m) of four cables across this joint and how fast they change (m/s) while
+    /// its angles move at `qa`, `qp` (rad/s): `[∂f/∂α, ∂f/∂ψ] · (qa, qp)` without the gradient.
+    #[inline]
+    pub fn cables4_with_rates(
+        &self,
+        wx: f64x4,
+        wy: f64x4,
+        h: f64,
+        qa: f64,
+        qp: f64,
+    ) -> (f64x4, f64x4) {
+        let Self { ca, sa, cp, sp } = *self;
+        let s = f64x4::splat;
+        let [x, y, z] = self.span4(wx, wy, h);
+        let f = (x * x + y * y + z * z).sqrt();
+        // d(R w)/dt = ∂(R w)/∂α·qa + ∂(R w)/∂ψ·qp, as in `cable_grad`.
+        let dx = (s(-sp) * wx + s(cp * h)) * s(qp);
+        let dy = (s(ca * sp) * wx - s(sa) * wy - s(ca * cp * h)) * s(qa)
+            + (s(sa * cp) * wx + s(sa * sp * h)) * s(qp);
+        let dz = (s(sa * sp) * wx + s(ca) * wy - s(sa * cp * h)) * s(qa)
+            + (s(-ca * cp) * wx - s(ca * sp * h)) * s(qp);
+        let rate = (x * dx + y * dy + z * dz) / f.max(s(MIN_LENGTH));
+        (f, rate)
     }
 
     /// Cable length and `[∂f/∂α, ∂f/∂ψ]`.
@@ -134,6 +202,41 @@ mod tests {
     use super::*;
 
     const R: f64 = 0.03;
+
+    #[test]
+    fn a_stepped_trig_is_the_trig_of_the_sum() {
+        let x = [0.61, -0.37];
+        let t = JointTrig::new(x[0], x[1]);
+        for step in [[1e-9, -3e-7], [4e-4, 1e-3], [-9.9e-3, 9.9e-3], [0.3, -0.02]] {
+            let got = t.stepped(x, step);
+            let want = JointTrig::new(x[0] + step[0], x[1] + step[1]);
+            let err = [
+                got.ca - want.ca,
+                got.sa - want.sa,
+                got.cp - want.cp,
+                got.sp - want.sp,
+            ]
+            .map(f64::abs);
+            assert!(err.iter().all(|e| *e < 4e-16), "{step:?}: {err:?}");
+        }
+    }
+
+    #[test]
+    fn four_cables_at_once_are_four_cables() {
+        let t = JointTrig::new(0.4, -0.25);
+        let betas = [0.1, 2.2, 4.3, 5.9f64];
+        let wx = f64x4::new(betas.map(|b| R * b.cos()));
+        let wy = f64x4::new(betas.map(|b| R * b.sin()));
+        let (qa, qp) = (0.7, -1.3);
+        let (f, rate) = t.cables4_with_rates(wx, wy, 0.5 * D, qa, qp);
+        let (f, rate) = (f.to_array(), rate.to_array());
+        let plain = t.cables4(wx, wy, 0.5 * D).to_array();
+        for (l, b) in betas.iter().enumerate() {
+            let (want, g) = t.cable_grad(b.cos(), b.sin(), R, D);
+            assert!((f[l] - want).abs() < 1e-17 && (plain[l] - want).abs() < 1e-17);
+            assert!((rate[l] - (g[0] * qa + g[1] * qp)).abs() < 1e-16);
+        }
+    }
     const D: f64 = 0.04;
 
     #[test]

@@ -74,7 +74,13 @@ pub struct RobotParams {
     azimuths: [f64; JOINTS],
     /// `(cos, sin)` of each cable's azimuth, cable order.
     cable_dirs: [(f64, f64); CABLES],
+    /// Each cable's hole on its disk, `r·cos β` and `r·sin β` (m), cable order, the lanes past
+    /// the last cable zero: four cables per vector instruction.
+    holes: [[f64; CABLE_LANES]; 2],
 }
+
+/// The cables padded to whole vectors of four.
+pub(crate) const CABLE_LANES: usize = CABLES.div_ceil(4) * 4;
 
 impl Default for RobotParams {
     fn default() -> Self {
@@ -156,7 +162,14 @@ impl RobotParams {
                 cable_dirs[3 * k + m] = (b.cos(), b.sin());
             }
         }
+        let r = c.hole_radius_mm * 1e-3;
+        let mut holes = [[0.0; CABLE_LANES]; 2];
+        for (c, (cb, sb)) in cable_dirs.iter().enumerate() {
+            holes[0][c] = r * cb;
+            holes[1][c] = r * sb;
+        }
         Ok(Self {
+            holes,
             pitch: c.pitch_mm * 1e-3,
             disk_gap: c.disk_gap_mm * 1e-3,
             hole_radius: c.hole_radius_mm * 1e-3,
@@ -212,6 +225,14 @@ impl RobotParams {
     /// `(cos, sin)` of cable `c`'s azimuth.
     pub(crate) fn cable_dir(&self, c: usize) -> (f64, f64) {
         self.cable_dirs[c]
+    }
+    /// The holes of cables `4g…4g+3`, `r·cos β` and `r·sin β` (m; zero past the last cable).
+    #[inline]
+    pub(crate) fn holes4(&self, g: usize) -> (wide::f64x4, wide::f64x4) {
+        let lanes = |xy: &[f64; CABLE_LANES]| {
+            wide::f64x4::new([xy[4 * g], xy[4 * g + 1], xy[4 * g + 2], xy[4 * g + 3]])
+        };
+        (lanes(&self.holes[0]), lanes(&self.holes[1]))
     }
 }
 

@@ -1,6 +1,7 @@
 //! The analytic Jacobians against central differences of the maps they differentiate.
 //!
-//! - Cable Jacobian (30×20, m/rad) against `joints_to_cables`.
+//! - Cable Jacobian (30×20, m/rad) against `joints_to_cables`; the cable rates of joint rates
+//!   against it.
 //! - Tip geometric Jacobian (6×20): linear rows against the tip position, angular rows against
 //!   the rotation, `ω_j ≈ vee(log(R(q + h e_j) · R(q − h e_j)ᵀ)) / (2h)` (world frame: Ṙ Rᵀ = [ω]).
 //!
@@ -18,7 +19,9 @@
 //! cables); the tolerance 1e-8 × scale (scale = max(1, largest entry)) leaves a wide margin while
 //! a wrong sign, a swapped column or a missing term (all ≥ 1e-4 here) is caught at once.
 
-use kinematics::cables::{cable_jacobian, joints_to_cables, joints_to_cables_with_jacobian};
+use kinematics::cables::{
+    cable_jacobian, joints_to_cables, joints_to_cables_with_jacobian, joints_to_cables_with_rates,
+};
 use kinematics::fk::{forward, forward_with_jacobian};
 use kinematics::{Angles, RobotParams, ANGLES, CABLES};
 use nalgebra::{Matrix3, Rotation3, Vector3};
@@ -185,6 +188,19 @@ proptest! {
                 prop_assert_eq!(jac[(c, j)], 0.0, "cable {} depends on angle {}", c + 1, j + 1);
             }
         }
+    }
+
+    /// The cable rates that come without the Jacobian are the Jacobian's times the joint rates,
+    /// and the lengths with them the plain map's.
+    #[test]
+    fn cable_rates_are_the_jacobian_times_the_joint_rates(q in poses(), qd in poses()) {
+        let p = RobotParams::default();
+        let (dl, rate) = joints_to_cables_with_rates(&p, &q, &qd);
+        prop_assert!((dl - joints_to_cables(&p, &q)).abs().max() <= 1e-15);
+        let expected = cable_jacobian(&p, &q) * qd;
+        let err = (rate - expected).abs().max();
+        let tol = 1e-14 * expected.abs().max().max(1.0);
+        prop_assert!(err <= tol, "cable rates misfit {:e} m/s > {:e} at {:?}, {:?}", err, tol, q, qd);
     }
 
     /// Linear rows: d(tip)/dq; angular rows: the world angular velocity of the tip frame.
