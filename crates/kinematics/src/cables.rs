@@ -13,47 +13,28 @@ use crate::{
 };
 use wide::f64x4;
 
+/// Eq. (13): the 30 cable length changes (m) for joint angles `q` (rad).
+pub fn joints_to_cables(p: &RobotParams, q: &Angles) -> CableChanges {
+    let (r, d) = (p.hole_radius(), p.disk_gap());
+    let mut dl = CableChanges::zeros();
+    for (i, t) in all_trig(q).iter().enumerate() {
+        for c in 3 * i..CABLES {
+            let (cb, sb) = p.cable_dir(c);
+            dl[c] += t.cable(cb, sb, r, d);
+        }
+    }
+    for c in 0..CABLES {
+        dl[c] -= (c / 3 + 1) as f64 * d;
+    }
+    dl
+}
+
 /// Vectors of four cables: cables `4g…4g+3` are group `g`.
 const GROUPS: usize = CABLE_LANES / 4;
 
-/// Which lanes of group `g` are cables at or past `first`: 1 for those, 0 for the others.
-#[inline]
-fn lanes_from(g: usize, first: usize) -> f64x4 {
-    f64x4::new([0, 1, 2, 3].map(|l| f64::from(u8::from(4 * g + l >= first))))
-}
-
-/// The 30 cables from their padded groups, less `k·d` for the k joints each runs through.
-#[inline]
-fn cable_changes(sums: &[f64x4; GROUPS], d: f64) -> CableChanges {
-    let mut out = CableChanges::zeros();
-    for (g, v) in sums.iter().enumerate() {
-        for (l, x) in v.to_array().into_iter().enumerate() {
-            let c = 4 * g + l;
-            if c < CABLES {
-                out[c] = x - (c / 3 + 1) as f64 * d;
-            }
-        }
-    }
-    out
-}
-
-/// Eq. (13): the 30 cable length changes (m) for joint angles `q` (rad).
-pub fn joints_to_cables(p: &RobotParams, q: &Angles) -> CableChanges {
-    let h = 0.5 * p.disk_gap();
-    let mut sums = [f64x4::ZERO; GROUPS];
-    for (i, t) in all_trig(q).iter().enumerate() {
-        // Joint i carries the cables of joints i… : from cable 3i on.
-        let first = 3 * i;
-        for (g, sum) in sums.iter_mut().enumerate().skip(first / 4) {
-            let (wx, wy) = p.holes4(g);
-            *sum += t.cables4(wx, wy, h) * lanes_from(g, first);
-        }
-    }
-    cable_changes(&sums, p.disk_gap())
-}
-
 /// Eq. (13) for joint angles `q` (rad), and how fast each cable changes (m/s) while the joints
-/// move at `qd` (rad/s): `ΔL(q)` and `(∂ΔL/∂q)·qd`, without forming the Jacobian.
+/// move at `qd` (rad/s): `ΔL(q)` and `(∂ΔL/∂q)·qd`, without forming the Jacobian, four cables
+/// per vector instruction (the lanes of cables a joint does not carry count zero).
 pub fn joints_to_cables_with_rates(
     p: &RobotParams,
     q: &Angles,
@@ -63,19 +44,23 @@ pub fn joints_to_cables_with_rates(
     let mut sums = [f64x4::ZERO; GROUPS];
     let mut rates = [f64x4::ZERO; GROUPS];
     for (i, t) in all_trig(q).iter().enumerate() {
+        // Joint i carries the cables of joints i… : from cable 3i on.
         let first = 3 * i;
+        let on =
+            |g: usize| f64x4::new([0, 1, 2, 3].map(|l| f64::from(u8::from(4 * g + l >= first))));
         for g in first / 4..GROUPS {
             let (wx, wy) = p.holes4(g);
             let (f, fd) = t.cables4_with_rates(wx, wy, h, qd[2 * i], qd[2 * i + 1]);
-            let on = lanes_from(g, first);
-            sums[g] += f * on;
-            rates[g] += fd * on;
+            sums[g] += f * on(g);
+            rates[g] += fd * on(g);
         }
     }
-    (
-        cable_changes(&sums, p.disk_gap()),
-        cable_changes(&rates, 0.0),
-    )
+    let (mut dl, mut rate) = (CableChanges::zeros(), CableChanges::zeros());
+    for c in 0..CABLES {
+        dl[c] = sums[c / 4].to_array()[c % 4] - (c / 3 + 1) as f64 * p.disk_gap();
+        rate[c] = rates[c / 4].to_array()[c % 4];
+    }
+    (dl, rate)
 }
 
 /// Eq. (13) and its analytic 30×20 Jacobian `∂ΔL/∂q` (m/rad), lower block-triangular: cable c of
@@ -189,9 +174,8 @@ fn solve(
         }
     }
     let (r, d) = (p.hole_radius(), p.disk_gap());
-    let h = 0.5 * d;
-    // Running share of the already solved joints in every cable's length (m), by groups of four.
-    let mut share = [f64x4::ZERO; GROUPS];
+    // Running share of the already solved joints in every cable's length (m).
+    let mut share = [0.0; CABLES];
     // The sines and cosines at the start, all at once.
     let start_trig = start.map(all_trig);
     let mut q = Angles::zeros();
@@ -201,7 +185,7 @@ fn solve(
         let mut dirs = [(0.0, 0.0); 3];
         for m in 0..3 {
             let c = 3 * k + m;
-            target[m] = dl[c] + (k + 1) as f64 * d - share[c / 4].to_array()[c % 4];
+            target[m] = dl[c] + (k + 1) as f64 * d - share[c];
             dirs[m] = p.cable_dir(c);
         }
         let limit = p.joint_limit();
@@ -242,10 +226,9 @@ fn solve(
         q[2 * k] = x[0];
         q[2 * k + 1] = x[1];
         joint_residuals[k] = res;
-        let first = 3 * (k + 1);
-        for (g, s) in share.iter_mut().enumerate().skip(first / 4) {
-            let (wx, wy) = p.holes4(g);
-            *s += t.cables4(wx, wy, h) * lanes_from(g, first);
+        for (c, s) in share.iter_mut().enumerate().skip(3 * (k + 1)) {
+            let (cb, sb) = p.cable_dir(c);
+            *s += t.cable(cb, sb, r, d);
         }
     }
     let residual = joint_residuals.iter().map(|v| v * v).sum::<f64>().sqrt();

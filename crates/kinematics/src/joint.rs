@@ -141,14 +141,6 @@ impl JointTrig {
         [rx - wx, ry - wy, rz + s(h)]
     }
 
-    /// The lengths (m) of four cables across this joint, their holes at `wx`, `wy` (m): four
-    /// [`JointTrig::cable`] at once.
-    #[inline]
-    pub fn cables4(&self, wx: f64x4, wy: f64x4, h: f64) -> f64x4 {
-        let [x, y, z] = self.span4(wx, wy, h);
-        (x * x + y * y + z * z).sqrt()
-    }
-
     /// The lengths (m) of four cables across this joint and how fast they change (m/s) while
     /// its angles move at `qa`, `qp` (rad/s): `[∂f/∂α, ∂f/∂ψ] · (qa, qp)` without the gradient.
     #[inline]
@@ -220,9 +212,10 @@ mod tests {
             assert!(err.iter().all(|e| *e < 4e-16), "{step:?}: {err:?}");
         }
     }
+    const D: f64 = 0.04;
 
     #[test]
-    fn four_cables_at_once_are_four_cables() {
+    fn four_cable_rates_at_once_are_the_gradients_times_the_joint_rates() {
         let t = JointTrig::new(0.4, -0.25);
         let betas = [0.1, 2.2, 4.3, 5.9f64];
         let wx = f64x4::new(betas.map(|b| R * b.cos()));
@@ -230,14 +223,15 @@ mod tests {
         let (qa, qp) = (0.7, -1.3);
         let (f, rate) = t.cables4_with_rates(wx, wy, 0.5 * D, qa, qp);
         let (f, rate) = (f.to_array(), rate.to_array());
-        let plain = t.cables4(wx, wy, 0.5 * D).to_array();
         for (l, b) in betas.iter().enumerate() {
             let (want, g) = t.cable_grad(b.cos(), b.sin(), R, D);
-            assert!((f[l] - want).abs() < 1e-17 && (plain[l] - want).abs() < 1e-17);
-            assert!((rate[l] - (g[0] * qa + g[1] * qp)).abs() < 1e-16);
+            assert!((f[l] - want).abs() < 1e-17, "length of lane {l}");
+            assert!(
+                (rate[l] - (g[0] * qa + g[1] * qp)).abs() < 1e-16,
+                "rate of lane {l}"
+            );
         }
     }
-    const D: f64 = 0.04;
 
     #[test]
     fn straight_joint_cables_are_d() {
