@@ -34,7 +34,9 @@ const GROUPS: usize = CABLE_LANES / 4;
 
 /// Eq. (13) for joint angles `q` (rad), and how fast each cable changes (m/s) while the joints
 /// move at `qd` (rad/s): `ΔL(q)` and `(∂ΔL/∂q)·qd`, without forming the Jacobian, four cables
-/// per vector instruction (the lanes of cables a joint does not carry count zero).
+/// per vector instruction (the lanes of cables a joint does not carry count zero). For finite
+/// `q` and `qd`: a non-finite angle also spoils the cables of earlier joints that share a
+/// vector with its own (the guard refuses such targets before).
 pub fn joints_to_cables_with_rates(
     p: &RobotParams,
     q: &Angles,
