@@ -194,6 +194,7 @@ mod tests {
     use super::*;
 
     const R: f64 = 0.03;
+    const D: f64 = 0.04;
 
     #[test]
     fn a_stepped_trig_is_the_trig_of_the_sum() {
@@ -212,7 +213,6 @@ mod tests {
             assert!(err.iter().all(|e| *e < 4e-16), "{step:?}: {err:?}");
         }
     }
-    const D: f64 = 0.04;
 
     #[test]
     fn four_cable_rates_at_once_are_the_gradients_times_the_joint_rates() {

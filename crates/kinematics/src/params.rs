@@ -162,17 +162,17 @@ impl RobotParams {
                 cable_dirs[3 * k + m] = (b.cos(), b.sin());
             }
         }
-        let r = c.hole_radius_mm * 1e-3;
+        let hole_radius = c.hole_radius_mm * 1e-3;
         let mut holes = [[0.0; CABLE_LANES]; 2];
         for (c, (cb, sb)) in cable_dirs.iter().enumerate() {
-            holes[0][c] = r * cb;
-            holes[1][c] = r * sb;
+            holes[0][c] = hole_radius * cb;
+            holes[1][c] = hole_radius * sb;
         }
         Ok(Self {
             holes,
             pitch: c.pitch_mm * 1e-3,
             disk_gap: c.disk_gap_mm * 1e-3,
-            hole_radius: c.hole_radius_mm * 1e-3,
+            hole_radius,
             body_radius: c.body_radius_mm * 1e-3,
             joint_limit: c.joint_limit_deg * deg,
             azimuths,
