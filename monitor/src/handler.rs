@@ -165,8 +165,12 @@ impl Monitor {
                 }
             },
         }
-        // Acknowledge only now: in lockstep each ack lets the pipeline publish again, and
-        // acknowledging inside the loop would keep it from ever running dry.
+        // What was drained goes to the file writer in one batch, then is acknowledged. Only
+        // now: in lockstep each ack lets the pipeline publish again, and acknowledging inside
+        // the loop would keep it from ever running dry.
+        if let Some(r) = &mut self.recorder {
+            r.hand_over()?;
+        }
         self.acknowledge()
     }
 
@@ -182,7 +186,7 @@ impl Monitor {
                 .arrived(sample.stream(), sample.publish_time(), received);
         }
         if let Some(r) = &mut self.recorder {
-            r.write(&sample, received)?;
+            r.write(&sample, received);
         }
         match &sample {
             Decoded::CableState(s) => self.stats.cable_state(s),

@@ -11,7 +11,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use bus::recording_info::{RecordingInfo, RunInfo};
-use bus::{cdr_payload_of, Decoded, PerStream, Stream, MESSAGE_ENCODING, SCHEMA_ENCODING};
+use bus::{Decoded, PerStream, Stream, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 
@@ -52,14 +52,50 @@ fn set_thread_nice(nice: i32) {
     }
 }
 
-/// Messages the receive loop may be ahead of the file writer: about 13 s of a real-time run's streams at
-/// 1 kHz (~5 MB). A full queue makes the receive loop wait.
+/// Batches the receive loop may be ahead of the file writer: a batch is one wake-up's
+/// messages, so at least 65,536 messages, about 13 s of a real-time run's streams at 1 kHz
+/// (~5 MB). A full queue makes the receive loop wait.
 const QUEUE: usize = 1 << 16;
+/// Emptied batches the writer hands back for reuse; more are dropped.
+const SPARE: usize = 16;
+
+/// The messages of one wake-up, their CDR payloads back to back in one buffer: queuing a
+/// sample copies it once, and once the writer has handed a few batches back, allocates nothing.
+#[derive(Default)]
+struct Batch {
+    /// Each message's stream, its header and its payload's length (bytes), in order.
+    messages: Vec<(Stream, MessageHeader, usize)>,
+    /// The payloads, one after the other.
+    payloads: Vec<u8>,
+}
+
+impl Batch {
+    fn push(&mut self, stream: Stream, header: MessageHeader, body: &[u8]) {
+        self.payloads.extend_from_slice(&CDR_HEADER);
+        self.payloads.extend_from_slice(body);
+        self.messages
+            .push((stream, header, CDR_HEADER.len() + body.len()));
+    }
+
+    fn is_empty(&self) -> bool {
+        self.messages.is_empty()
+    }
+
+    fn clear(&mut self) {
+        self.messages.clear();
+        self.payloads.clear();
+    }
+}
 
 /// Writes every sample to an MCAP file, on a thread of its own: the receive loop only stamps a
-/// sample and queues it, so compression and disk writes never delay a wake-up (nor an ack).
+/// sample and adds it to the wake-up's batch, handed to the writer in one go
+/// ([`Recorder::hand_over`]), so compression and disk writes never delay a wake-up (nor an ack).
 pub(crate) struct Recorder {
     queue: Option<SyncSender<Job>>,
+    /// What this wake-up received so far.
+    batch: Batch,
+    /// Batches the writer has emptied, for reuse.
+    spare: Receiver<Batch>,
     thread: Option<JoinHandle<Result<(), MonitorError>>>,
     path: PathBuf,
     last_log_time: u64,
@@ -67,8 +103,8 @@ pub(crate) struct Recorder {
 
 /// What the writer thread is asked to do.
 enum Job {
-    /// One message: its stream, its header and its CDR bytes.
-    Message(Stream, MessageHeader, Vec<u8>),
+    /// The messages of a wake-up.
+    Batch(Batch),
     /// The "recording" metadata record (none when it says nothing), the summary and the
     /// footer; then the thread ends.
     Finish(RecordingInfo),
@@ -81,6 +117,8 @@ struct FileWriter {
     channels: PerStream<u16>,
     unflushed: bool,
     last_flush: Instant,
+    /// Where emptied batches go back to the receive loop.
+    spare: SyncSender<Batch>,
 }
 
 impl Recorder {
@@ -94,7 +132,8 @@ impl Recorder {
         writer: WriterPriority,
         compression: scenario::Compression,
     ) -> Result<Recorder, MonitorError> {
-        let file = FileWriter::create(path, run, compression)?;
+        let (give_back, spare) = sync_channel(SPARE);
+        let file = FileWriter::create(path, run, compression, give_back)?;
         let (queue, jobs) = sync_channel(QUEUE);
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
@@ -115,6 +154,8 @@ impl Recorder {
             })?;
         Ok(Recorder {
             queue: Some(queue),
+            batch: Batch::default(),
+            spare,
             thread: Some(thread),
             path: path.to_path_buf(),
             last_log_time: 0,
@@ -126,11 +167,11 @@ impl Recorder {
         &self.path
     }
 
-    /// Queues `sample`, received at wall time `received_ns` (ns since the epoch), as one
-    /// message: `log_time` the receive time (made strictly increasing within the file),
-    /// `publish_time` the sample's `stamp_ns`, `sequence` its `seq` (wrapping at 2³²). Fails
-    /// with the writer's error once it has failed.
-    pub(crate) fn write(&mut self, sample: &Decoded, received_ns: u64) -> Result<(), MonitorError> {
+    /// Adds `sample`, received at wall time `received_ns` (ns since the epoch), to the batch as
+    /// one message: `log_time` the receive time (made strictly increasing within the file),
+    /// `publish_time` the sample's `stamp_ns`, `sequence` its `seq` (wrapping at 2³²). The
+    /// writer gets it with the batch, at [`Recorder::hand_over`].
+    pub(crate) fn write(&mut self, sample: &Decoded, received_ns: u64) {
         let log_time = received_ns.max(self.last_log_time + 1);
         self.last_log_time = log_time;
         let header = MessageHeader {
@@ -139,11 +180,19 @@ impl Recorder {
             log_time,
             publish_time: sample.stamp_ns(),
         };
-        self.send(Job::Message(
-            sample.stream(),
-            header,
-            cdr_payload_of(sample.bytes()),
-        ))
+        self.batch.push(sample.stream(), header, sample.bytes());
+    }
+
+    /// Hands the batch to the writer (nothing when it is empty), and starts the next one in a
+    /// batch the writer has emptied, if one is back. Fails with the writer's error once it
+    /// has failed.
+    pub(crate) fn hand_over(&mut self) -> Result<(), MonitorError> {
+        if self.batch.is_empty() {
+            return Ok(());
+        }
+        let next = self.spare.try_recv().unwrap_or_default();
+        let full = std::mem::replace(&mut self.batch, next);
+        self.send(Job::Batch(full))
     }
 
     fn send(&mut self, job: Job) -> Result<(), MonitorError> {
@@ -173,6 +222,7 @@ impl Recorder {
     /// Writes everything queued, then the "recording" metadata record `recording`, the summary
     /// and the footer, and flushes the file.
     pub(crate) fn finish(mut self, recording: RecordingInfo) -> Result<PathBuf, MonitorError> {
+        self.hand_over()?;
         self.send(Job::Finish(recording))?;
         self.queue = None;
         self.join()?;
@@ -182,8 +232,9 @@ impl Recorder {
 
 impl Drop for Recorder {
     /// Without [`Recorder::finish`] (an error elsewhere): the writer still writes what was
-    /// queued and closes the file properly.
+    /// received and closes the file properly.
     fn drop(&mut self) {
+        let _ = self.hand_over();
         if let Some(q) = self.queue.take() {
             let _ = q.send(Job::Finish(RecordingInfo::default()));
         }
@@ -196,6 +247,7 @@ impl FileWriter {
         path: &Path,
         run: &RunInfo,
         compression: scenario::Compression,
+        spare: SyncSender<Batch>,
     ) -> Result<FileWriter, MonitorError> {
         let err = |e: &dyn std::fmt::Display| MonitorError::Record {
             path: path.to_path_buf(),
@@ -245,6 +297,7 @@ impl FileWriter {
             channels,
             unflushed: false,
             last_flush: Instant::now(),
+            spare,
         })
     }
 
@@ -263,13 +316,7 @@ impl FileWriter {
         loop {
             loop {
                 match jobs.try_recv() {
-                    Ok(Job::Message(stream, mut header, data)) => {
-                        header.channel_id = self.channels[stream];
-                        self.writer
-                            .write_to_known_channel(&header, &data)
-                            .map_err(|e| self.error(e))?;
-                        self.unflushed = true;
-                    }
+                    Ok(Job::Batch(batch)) => self.write(batch)?,
                     Ok(Job::Finish(recording)) => return self.finish(recording),
                     Err(TryRecvError::Empty) => break,
                     Err(TryRecvError::Disconnected) => {
@@ -284,6 +331,24 @@ impl FileWriter {
             }
             std::thread::sleep(POLL_PERIOD);
         }
+    }
+
+    /// Writes a batch's messages, then hands it back emptied.
+    fn write(&mut self, mut batch: Batch) -> Result<(), MonitorError> {
+        let mut at = 0;
+        for (stream, header, len) in &mut batch.messages {
+            header.channel_id = self.channels[*stream];
+            let payload = &batch.payloads[at..at + *len];
+            at += *len;
+            self.writer
+                .write_to_known_channel(header, payload)
+                .map_err(|e| self.error(e))?;
+        }
+        self.unflushed |= !batch.is_empty();
+        batch.clear();
+        // A full stock of spares (or a receive loop gone): this one is dropped.
+        let _ = self.spare.try_send(batch);
+        Ok(())
     }
 
     fn finish(mut self, recording: RecordingInfo) -> Result<(), MonitorError> {
@@ -305,5 +370,60 @@ impl FileWriter {
                 path,
                 source: e.into(),
             })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_batch_the_writer_emptied_is_reused_and_every_message_reaches_the_file() {
+        let dir = std::env::temp_dir().join(format!("cablearm-batches-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("batches.mcap");
+        let mut r = Recorder::create(
+            &path,
+            &RunInfo::default(),
+            WriterPriority::Nice(0),
+            scenario::Compression::None,
+        )
+        .unwrap();
+        let mut written = 0u64;
+        let mut state: bus::CableState = bytemuck::Zeroable::zeroed();
+        let mut write = |r: &mut Recorder| {
+            state.seq = written;
+            r.write(&Decoded::CableState(state), 1_000 + written);
+            written += 1;
+        };
+        let first = 8;
+        for _ in 0..first {
+            write(&mut r);
+        }
+        let size = CDR_HEADER.len() + size_of::<bus::CableState>();
+        r.hand_over().unwrap();
+        // A fresh batch until the writer has emptied the first one (within its poll period).
+        let deadline = Instant::now() + Duration::from_secs(10);
+        let reused = loop {
+            if r.batch.payloads.capacity() >= first * size {
+                break true;
+            }
+            if Instant::now() > deadline {
+                break false;
+            }
+            std::thread::sleep(POLL_PERIOD);
+            write(&mut r);
+            r.hand_over().unwrap();
+        };
+        assert!(reused, "no emptied batch came back");
+        assert!(r.batch.is_empty(), "a reused batch still holds messages");
+        r.finish(RecordingInfo::default()).unwrap();
+        let bytes = std::fs::read(&path).unwrap();
+        let seqs: Vec<u32> = mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap().sequence)
+            .collect();
+        assert_eq!(seqs, (0..written as u32).collect::<Vec<_>>());
+        let _ = std::fs::remove_dir_all(&dir);
     }
 }
