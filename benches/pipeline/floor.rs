@@ -10,7 +10,7 @@ use crate::ping::{
     ping_config, ping_services, ping_writer, send_ping, Ping, PingService, PingWriter, LAST,
 };
 use crate::quiet::{mark, Quiet};
-use crate::stats::{pct, Pct};
+use crate::stats::{median, pct, Pct};
 use crate::{pings, priority, HOPS, PERIOD, PING_WORDS};
 use scenario::RealtimeRole;
 
@@ -23,6 +23,9 @@ pub(crate) struct Floor {
     pub(crate) drive: Pct,
     /// Per stream, every reader's latency pooled (none without readers).
     pub(crate) watchers: Vec<(Pct, u64)>,
+    /// Every reader's latency on every stream, apart: the figures the monitors' hop is the
+    /// median of on our side, so both sides take the same statistic.
+    pub(crate) per_reader: Vec<Pct>,
     /// What each ping process cost the processors, by name: `relay`, `drive`, `reader 1`, …
     pub(crate) sched: Vec<(String, Sched)>,
     /// The machine meanwhile.
@@ -156,11 +159,13 @@ fn collect(relay: Child, drive: Child, watching: Vec<Child>) -> Floor {
     let drive = stats(driven.remove(0)).0;
     let mut sched = vec![("relay".into(), relay_sched), ("drive".into(), drive_sched)];
     let mut pooled: Vec<HopSeen> = (0..HOPS).map(|_| (Vec::new(), 0)).collect();
+    let mut per_reader = Vec::new();
     for (k, w) in watching.into_iter().enumerate() {
         let (hops, s) = ping_output(w);
         sched.push((format!("reader {}", k + 1), s));
-        for (k, (lat, gaps)) in hops.into_iter().enumerate() {
-            pooled[k].0.extend(lat);
+        for (k, (mut lat, gaps)) in hops.into_iter().enumerate() {
+            pooled[k].0.extend_from_slice(&lat);
+            per_reader.push(pct(&mut lat));
             pooled[k].1 += gaps;
         }
     }
@@ -173,8 +178,9 @@ fn collect(relay: Child, drive: Child, watching: Vec<Child>) -> Floor {
         relay,
         drive,
         watchers,
+        per_reader,
         sched,
-        quiet: mark().since(),
+        quiet: Quiet::default(),
     }
 }
 
@@ -211,5 +217,19 @@ fn print_floor(when: &str, pings: u64, watchers: usize, floor: &Floor, seconds: 
     for (k, (p, gaps)) in floor.watchers.iter().enumerate() {
         row(&format!("ping/{k} → {watchers} readers"), p, *gaps);
     }
+    if !floor.per_reader.is_empty() {
+        println!(
+            "\nEach reader on each stream apart, the median of their p50 / p99 (the statistic of \
+             the monitors' hop): {:.1} / {:.1} µs",
+            reader_median(floor, |p| p.p50),
+            reader_median(floor, |p| p.p99)
+        );
+    }
     print_sched(floor.sched.iter().map(|(n, s)| (n.as_str(), s)), seconds);
+}
+
+/// The median over streams and readers of each one's `at` (µs), as the monitors' hop is taken
+/// on our side: NaN without readers.
+pub(crate) fn reader_median(floor: &Floor, at: fn(&Pct) -> f64) -> f64 {
+    median(floor.per_reader.iter().map(at).collect())
 }

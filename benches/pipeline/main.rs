@@ -26,8 +26,9 @@
 //! The sequence is floor, then `CABLEARM_BENCH_ROUNDS` (default 3) times real time and floor
 //! again. Each round's ratios are against the floors just before and after it (pooled), and the
 //! table gives every round and the median: our two decoupler hops (target to command, state to
-//! estimate) against the relay's two, and the median over streams and monitors of our monitors'
-//! per-stream p50 (p99) against the floor's readers.
+//! estimate) against the relay's two, and the median over streams and readers of each reader's
+//! p50 (p99) on each stream, the recorder among them, against the same median over the floor's
+//! four readers.
 //!
 //! The floor's processes are scheduled as the ones in their places: when the scenario asks for
 //! real time, the origin at the planner's `SCHED_FIFO` priority, the relay at the decoupler's,
@@ -38,6 +39,10 @@
 //! kernel's scheduler statistics (`/proc/PID/task/*/schedstat`): runs a second, µs on a CPU and
 //! µs waiting for one per run (a run is about a wake-up). A last table sets the decoupler, the
 //! recorder and the monitors against the floor's processes in their places.
+//!
+//! Each floor and each round starts once the 1-minute load average is below 0.5, the
+//! previous one's processes gone from it, waiting at most `CABLEARM_BENCH_SETTLE_S` (default
+//! 120) s; not under an added load.
 //!
 //! Beside every ratio stand the floor's own figure, the load average and the CPU the rest of
 //! the machine used meanwhile (`/proc/stat` less this benchmark's processes). A round is left

@@ -1,22 +1,32 @@
 //! How quiet the machine was during a measurement: the load average at its start and the CPU
 //! time the rest of the machine used meanwhile, so a ratio against a floor says how much that
-//! floor can be trusted.
+//! floor can be trusted. Each measurement first waits for the load average to settle.
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
+
+/// The 1-minute load average a measurement waits for before it starts: below it, what ran
+/// before (the last round's own processes included) has mostly left the machine's queues.
+const SETTLED: f64 = 0.5;
+/// The longest a measurement waits for [`SETTLED`], s; `CABLEARM_BENCH_SETTLE_S` overrides it
+/// (0: no wait). The average falls by e⁻¹ a minute: from a round's 1.5, 66 s.
+const SETTLE_S: u64 = 120;
 
 /// Marks the start of a measurement.
 pub(crate) struct Mark {
     at: Instant,
     load: f64,
+    waited: f64,
     cpu: Cpu,
     ours: f64,
 }
 
 /// What the machine did during one measurement.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Quiet {
     /// The 1-minute load average at the start.
     pub(crate) load: f64,
+    /// How long the start waited for the load average to settle, s.
+    pub(crate) waited: f64,
     /// Cores the rest of the machine kept busy on average (this benchmark's processes, all
     /// waited for, and the load it adds left out).
     pub(crate) foreign: f64,
@@ -101,11 +111,25 @@ fn load_1min() -> f64 {
     one.and_then(|x| x.parse().ok()).unwrap_or(f64::NAN)
 }
 
-/// Marks now as a measurement's start.
+/// Waits until the load average is below [`SETTLED`] or [`SETTLE_S`] have passed, and says how
+/// long it waited, s. Not under an added load, which keeps the average above its own count.
+fn settle() -> f64 {
+    let loaded = ADDED_LOAD.get().is_some_and(|pids| !pids.is_empty());
+    let limit = Duration::from_secs(crate::common::env_or("CABLEARM_BENCH_SETTLE_S", SETTLE_S));
+    let start = Instant::now();
+    while !loaded && load_1min() >= SETTLED && start.elapsed() < limit {
+        std::thread::sleep(Duration::from_secs(1));
+    }
+    start.elapsed().as_secs_f64()
+}
+
+/// Marks now as a measurement's start, once the load average has settled.
 pub(crate) fn mark() -> Mark {
+    let waited = settle();
     Mark {
         at: Instant::now(),
         load: load_1min(),
+        waited,
         cpu: machine_cpu(),
         ours: our_cpu(),
     }
@@ -122,6 +146,7 @@ impl Mark {
         let busy = wall * cores - (now.idle - self.cpu.idle) - steal;
         Quiet {
             load: self.load,
+            waited: self.waited,
             foreign: ((busy - ours) / wall).max(0.0),
             steal: steal / wall,
         }
@@ -130,10 +155,18 @@ impl Mark {
 
 impl std::fmt::Display for Quiet {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "load average {:.2} at the start", self.load)?;
+        if self.waited >= 1.0 {
+            write!(
+                f,
+                " (after {:.0} s waiting for it to fall below {SETTLED})",
+                self.waited
+            )?;
+        }
         write!(
             f,
-            "load average {:.2} at the start; other work {:.2} cores, stolen {:.2}",
-            self.load, self.foreign, self.steal
+            "; other work {:.2} cores, stolen {:.2}",
+            self.foreign, self.steal
         )
     }
 }

@@ -2,7 +2,7 @@
 //! machine was: a round whose floor was disturbed is shown but not counted.
 
 use crate::cpu::Sched;
-use crate::floor::Floor;
+use crate::floor::{reader_median, Floor};
 use crate::quiet::Quiet;
 use crate::realtime::Ours;
 use crate::stats::{median, Pct};
@@ -86,7 +86,7 @@ fn ratio_rows(ours: &Ours, around: &[&Vec<Floor>]) -> Vec<Row> {
         .zip([&ours.hop_p50, &ours.hop_p99])
         .zip(goals)
     {
-        let watchers = |f: &Floor| median(f.watchers.iter().map(|w| at(&w.0)).collect());
+        let watchers = |f: &Floor| reader_median(f, at);
         rows.push(Row {
             name: name("monitor hop", q, "publish → monitor vs reader"),
             ours: median(mine.clone()),
@@ -104,7 +104,7 @@ fn tail(f: &[Floor]) -> [f64; 3] {
     [
         w.relay[0].0.p99,
         w.relay[1].0.p99,
-        median(w.watchers.iter().map(|r| r.0.p99).collect()),
+        reader_median(w, |p| p.p99),
     ]
 }
 
