@@ -18,7 +18,7 @@ use crate::{lead_ms, temp_dir, CABLEARM, MONITORS, PERIOD};
 type Reader = BTreeMap<String, (u64, u64, Pct)>;
 
 pub(crate) struct Ours {
-    /// Per-stream p50/p99 of every monitor (recorder included), data streams only.
+    /// Per-stream p50/p99 of every monitor (recorder included), on the [`HOP_STREAMS`].
     pub(crate) hop_p50: Vec<f64>,
     pub(crate) hop_p99: Vec<f64>,
     /// The decoupler's hops: a target's publish to its cable command's, and a cable state's
@@ -194,6 +194,16 @@ fn monitor_reader(summary: &serde_json::Value) -> Reader {
 
 /// Prints the table of every stream by reader; returns the p50s and p99s of the data streams
 /// (status left out), every reader's.
+/// The streams the floor's four pings stand for, whose readers' latencies make the monitors'
+/// hop: not the statuses, nor the recorder's announcement (one sample, published before the
+/// monitors attach).
+const HOP_STREAMS: [Stream; 4] = [
+    Stream::JointTarget,
+    Stream::CableCommand,
+    Stream::CableState,
+    Stream::JointEstimate,
+];
+
 fn print_readers(readers: &[(String, Reader)]) -> (Vec<f64>, Vec<f64>) {
     println!("| stream | reader | samples | gaps | p50 µs | p99 µs | max µs |");
     println!("|---|---|---|---|---|---|---|");
@@ -209,7 +219,7 @@ fn print_readers(readers: &[(String, Reader)]) -> (Vec<f64>, Vec<f64>) {
                     p.p99,
                     p.max
                 );
-                if s != Stream::Status {
+                if HOP_STREAMS.contains(&s) {
                     hop_p50.push(p.p50);
                     hop_p99.push(p.p99);
                 }
