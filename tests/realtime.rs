@@ -15,11 +15,20 @@ use std::time::{Duration, Instant};
 type Sched = (u32, u32, i64);
 const SCHED_FIFO: u32 = 1;
 
-fn scratch(tag: &str) -> PathBuf {
+/// A fresh directory of the test's own, removed when dropped.
+struct Scratch(PathBuf);
+
+impl Drop for Scratch {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+fn scratch(tag: &str) -> Scratch {
     let d = std::env::temp_dir().join(format!("cablearm-rt-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
-    d
+    Scratch(d)
 }
 
 /// Policy (without the reset-on-fork flag), real-time priority and nice value of thread `tid`
@@ -70,11 +79,12 @@ fn fifo_permitted(priority: i32) -> bool {
 }
 
 /// Starts `cablearm launch` in real time on `scenario` (TOML) with `extra` flags; stderr piped.
-fn launch(tag: &str, scenario: &str, extra: &[&str], restricted: bool) -> (Child, PathBuf) {
+/// Its files are in the directory returned, the recording as `run.mcap`.
+fn launch(tag: &str, scenario: &str, extra: &[&str], restricted: bool) -> (Child, Scratch) {
     let dir = scratch(tag);
-    let file = dir.join("scenario.toml");
+    let file = dir.0.join("scenario.toml");
     std::fs::write(&file, scenario).unwrap();
-    let record = dir.join("run.mcap");
+    let record = dir.0.join("run.mcap");
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_cablearm"));
     cmd.args([
         "launch",
@@ -92,7 +102,7 @@ fn launch(tag: &str, scenario: &str, extra: &[&str], restricted: bool) -> (Child
         // SAFETY: between fork and exec only async-signal-safe calls on plain integers.
         unsafe { cmd.pre_exec(restrict) };
     }
-    (cmd.spawn().expect("launch"), record)
+    (cmd.spawn().expect("launch"), dir)
 }
 
 /// What an unprivileged user has: no SCHED_FIFO (`RLIMIT_RTPRIO` 0) and a 64 KiB lock limit;
@@ -145,7 +155,7 @@ fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory
         eprintln!("SCHED_FIFO is not permitted here: the fallback test covers this machine");
         return;
     }
-    let (mut child, _) = launch("granted", &scenario(60, 50), &[], false);
+    let (mut child, _dir) = launch("granted", &scenario(60, 50), &[], false);
     let launcher = child.id();
     let want = [
         ("driver-sim", 50),
@@ -230,7 +240,8 @@ fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory
 
 #[test]
 fn where_real_time_is_not_permitted_each_process_warns_once_and_the_run_completes() {
-    let (child, record) = launch("refused", SHORT, &[], true);
+    let (child, dir) = launch("refused", SHORT, &[], true);
+    let record = dir.0.join("run.mcap");
     let out = finish(child);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
@@ -266,7 +277,7 @@ fn lockstep_and_no_realtime_runs_ask_for_no_real_time() {
         ),
         ("lockstep", &["--lockstep"][..], None),
     ] {
-        let (child, _) = launch(tag, SHORT, extra, true);
+        let (child, _dir) = launch(tag, SHORT, extra, true);
         let out = finish(child);
         let stderr = String::from_utf8_lossy(&out.stderr);
         assert!(out.status.success(), "{tag}: {stderr}");
@@ -277,7 +288,7 @@ fn lockstep_and_no_realtime_runs_ask_for_no_real_time() {
         }
     }
     let off = format!("{SHORT}\n[realtime]\nenabled = false\n");
-    let (child, _) = launch("key", &off, &[], true);
+    let (child, _dir) = launch("key", &off, &[], true);
     let out = finish(child);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "{stderr}");
@@ -292,7 +303,7 @@ fn lockstep_and_no_realtime_runs_ask_for_no_real_time() {
 fn a_priority_out_of_range_is_refused_naming_the_key() {
     let dir = scratch("priority");
     for p in [0, 20, 99, 1000] {
-        let file = dir.join(format!("p{p}.toml"));
+        let file = dir.0.join(format!("p{p}.toml"));
         std::fs::write(&file, format!("[realtime]\npriority = {p}\n")).unwrap();
         refused(
             &["plan", "--scenario", file.to_str().unwrap()],
@@ -303,5 +314,4 @@ fn a_priority_out_of_range_is_refused_naming_the_key() {
         &["monitor", "--run", "x", "--realtime", "99"],
         &["--realtime", "99"],
     );
-    let _ = std::fs::remove_dir_all(&dir);
 }

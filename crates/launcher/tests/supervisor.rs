@@ -41,6 +41,13 @@ fn ready(names: &[&str]) {
     panic!("the children did not start");
 }
 
+/// Removes the markers of patients that are gone, whether or not they got to touch them.
+fn forget(names: &[&str]) {
+    for n in names {
+        let _ = std::fs::remove_file(marker(n));
+    }
+}
+
 /// Whether a process with this id exists (a zombie counts: it still has an entry).
 fn exists(pid: u32) -> bool {
     std::path::Path::new(&format!("/proc/{pid}")).exists()
@@ -96,6 +103,7 @@ fn a_stop_request_ends_the_watch_and_shutdown_reaps_everyone() {
     for (_, pid) in pids {
         assert!(!exists(pid));
     }
+    forget(&["x", "y"]);
 }
 
 #[test]
@@ -138,6 +146,8 @@ fn a_child_exiting_by_itself_is_reported_with_its_code() {
         }
         other => panic!("{other:?}"),
     }
+    drop(sup);
+    forget(&["other"]);
 }
 
 #[test]
@@ -149,6 +159,7 @@ fn dropping_the_supervisor_leaves_nothing_behind() {
     for (_, pid) in pids {
         assert!(!exists(pid));
     }
+    forget(&["x", "y"]);
 }
 
 #[test]
@@ -163,4 +174,5 @@ fn a_program_that_cannot_start_is_named() {
         .err()
         .expect("refused");
     assert!(err.to_string().starts_with("cannot start ghost"), "{err}");
+    forget(&["first"]);
 }
