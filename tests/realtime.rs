@@ -1,6 +1,6 @@
 //! Real-time scheduling of a real-time run, read back from `/proc` of the real processes: the
 //! control path and the recorder's reader under SCHED_FIFO at the scenario's priorities with
-//! their memory locked, the file writer at the lowest real-time priority; a stated fallback where the
+//! their memory locked, the file writer at the lowest normal priority while it keeps up; a stated fallback where the
 //! system does not permit it; nothing asked for in lockstep or with `--no-realtime`.
 
 mod common;
@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 /// A thread's policy, real-time priority and nice value.
 type Sched = (u32, u32, i64);
 const SCHED_FIFO: u32 = 1;
+const SCHED_OTHER: u32 = 0;
 
 /// A fresh directory of the test's own, removed when dropped.
 struct Scratch(PathBuf);
@@ -195,15 +196,16 @@ fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory
         );
         assert!(locked_kb(pid) > 0, "{name}: no memory locked");
     }
-    // The recorder's file writer runs below every reader but above normal work.
+    // The recorder's file writer keeps up, so it runs at the lowest normal priority (raised to
+    // SCHED_FIFO 1 only while behind: the monitor's unit tests).
     let monitor = seen[3].unwrap().0;
     let writer = threads(monitor)
         .into_iter()
         .find(|(_, n)| n == "mcap-writer")
         .expect("the writer thread");
     assert_eq!(
-        scheduling(monitor, writer.0).map(|s| (s.0, s.1)),
-        Some((SCHED_FIFO, 1)),
+        scheduling(monitor, writer.0),
+        Some((SCHED_OTHER, 0, 19)),
         "the writer thread"
     );
     // The launcher says what each process runs under once all run as they asked.

@@ -165,12 +165,8 @@ impl Monitor {
                 }
             },
         }
-        // What was drained goes to the file writer in one batch, then is acknowledged. Only
-        // now: in lockstep each ack lets the pipeline publish again, and acknowledging inside
-        // the loop would keep it from ever running dry.
-        if let Some(r) = &mut self.recorder {
-            r.hand_over()?;
-        }
+        // Acknowledge only now: in lockstep each ack lets the pipeline publish again, and
+        // acknowledging inside the loop would keep it from ever running dry.
         self.acknowledge()
     }
 
@@ -186,7 +182,7 @@ impl Monitor {
                 .arrived(sample.stream(), sample.publish_time(), received);
         }
         if let Some(r) = &mut self.recorder {
-            r.write(&sample, received);
+            r.write(&sample, received)?;
         }
         match &sample {
             Decoded::CableState(s) => self.stats.cable_state(s),
@@ -294,7 +290,7 @@ impl Handler for Monitor {
         // new subscriber): recorded and counted, but their age is no delivery latency.
         let attached_ns = wall_ns();
         let writer = match realtime {
-            true => WriterPriority::Fifo(1),
+            true => WriterPriority::WhenBehind(1),
             false => WriterPriority::Nice(WRITER_NICE),
         };
         let recorder = match &opts.record {

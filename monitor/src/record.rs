@@ -6,12 +6,15 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
+use std::sync::Arc;
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use bus::recording_info::{RecordingInfo, RunInfo};
 use bus::{Decoded, PerStream, Stream, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
+use bytemuck::Zeroable;
 use mcap::records::{MessageHeader, Metadata};
 use mcap::{Compression, WriteOptions, Writer};
 
@@ -23,21 +26,38 @@ pub(crate) const FLUSH_PERIOD: Duration = Duration::from_millis(500);
 /// How often the writer thread takes what was queued: a few hundred messages a round in real
 /// time, well inside the queue in lockstep.
 const POLL_PERIOD: Duration = Duration::from_millis(10);
-/// Niceness of the writer thread when the run has no real-time scheduling. Compressing a chunk
-/// takes milliseconds of CPU in one go; at the lowest priority it runs in the gaps between the
-/// run's wake-ups instead of in front of them (the recorder's own wake-ups included), and it
-/// still runs whenever a core is idle. Under load it starves: see [`WriterPriority::Fifo`].
+/// Niceness of the writer thread while it keeps up. Compressing a block takes up to a
+/// millisecond of CPU in one go; at the lowest priority it runs in the gaps between the run's
+/// wake-ups instead of in front of them (the recorder's own wake-ups included), any process
+/// woken on its core takes the core at once, and it still runs whenever a core is idle. Under
+/// load it starves: see [`WriterPriority::WhenBehind`].
 pub(crate) const WRITER_NICE: i32 = 19;
+/// Bytes waiting in the ring at which [`WriterPriority::WhenBehind`] raises the writer: about
+/// half a second of a real-time run's streams.
+const RAISE_AT: usize = 1 << 20;
+/// Bytes waiting below which a raised writer goes back to [`WRITER_NICE`].
+const LOWER_AT: usize = 64 << 10;
 
 /// How the writer thread is scheduled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum WriterPriority {
     /// The normal policy at this nice value.
     Nice(i32),
-    /// `SCHED_FIFO` at this priority: in a real-time run, the lowest (1), below the control
-    /// path and the reader, which it can then never delay, but above every normal process, so
-    /// a busy machine cannot starve it until its queue fills and stalls the reader.
-    Fifo(i32),
+    /// A real-time run's: [`WRITER_NICE`] while it keeps up, and `SCHED_FIFO` at this priority
+    /// (the lowest, 1: below the control path and the reader, above every normal process) from
+    /// [`RAISE_AT`] bytes behind until it is back under [`LOWER_AT`]. A busy machine cannot
+    /// starve it until its ring fills and stalls the reader, and on a quiet one its bursts of
+    /// compression never hold a core that a monitor was woken onto.
+    WhenBehind(i32),
+}
+
+/// Whether the writer should run raised: `raised` whether it does, `backlog` the bytes
+/// waiting for it.
+fn raise_writer(raised: bool, backlog: usize) -> bool {
+    match raised {
+        true => backlog >= LOWER_AT,
+        false => backlog >= RAISE_AT,
+    }
 }
 
 /// Sets the calling thread's nice value to `nice`. On Linux the nice value belongs to the
@@ -52,62 +72,66 @@ fn set_thread_nice(nice: i32) {
     }
 }
 
-/// Batches the receive loop may be ahead of the file writer: a batch is one wake-up's
-/// messages, so at least 65,536 messages, about 13 s of a real-time run's streams at 1 kHz
-/// (~5 MB). A full queue makes the receive loop wait.
-const QUEUE: usize = 1 << 16;
-/// Emptied batches the writer hands back for reuse; more are dropped.
-const SPARE: usize = 16;
+/// Bytes the receive loop may be ahead of the file writer: about 6 s of a real-time run's
+/// streams at 1 kHz. A full ring makes the receive loop wait.
+const RING: usize = 16 << 20;
+/// How long the receive loop waits before it looks again at a full ring.
+const FULL_WAIT: Duration = Duration::from_micros(100);
 
-/// The messages of one wake-up, their CDR payloads back to back in one buffer: queuing a
-/// sample copies it once, and once the writer has handed a few batches back, allocates nothing.
-#[derive(Default)]
-struct Batch {
-    /// Each message's stream, its header and its payload's length (bytes), in order.
-    messages: Vec<(Stream, MessageHeader, usize)>,
-    /// The payloads, one after the other.
-    payloads: Vec<u8>,
+/// The head of a message in the ring, followed by its `len` bytes of CDR payload.
+#[derive(Debug, Clone, Copy, bytemuck::Pod, bytemuck::Zeroable)]
+#[repr(C)]
+struct Head {
+    log_time: u64,
+    publish_time: u64,
+    sequence: u32,
+    len: u32,
+    /// [`Stream::index`].
+    stream: u32,
+    pad: u32,
 }
 
-impl Batch {
-    fn push(&mut self, stream: Stream, header: MessageHeader, body: &[u8]) {
-        self.payloads.extend_from_slice(&CDR_HEADER);
-        self.payloads.extend_from_slice(body);
-        self.messages
-            .push((stream, header, CDR_HEADER.len() + body.len()));
-    }
-
-    fn is_empty(&self) -> bool {
-        self.messages.is_empty()
-    }
-
-    fn clear(&mut self) {
-        self.messages.clear();
-        self.payloads.clear();
+/// The bytes of `parts`, one after the other, into the two slices of a ring chunk.
+fn scatter(parts: &[&[u8]], (a, b): (&mut [u8], &mut [u8])) {
+    let mut at = 0;
+    for part in parts {
+        let mut part = *part;
+        while !part.is_empty() {
+            let dst = match at < a.len() {
+                true => &mut a[at..],
+                false => &mut b[at - a.len()..],
+            };
+            let k = part.len().min(dst.len());
+            dst[..k].copy_from_slice(&part[..k]);
+            part = &part[k..];
+            at += k;
+        }
     }
 }
 
 /// Writes every sample to an MCAP file, on a thread of its own: the receive loop only stamps a
-/// sample and adds it to the wake-up's batch, handed to the writer in one go
-/// ([`Recorder::hand_over`]), so compression and disk writes never delay a wake-up (nor an ack).
+/// sample and copies it into a ring of bytes the writer reads, so compression and disk writes
+/// never delay a wake-up (nor an ack). The two threads share that fixed ring and nothing else:
+/// no lock, and no memory allocated by one and freed by the other, so the writer can run below
+/// every other process without ever holding up the receive loop.
 pub(crate) struct Recorder {
-    queue: Option<SyncSender<Job>>,
-    /// What this wake-up received so far.
-    batch: Batch,
-    /// Batches the writer has emptied, for reuse.
-    spare: Receiver<Batch>,
+    ring: rtrb::Producer<u8>,
+    /// How the writer is told to finish: the "recording" metadata record.
+    finish: Option<SyncSender<RecordingInfo>>,
+    shared: Arc<Shared>,
     thread: Option<JoinHandle<Result<(), MonitorError>>>,
     path: PathBuf,
     last_log_time: u64,
 }
 
-/// What the writer thread is asked to do.
-enum Job {
-    /// The messages of a wake-up.
-    Batch(Batch),
-    /// The "recording" metadata record (none when it says nothing), the summary and the
-    /// footer; then the thread ends.
-    Finish(RecordingInfo),
+/// What the receive loop and the writer thread see of the writer's state.
+#[derive(Debug, Default)]
+struct Shared {
+    /// The writer thread's id (0 until it runs).
+    tid: AtomicI32,
+    /// Whether it runs raised, and how many times it was.
+    raised: AtomicBool,
+    raises: AtomicU64,
 }
 
 /// The writer thread's state.
@@ -117,8 +141,11 @@ struct FileWriter {
     channels: PerStream<u16>,
     unflushed: bool,
     last_flush: Instant,
-    /// Where emptied batches go back to the receive loop.
-    spare: SyncSender<Batch>,
+    /// A message's payload, when the ring splits it.
+    payload: Vec<u8>,
+    shared: Arc<Shared>,
+    /// With [`WriterPriority::WhenBehind`], the priority to raise it to, until refused.
+    raise_to: Option<i32>,
 }
 
 impl Recorder {
@@ -132,30 +159,46 @@ impl Recorder {
         writer: WriterPriority,
         compression: scenario::Compression,
     ) -> Result<Recorder, MonitorError> {
-        let (give_back, spare) = sync_channel(SPARE);
-        let file = FileWriter::create(path, run, compression, give_back)?;
-        let (queue, jobs) = sync_channel(QUEUE);
+        Self::with_ring(path, run, writer, compression, RING)
+    }
+
+    fn with_ring(
+        path: &Path,
+        run: &RunInfo,
+        writer: WriterPriority,
+        compression: scenario::Compression,
+        bytes: usize,
+    ) -> Result<Recorder, MonitorError> {
+        let shared = Arc::new(Shared::default());
+        let mut file = FileWriter::create(path, run, compression, shared.clone())?;
+        let (ring, mut queued) = rtrb::RingBuffer::new(bytes);
+        let (finish, finished) = sync_channel(1);
         let thread = std::thread::Builder::new()
             .name("mcap-writer".into())
             .spawn(move || {
+                #[cfg(target_os = "linux")]
+                // SAFETY: a plain system call that returns the calling thread's id.
+                file.shared
+                    .tid
+                    .store(unsafe { libc::gettid() }, Ordering::Relaxed);
                 match writer {
                     WriterPriority::Nice(n) => set_thread_nice(n),
-                    WriterPriority::Fifo(p) => {
-                        if !realtime::enter("recorder's writer", p, false).is_realtime() {
-                            set_thread_nice(WRITER_NICE);
-                        }
+                    WriterPriority::WhenBehind(p) => {
+                        // Not the receive thread's policy, whatever it is.
+                        realtime::leave(WRITER_NICE);
+                        file.raise_to = Some(p);
                     }
                 }
-                file.serve(&jobs)
+                file.serve(&mut queued, &finished)
             })
             .map_err(|e| MonitorError::Record {
                 path: path.to_path_buf(),
                 source: format!("cannot start the writer thread: {e}").into(),
             })?;
         Ok(Recorder {
-            queue: Some(queue),
-            batch: Batch::default(),
-            spare,
+            ring,
+            finish: Some(finish),
+            shared,
             thread: Some(thread),
             path: path.to_path_buf(),
             last_log_time: 0,
@@ -167,45 +210,46 @@ impl Recorder {
         &self.path
     }
 
-    /// Adds `sample`, received at wall time `received_ns` (ns since the epoch), to the batch as
-    /// one message: `log_time` the receive time (made strictly increasing within the file),
-    /// `publish_time` the sample's `stamp_ns`, `sequence` its `seq` (wrapping at 2³²). The
-    /// writer gets it with the batch, at [`Recorder::hand_over`].
-    pub(crate) fn write(&mut self, sample: &Decoded, received_ns: u64) {
+    /// Queues `sample`, received at wall time `received_ns` (ns since the epoch), as one
+    /// message: `log_time` the receive time (made strictly increasing within the file),
+    /// `publish_time` the sample's `stamp_ns`, `sequence` its `seq` (wrapping at 2³²). Waits
+    /// while the ring is full; fails with the writer's error once it has failed.
+    pub(crate) fn write(&mut self, sample: &Decoded, received_ns: u64) -> Result<(), MonitorError> {
         let log_time = received_ns.max(self.last_log_time + 1);
         self.last_log_time = log_time;
-        let header = MessageHeader {
-            channel_id: 0, // set by the writer
-            sequence: sample.seq() as u32,
+        let body = sample.bytes();
+        let head = Head {
             log_time,
             publish_time: sample.stamp_ns(),
+            sequence: sample.seq() as u32,
+            len: (CDR_HEADER.len() + body.len()) as u32,
+            stream: sample.stream().index() as u32,
+            pad: 0,
         };
-        self.batch.push(sample.stream(), header, sample.bytes());
+        let n = size_of::<Head>() + head.len as usize;
+        loop {
+            if let Ok(mut chunk) = self.ring.write_chunk(n) {
+                scatter(
+                    &[bytemuck::bytes_of(&head), &CDR_HEADER, body],
+                    chunk.as_mut_slices(),
+                );
+                chunk.commit_all();
+                return Ok(());
+            }
+            if self.ring.is_abandoned() {
+                return Err(self.stopped());
+            }
+            std::thread::sleep(FULL_WAIT);
+        }
     }
 
-    /// Hands the batch to the writer (nothing when it is empty), and starts the next one in a
-    /// batch the writer has emptied, if one is back. Fails with the writer's error once it
-    /// has failed.
-    pub(crate) fn hand_over(&mut self) -> Result<(), MonitorError> {
-        if self.batch.is_empty() {
-            return Ok(());
-        }
-        let next = self.spare.try_recv().unwrap_or_default();
-        let full = std::mem::replace(&mut self.batch, next);
-        self.send(Job::Batch(full))
-    }
-
-    fn send(&mut self, job: Job) -> Result<(), MonitorError> {
-        let sent = self.queue.as_ref().is_some_and(|q| q.send(job).is_ok());
-        if sent {
-            return Ok(());
-        }
-        // The writer has stopped: its result says why.
-        self.queue = None;
-        Err(self.join().err().unwrap_or_else(|| MonitorError::Record {
+    /// Why the writer stopped, once it has: its result.
+    fn stopped(&mut self) -> MonitorError {
+        self.finish = None;
+        self.join().err().unwrap_or_else(|| MonitorError::Record {
             path: self.path.clone(),
             source: "the writer thread has stopped".into(),
-        }))
+        })
     }
 
     fn join(&mut self) -> Result<(), MonitorError> {
@@ -222,21 +266,31 @@ impl Recorder {
     /// Writes everything queued, then the "recording" metadata record `recording`, the summary
     /// and the footer, and flushes the file.
     pub(crate) fn finish(mut self, recording: RecordingInfo) -> Result<PathBuf, MonitorError> {
-        self.hand_over()?;
-        self.send(Job::Finish(recording))?;
-        self.queue = None;
+        let told = self
+            .finish
+            .take()
+            .is_some_and(|f| f.send(recording).is_ok());
+        if !told {
+            return Err(self.stopped());
+        }
         self.join()?;
+        let raises = self.shared.raises.load(Ordering::Relaxed);
+        if raises > 0 {
+            tracing::info!(
+                "recorder's writer fell behind {raises} times and was raised to real time until \
+                 it caught up"
+            );
+        }
         Ok(self.path.clone())
     }
 }
 
 impl Drop for Recorder {
     /// Without [`Recorder::finish`] (an error elsewhere): the writer still writes what was
-    /// received and closes the file properly.
+    /// queued and closes the file properly.
     fn drop(&mut self) {
-        let _ = self.hand_over();
-        if let Some(q) = self.queue.take() {
-            let _ = q.send(Job::Finish(RecordingInfo::default()));
+        if let Some(f) = self.finish.take() {
+            let _ = f.send(RecordingInfo::default());
         }
         let _ = self.join();
     }
@@ -247,7 +301,7 @@ impl FileWriter {
         path: &Path,
         run: &RunInfo,
         compression: scenario::Compression,
-        spare: SyncSender<Batch>,
+        shared: Arc<Shared>,
     ) -> Result<FileWriter, MonitorError> {
         let err = |e: &dyn std::fmt::Display| MonitorError::Record {
             path: path.to_path_buf(),
@@ -297,7 +351,9 @@ impl FileWriter {
             channels,
             unflushed: false,
             last_flush: Instant::now(),
-            spare,
+            payload: Vec::new(),
+            shared,
+            raise_to: None,
         })
     }
 
@@ -309,21 +365,29 @@ impl FileWriter {
     }
 
     /// Writes what was queued every [`POLL_PERIOD`], closing the open chunk every
-    /// [`FLUSH_PERIOD`] when something was written since, until asked to finish (or the queue is
-    /// dropped). The thread sleeps between rounds instead of waiting on the queue, so queuing a
-    /// sample never has to wake it: the receive loop pays no system call per sample.
-    fn serve(mut self, jobs: &Receiver<Job>) -> Result<(), MonitorError> {
+    /// [`FLUSH_PERIOD`] when something was written since, until asked to finish (or the
+    /// recorder is gone). The thread sleeps between rounds instead of waiting on the ring, so
+    /// queuing a sample never has to wake it: the receive loop pays no system call per sample.
+    fn serve(
+        mut self,
+        queued: &mut rtrb::Consumer<u8>,
+        finish: &Receiver<RecordingInfo>,
+    ) -> Result<(), MonitorError> {
         loop {
-            loop {
-                match jobs.try_recv() {
-                    Ok(Job::Batch(batch)) => self.write(batch)?,
-                    Ok(Job::Finish(recording)) => return self.finish(recording),
-                    Err(TryRecvError::Empty) => break,
-                    Err(TryRecvError::Disconnected) => {
-                        return self.finish(RecordingInfo::default())
-                    }
-                }
+            // What is asked before the ring is read: everything queued before it is in there.
+            let asked = finish.try_recv();
+            // Looked at before every message: a writer starved in the middle of a long backlog
+            // is raised as soon as it runs at all.
+            while {
+                self.schedule(queued.slots());
+                self.take(queued)?
+            } {}
+            match asked {
+                Ok(recording) => return self.finish(recording),
+                Err(TryRecvError::Disconnected) => return self.finish(RecordingInfo::default()),
+                Err(TryRecvError::Empty) => {}
             }
+            self.schedule(queued.slots());
             if self.unflushed && self.last_flush.elapsed() >= FLUSH_PERIOD {
                 self.writer.flush().map_err(|e| self.error(e))?;
                 self.unflushed = false;
@@ -333,22 +397,67 @@ impl FileWriter {
         }
     }
 
-    /// Writes a batch's messages, then hands it back emptied.
-    fn write(&mut self, mut batch: Batch) -> Result<(), MonitorError> {
-        let mut at = 0;
-        for (stream, header, len) in &mut batch.messages {
-            header.channel_id = self.channels[*stream];
-            let payload = &batch.payloads[at..at + *len];
-            at += *len;
-            self.writer
-                .write_to_known_channel(header, payload)
-                .map_err(|e| self.error(e))?;
+    /// Writes the oldest message of the ring, if there is one; says whether there was.
+    fn take(&mut self, queued: &mut rtrb::Consumer<u8>) -> Result<bool, MonitorError> {
+        let mut head = Head::zeroed();
+        let Ok(chunk) = queued.read_chunk(size_of::<Head>()) else {
+            return Ok(false);
+        };
+        let (a, b) = chunk.as_slices();
+        let bytes = bytemuck::bytes_of_mut(&mut head);
+        bytes[..a.len()].copy_from_slice(a);
+        bytes[a.len()..].copy_from_slice(b);
+        chunk.commit_all();
+        // The head and its payload were committed together.
+        let chunk = queued
+            .read_chunk(head.len as usize)
+            .map_err(|_| self.error("a message's payload is missing from the ring"))?;
+        let payload = match chunk.as_slices() {
+            (a, []) => a,
+            (a, b) => {
+                self.payload.clear();
+                self.payload.extend_from_slice(a);
+                self.payload.extend_from_slice(b);
+                &self.payload
+            }
+        };
+        let stream = Stream::ALL[head.stream as usize];
+        let header = MessageHeader {
+            channel_id: self.channels[stream],
+            sequence: head.sequence,
+            log_time: head.log_time,
+            publish_time: head.publish_time,
+        };
+        let written = self.writer.write_to_known_channel(&header, payload);
+        chunk.commit_all();
+        written.map_err(|e| self.error(e))?;
+        self.unflushed = true;
+        Ok(true)
+    }
+
+    /// With [`WriterPriority::WhenBehind`]: raises or lowers the thread as [`raise_writer`]
+    /// says for `backlog` bytes waiting. A refused raise is said once and not tried again.
+    fn schedule(&mut self, backlog: usize) {
+        let Some(priority) = self.raise_to else {
+            return;
+        };
+        let raised = self.shared.raised.load(Ordering::Relaxed);
+        match (raised, raise_writer(raised, backlog)) {
+            (false, true) => {
+                if realtime::enter("recorder's writer, behind", priority, false).is_realtime() {
+                    tracing::debug!("recorder's writer: {backlog} bytes behind, raised");
+                    self.shared.raised.store(true, Ordering::Relaxed);
+                    self.shared.raises.fetch_add(1, Ordering::Relaxed);
+                } else {
+                    self.raise_to = None;
+                }
+            }
+            (true, false) => {
+                realtime::leave(WRITER_NICE);
+                self.shared.raised.store(false, Ordering::Relaxed);
+            }
+            _ => {}
         }
-        self.unflushed |= !batch.is_empty();
-        batch.clear();
-        // A full stock of spares (or a receive loop gone): this one is dropped.
-        let _ = self.spare.try_send(batch);
-        Ok(())
     }
 
     fn finish(mut self, recording: RecordingInfo) -> Result<(), MonitorError> {
@@ -377,53 +486,150 @@ impl FileWriter {
 mod tests {
     use super::*;
 
-    #[test]
-    fn a_batch_the_writer_emptied_is_reused_and_every_message_reaches_the_file() {
-        let dir = std::env::temp_dir().join(format!("cablearm-batches-{}", std::process::id()));
+    fn scratch(test: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("cablearm-{test}-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("batches.mcap");
-        let mut r = Recorder::create(
+        dir
+    }
+
+    /// A thread's policy (0: `SCHED_OTHER`, 1: `SCHED_FIFO`) and nice value, from `/proc`.
+    fn policy_and_nice(tid: i32) -> (u32, i32) {
+        let stat = std::fs::read_to_string(format!("/proc/self/task/{tid}/stat")).unwrap();
+        let f: Vec<&str> = stat
+            .rsplit_once(')')
+            .unwrap()
+            .1
+            .split_whitespace()
+            .collect();
+        (
+            f[38].parse::<u32>().unwrap() & !0x4000_0000,
+            f[16].parse().unwrap(),
+        )
+    }
+
+    fn wait_for(what: &str, mut done: impl FnMut() -> bool) {
+        let deadline = Instant::now() + Duration::from_secs(20);
+        while !done() {
+            assert!(Instant::now() < deadline, "{what}");
+            std::thread::sleep(Duration::from_millis(2));
+        }
+    }
+
+    /// The sequence numbers of the messages in the file at `path`, in file order.
+    fn sequences(path: &Path) -> Vec<u32> {
+        let bytes = std::fs::read(path).unwrap();
+        mcap::MessageStream::new(&bytes)
+            .unwrap()
+            .map(|m| m.unwrap().sequence)
+            .collect()
+    }
+
+    fn state(seq: u64) -> Decoded {
+        let mut s: bus::CableState = Zeroable::zeroed();
+        s.seq = seq;
+        s.dl[7] = seq as f64 * 1e-6;
+        Decoded::CableState(s)
+    }
+
+    #[test]
+    fn between_the_two_marks_the_writer_stays_as_it_is() {
+        let between = (LOWER_AT + RAISE_AT) / 2;
+        assert!(!raise_writer(false, between));
+        assert!(raise_writer(true, between));
+        assert!(raise_writer(false, RAISE_AT));
+        assert!(!raise_writer(true, LOWER_AT - 1));
+    }
+
+    #[test]
+    fn through_a_ring_that_wraps_and_fills_every_message_reaches_the_file_whole() {
+        let dir = scratch("ring");
+        let path = dir.join("ring.mcap");
+        // Room for a few messages only: the ring wraps inside messages, and the receive side
+        // waits for the writer again and again.
+        let one = size_of::<Head>() + CDR_HEADER.len() + size_of::<bus::CableState>();
+        let mut r = Recorder::with_ring(
             &path,
             &RunInfo::default(),
             WriterPriority::Nice(0),
             scenario::Compression::None,
+            3 * one + one / 3,
         )
         .unwrap();
-        let mut written = 0u64;
-        let mut state: bus::CableState = bytemuck::Zeroable::zeroed();
-        let mut write = |r: &mut Recorder| {
-            state.seq = written;
-            r.write(&Decoded::CableState(state), 1_000 + written);
-            written += 1;
-        };
-        let first = 8;
-        for _ in 0..first {
-            write(&mut r);
+        let n = 200u64;
+        for k in 0..n {
+            r.write(&state(k), 1_000 + k).unwrap();
         }
-        let size = CDR_HEADER.len() + size_of::<bus::CableState>();
-        r.hand_over().unwrap();
-        // A fresh batch until the writer has emptied the first one (within its poll period).
-        let deadline = Instant::now() + Duration::from_secs(10);
-        let reused = loop {
-            if r.batch.payloads.capacity() >= first * size {
-                break true;
-            }
-            if Instant::now() > deadline {
-                break false;
-            }
-            std::thread::sleep(POLL_PERIOD);
-            write(&mut r);
-            r.hand_over().unwrap();
-        };
-        assert!(reused, "no emptied batch came back");
-        assert!(r.batch.is_empty(), "a reused batch still holds messages");
         r.finish(RecordingInfo::default()).unwrap();
+        assert_eq!(sequences(&path), (0..n as u32).collect::<Vec<_>>());
         let bytes = std::fs::read(&path).unwrap();
-        let seqs: Vec<u32> = mcap::MessageStream::new(&bytes)
-            .unwrap()
-            .map(|m| m.unwrap().sequence)
-            .collect();
-        assert_eq!(seqs, (0..written as u32).collect::<Vec<_>>());
+        for (k, m) in mcap::MessageStream::new(&bytes).unwrap().enumerate() {
+            let m = m.unwrap();
+            let back: bus::CableState = bus::decode(&m.data).unwrap();
+            let Decoded::CableState(sent) = state(k as u64) else {
+                unreachable!()
+            };
+            assert_eq!(bytemuck::bytes_of(&back), bytemuck::bytes_of(&sent));
+            assert_eq!((m.log_time, m.publish_time), (1_000 + k as u64, 0));
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn a_writer_behind_is_raised_until_it_has_caught_up() {
+        // Whether this process may use SCHED_FIFO at all.
+        let permitted = std::thread::spawn(|| {
+            let granted = realtime::enter("probe", 1, false).is_realtime();
+            realtime::leave(0);
+            granted
+        })
+        .join()
+        .unwrap();
+        let dir = scratch("raised-writer");
+        let path = dir.join("raised.mcap");
+        let mut r = Recorder::create(
+            &path,
+            &RunInfo::default(),
+            WriterPriority::WhenBehind(1),
+            scenario::Compression::None,
+        )
+        .unwrap();
+        let shared = r.shared.clone();
+        wait_for("the writer never started", || {
+            shared.tid.load(Ordering::Relaxed) != 0
+        });
+        let tid = shared.tid.load(Ordering::Relaxed);
+        wait_for(
+            "the writer is not at nice 19 under the normal policy",
+            || policy_and_nice(tid) == (0, WRITER_NICE),
+        );
+        // A message every millisecond: it keeps up, and is never raised.
+        let mut k = 0;
+        for _ in 0..50 {
+            r.write(&state(k), k).unwrap();
+            k += 1;
+            std::thread::sleep(Duration::from_millis(1));
+        }
+        assert_eq!(shared.raises.load(Ordering::Relaxed), 0);
+        // Messages as fast as they can be queued, until the writer finds itself behind.
+        let one = size_of::<Head>() + CDR_HEADER.len() + size_of::<bus::CableState>();
+        while permitted && shared.raises.load(Ordering::Relaxed) == 0 {
+            r.write(&state(k), k).unwrap();
+            k += 1;
+            assert!(k * one as u64 <= 100 * RING as u64, "never raised");
+        }
+        if !permitted {
+            for _ in 0..2 * RAISE_AT / one {
+                r.write(&state(k), k).unwrap();
+                k += 1;
+            }
+        }
+        // Then caught up, and lowered again.
+        wait_for("not lowered again", || {
+            !shared.raised.load(Ordering::Relaxed) && policy_and_nice(tid) == (0, WRITER_NICE)
+        });
+        r.finish(RecordingInfo::default()).unwrap();
+        assert_eq!(shared.raises.load(Ordering::Relaxed) > 0, permitted);
+        assert_eq!(sequences(&path), (0..k as u32).collect::<Vec<_>>());
         let _ = std::fs::remove_dir_all(&dir);
     }
 }
