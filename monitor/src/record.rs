@@ -227,6 +227,10 @@ impl Recorder {
             pad: 0,
         };
         let n = size_of::<Head>() + head.len as usize;
+        // A writer that failed has let go of the ring: say why now, not once it is full.
+        if self.ring.is_abandoned() {
+            return Err(self.stopped());
+        }
         loop {
             if let Ok(mut chunk) = self.ring.write_chunk(n) {
                 scatter(
