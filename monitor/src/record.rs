@@ -6,7 +6,7 @@ use std::collections::BTreeMap;
 use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU64, Ordering};
+use std::sync::atomic::{AtomicI32, AtomicU64, Ordering};
 use std::sync::mpsc::{sync_channel, Receiver, SyncSender, TryRecvError};
 use std::sync::Arc;
 use std::thread::JoinHandle;
@@ -129,8 +129,7 @@ pub(crate) struct Recorder {
 struct Shared {
     /// The writer thread's id (0 until it runs).
     tid: AtomicI32,
-    /// Whether it runs raised, and how many times it was.
-    raised: AtomicBool,
+    /// How many times it was raised.
     raises: AtomicU64,
 }
 
@@ -146,6 +145,8 @@ struct FileWriter {
     shared: Arc<Shared>,
     /// With [`WriterPriority::WhenBehind`], the priority to raise it to, until refused.
     raise_to: Option<i32>,
+    /// Whether it runs raised now.
+    raised: bool,
 }
 
 impl Recorder {
@@ -358,6 +359,7 @@ impl FileWriter {
             payload: Vec::new(),
             shared,
             raise_to: None,
+            raised: false,
         })
     }
 
@@ -445,12 +447,11 @@ impl FileWriter {
         let Some(priority) = self.raise_to else {
             return;
         };
-        let raised = self.shared.raised.load(Ordering::Relaxed);
-        match (raised, raise_writer(raised, backlog)) {
+        match (self.raised, raise_writer(self.raised, backlog)) {
             (false, true) => {
                 if realtime::enter("recorder's writer, behind", priority, false).is_realtime() {
                     tracing::debug!("recorder's writer: {backlog} bytes behind, raised");
-                    self.shared.raised.store(true, Ordering::Relaxed);
+                    self.raised = true;
                     self.shared.raises.fetch_add(1, Ordering::Relaxed);
                 } else {
                     self.raise_to = None;
@@ -458,7 +459,7 @@ impl FileWriter {
             }
             (true, false) => {
                 realtime::leave(WRITER_NICE);
-                self.shared.raised.store(false, Ordering::Relaxed);
+                self.raised = false;
             }
             _ => {}
         }
@@ -629,7 +630,7 @@ mod tests {
         }
         // Then caught up, and lowered again.
         wait_for("not lowered again", || {
-            !shared.raised.load(Ordering::Relaxed) && policy_and_nice(tid) == (0, WRITER_NICE)
+            policy_and_nice(tid) == (0, WRITER_NICE)
         });
         r.finish(RecordingInfo::default()).unwrap();
         assert_eq!(shared.raises.load(Ordering::Relaxed) > 0, permitted);

@@ -16,12 +16,7 @@ pub const MESSAGE_ENCODING: &str = "cdr";
 
 /// The CDR payload of a sample: [`CDR_HEADER`] then the sample's bytes (`4 + size_of::<T>()`).
 pub fn cdr_payload<T: Pod>(sample: &T) -> Vec<u8> {
-    cdr_payload_of(bytemuck::bytes_of(sample))
-}
-
-/// The CDR payload of a sample's bytes (its body, e.g. [`crate::Decoded::bytes`]): [`CDR_HEADER`]
-/// then `body`.
-pub fn cdr_payload_of(body: &[u8]) -> Vec<u8> {
+    let body = bytemuck::bytes_of(sample);
     let mut out = Vec::with_capacity(CDR_HEADER.len() + body.len());
     out.extend_from_slice(&CDR_HEADER);
     out.extend_from_slice(body);

@@ -52,7 +52,7 @@ pub use bus::{
     Bus, DEFAULT_BUFFER, EVENT_ID_MAX, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS,
     MAX_SUBSCRIBERS,
 };
-pub use cdr::{cdr_payload, cdr_payload_of, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
+pub use cdr::{cdr_payload, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};
 pub use codes::{
     cable_fault, command_mode, drive_mode, fault, injected, recorder_report, target_flag, Fault,
     Process, ProcessState,
