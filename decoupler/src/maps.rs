@@ -1,7 +1,9 @@
 //! The decoupler's two maps, without the bus: targets to cable commands, guarded, and measured
 //! cables back to the arm's pose.
 
-use kinematics::cables::{cables_to_joints_from, joints_to_cables_with_rates, DecoupleOptions};
+use kinematics::cables::{
+    cables_to_joints_from, joints_to_cables_with_rates, DecoupleOptions, Tangent,
+};
 use kinematics::fk::body_polyline;
 use kinematics::scene::Tank;
 use kinematics::{angle_name, cable_name, Angles, CableChanges, KinError, RobotParams};
@@ -179,13 +181,22 @@ pub struct Estimate {
     pub residual: f64,
 }
 
-/// Measured cables → joint angles (warm-started from the last estimate) → tip and clearance.
+/// Measured cables → joint angles (from the last estimate) → tip and clearance.
+///
+/// The solve from the last pose is linearised ahead of time ([`Estimator::prepare`], after the
+/// estimate is out): a tick later, that tangent gives the angles in a few hundred multiply-adds
+/// where the full solve would take its first step as its last. Anything farther goes to the full
+/// solve.
 #[derive(Debug, Clone)]
 pub struct Estimator {
     robot: RobotParams,
     tank: Tank,
     opts: DecoupleOptions,
     last: Angles,
+    /// The solve linearised at `last`, when prepared since `last` changed.
+    tangent: Option<Tangent>,
+    /// Estimates the tangent answered.
+    from_tangent: u64,
 }
 
 impl Estimator {
@@ -199,21 +210,41 @@ impl Estimator {
                 // Measured cables carry encoder noise: allow the solved angles that much past
                 // the limits (0.01°) before calling the set out of reach.
                 limit_margin: 2e-4,
-                // The angles need no more than the encoder resolves: from the last tick's pose
-                // (1e-4 rad away at 0.1 rad/s) the first step is the last, and what a step of
-                // up to 1e-3 rad leaves is below 1e-8 rad, 1e-10 m of cable, a ten-thousandth
-                // of the encoder's grid. It saves an evaluation of every joint at every tick.
+                // The angles need no more than the encoder resolves. From the last tick's pose
+                // (1e-4 rad away at 0.1 rad/s) the first step is the last: a step of h rad
+                // leaves at most about 8·h² rad, 1e-7 rad (3e-9 m of cable, a three-hundredth
+                // of the encoder's micrometre) at a tick's 1e-4 rad; 1e-5 rad at the largest
+                // step taken so, 1e-3 rad. It saves an evaluation of every joint at every tick,
+                // and lets the tangent answer.
                 final_step: 1e-3,
                 ..DecoupleOptions::default()
             },
             last: Angles::zeros(),
+            tangent: None,
+            from_tangent: 0,
         }
+    }
+
+    /// How many estimates the prepared tangent answered (the rest took the full solve).
+    pub fn from_tangent(&self) -> u64 {
+        self.from_tangent
     }
 
     /// The pose the measured cable changes `dl` (m) put the arm in.
     pub fn estimate(&mut self, dl: &CableChanges) -> Result<Estimate, KinError> {
-        let sol = cables_to_joints_from(&self.robot, dl, &self.last, &self.opts)?;
+        let near = self
+            .tangent
+            .as_ref()
+            .and_then(|t| t.solve(&self.robot, dl, &self.opts));
+        let sol = match near {
+            Some(sol) => {
+                self.from_tangent += 1;
+                sol
+            }
+            None => cables_to_joints_from(&self.robot, dl, &self.last, &self.opts)?,
+        };
         self.last = sol.q;
+        self.tangent = None;
         let body = body_polyline(&self.robot, &sol.q);
         let clearance = self.tank.clearance(&body, self.robot.body_radius())?;
         Ok(Estimate {
@@ -223,6 +254,14 @@ impl Estimator {
             link: clearance.segment,
             residual: sol.residual,
         })
+    }
+
+    /// Linearises the solve at the last pose for the next estimate, unless done already: about
+    /// as costly as Eq. 13 with its Jacobian, and best spent once the estimate is out.
+    pub fn prepare(&mut self) {
+        if self.tangent.is_none() {
+            self.tangent = Some(Tangent::at(&self.robot, &self.last));
+        }
     }
 }
 
@@ -326,5 +365,37 @@ mod tests {
             e.estimate(&broken),
             Err(KinError::Inconsistent { joint: 4, .. })
         ));
+    }
+
+    /// Prepared every tick along a motion of 1e-4 rad a tick, the tangent answers every estimate
+    /// after the first, as exactly as the full solve; a jump past its reach goes to the full solve.
+    #[test]
+    fn the_prepared_tangent_answers_along_a_motion() {
+        let robot = RobotParams::default();
+        let pose = |t: f64| Angles::from_fn(|j, _| 0.2 * (0.9 * j as f64 + 0.1 * t).sin());
+        let mut e = Estimator::new(robot.clone(), Tank::default(), 1e-5);
+        let mut full = Estimator::new(robot.clone(), Tank::default(), 1e-5);
+        for tick in 0..100 {
+            // Each angle moves by at most 0.2 · 0.1 · 5e-3 = 1e-4 rad a tick.
+            let q = pose(5e-3 * tick as f64);
+            let dl = joints_to_cables(&robot, &q);
+            let est = e.estimate(&dl).unwrap();
+            let reference = full.estimate(&dl).unwrap();
+            e.prepare();
+            assert!((est.q - q).abs().max() < 1e-7, "tick {tick}");
+            assert!((est.q - reference.q).abs().max() < 1e-7, "tick {tick}");
+            assert!((est.tip - reference.tip).norm() < 1e-8, "tick {tick}");
+            assert!(
+                (est.clearance - reference.clearance).abs() < 1e-8,
+                "tick {tick}"
+            );
+        }
+        assert_eq!(e.from_tangent(), 99);
+        assert_eq!(full.from_tangent(), 0);
+        // A jump of 0.05 rad: the tangent declines, the full solve answers.
+        let q = pose(0.5) + Angles::from_element(0.05);
+        let est = e.estimate(&joints_to_cables(&robot, &q)).unwrap();
+        assert!((est.q - q).abs().max() < 1e-6);
+        assert_eq!(e.from_tangent(), 99);
     }
 }

@@ -150,6 +150,8 @@ struct Decoupler {
     stopped: Option<Stopped>,
     /// Counts for the log, which reports every 1000th.
     failures: u64,
+    /// Estimates sent.
+    estimates_sent: u64,
 }
 
 impl Decoupler {
@@ -187,6 +189,7 @@ impl Decoupler {
             finished: false,
             stopped: None,
             failures: 0,
+            estimates_sent: 0,
         })
     }
 
@@ -348,6 +351,7 @@ impl Decoupler {
         let cable_error = plan.map_or(0.0, |p| (p.dl - dl).abs().max());
         let est = self.estimate_of(&s, estimate, tip_error, cable_error);
         self.estimates.send(&est)?;
+        self.estimates_sent += 1;
         self.last_estimate = Some(est);
         let obs = Observation {
             plan_gap: self.plan_gap(tick),
@@ -367,7 +371,10 @@ impl Decoupler {
             }
         }
         self.after_stop(&s, tick, ctx)?;
-        self.pump(ctx)
+        self.pump(ctx)?;
+        // Off the hop: the next state's solve, linearised at this one's pose.
+        self.estimator.prepare();
+        Ok(())
     }
 
     /// How far the drives at `tick` are past the newest target while the mission runs, s.
@@ -552,6 +559,12 @@ impl Handler for Decoupler {
         ended: Result<Ended, ProcessError>,
         _ctx: &mut Context,
     ) -> Result<(), ProcessError> {
+        tracing::info!(
+            "{} estimates, {} of them from the tangent of the last pose, {} not decoupled",
+            self.estimates_sent,
+            self.estimator.from_tangent(),
+            self.failures
+        );
         ended.map(drop)
     }
 }

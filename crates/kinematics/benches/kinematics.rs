@@ -6,7 +6,7 @@
 use criterion::{criterion_group, criterion_main, Criterion};
 use kinematics::cables::{
     cables_to_joints, cables_to_joints_from, joints_to_cables, joints_to_cables_with_jacobian,
-    joints_to_cables_with_rates, DecoupleOptions,
+    joints_to_cables_with_rates, DecoupleOptions, Tangent,
 };
 use kinematics::fk::{base_rotation, forward_with_jacobian, tip_state};
 use kinematics::ik::{centring_motion, position_step, DlsOptions};
@@ -97,6 +97,19 @@ fn benches(c: &mut Criterion) {
     };
     c.bench_function("cables_to_joints_from_last_tick_final_step_1e-3", |b| {
         b.iter(|| cables_to_joints_from(black_box(&p), black_box(&dl), black_box(&behind), &coarse))
+    });
+    // The live decoupler's case since: the solve linearised at the last tick's pose ahead of
+    // time, then the next cables through that tangent.
+    c.bench_function("tangent_at_last_tick", |b| {
+        b.iter(|| Tangent::at(black_box(&p), black_box(&behind)))
+    });
+    let tangent = Tangent::at(&p, &behind);
+    c.bench_function("tangent_solve_from_last_tick", |b| {
+        b.iter(|| {
+            black_box(&tangent)
+                .solve(black_box(&p), black_box(&dl), &coarse)
+                .unwrap()
+        })
     });
     c.bench_function("body_clearance_to_tank", |b| {
         b.iter(|| tank.clearance(black_box(&body), p.body_radius()).unwrap())

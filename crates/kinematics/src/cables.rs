@@ -292,6 +292,134 @@ fn solve_joint_global(
     (sol.x, sol.trig)
 }
 
+/// The decoupling solve linearised about a pose `q0` (rad), for cables measured close to it.
+///
+/// Built ahead of time ([`Tangent::at`], about as costly as Eq. 13 with its Jacobian), it turns
+/// the next cable set into joint angles with a few hundred multiply-adds: the same Gauss–Newton
+/// step from `q0` that [`cables_to_joints_from`] takes first, with the shares of the earlier
+/// joints taken along their tangents instead of evaluated again. That differs from the full solve
+/// by the order of the step squared, like the last step the full solve leaves unevaluated. So
+/// it answers only where that solve would take its first step as its last, every joint's step
+/// below [`DecoupleOptions::final_step`], and leaves the rest to it.
+#[derive(Debug, Clone)]
+pub struct Tangent {
+    /// The pose it was built at, rad.
+    q0: Angles,
+    /// Eq. 13 at `q0`, m.
+    dl0: [f64; CABLES],
+    /// `∂ΔL/∂q` at `q0` by rows (m/rad); row `c` of joint k is used up to its own two angles.
+    rows: [[f64; crate::ANGLES]; CABLES],
+    /// Per joint, the damped least-squares inverse `(AᵀA)⁻¹Aᵀ` of its own 3×2 block `A`.
+    inverse: [[[f64; 3]; 2]; JOINTS],
+}
+
+impl Tangent {
+    /// The solve linearised at `q0` (rad, finite).
+    pub fn at(p: &RobotParams, q0: &Angles) -> Self {
+        let (dl0, jac) = joints_to_cables_with_jacobian(p, q0);
+        let rows = std::array::from_fn(|c| std::array::from_fn(|j| jac[(c, j)]));
+        let r = p.hole_radius();
+        let inverse = std::array::from_fn(|k| {
+            let a: [[f64; 2]; 3] =
+                std::array::from_fn(|m| [jac[(3 * k + m, 2 * k)], jac[(3 * k + m, 2 * k + 1)]]);
+            least_squares_inverse(&a, r)
+        });
+        Self {
+            q0: *q0,
+            dl0: dl0.into(),
+            rows,
+            inverse,
+        }
+    }
+
+    /// The pose it was built at, rad.
+    pub fn origin(&self) -> &Angles {
+        &self.q0
+    }
+
+    /// Cables `dl` (m) → joints, or `None` where the full solve must answer: a joint's step of
+    /// [`DecoupleOptions::final_step`] or more, an angle past the limits, a misfit past the
+    /// tolerance, or a value that is not finite. The misfits returned are those of the
+    /// linearised equations.
+    pub fn solve(
+        &self,
+        p: &RobotParams,
+        dl: &CableChanges,
+        opts: &DecoupleOptions,
+    ) -> Option<Decoupled> {
+        let limit = p.joint_limit() + opts.limit_margin;
+        let mut dq = [0.0; crate::ANGLES];
+        let mut joint_residuals = [0.0; JOINTS];
+        for k in 0..JOINTS {
+            // Joint k's own share of its cables' change: what is left once the earlier joints'
+            // steps have taken theirs.
+            let mut rhs = [0.0; 3];
+            for (m, v) in rhs.iter_mut().enumerate() {
+                let c = 3 * k + m;
+                let row = &self.rows[c];
+                let mut e = dl[c] - self.dl0[c];
+                for j in 0..2 * k {
+                    e -= row[j] * dq[j];
+                }
+                *v = e;
+            }
+            let inv = &self.inverse[k];
+            let step = [0, 1].map(|u| inv[u][0] * rhs[0] + inv[u][1] * rhs[1] + inv[u][2] * rhs[2]);
+            // False for a NaN too.
+            let small = step[0].abs() + step[1].abs() < opts.final_step;
+            if !small {
+                return None;
+            }
+            dq[2 * k] = step[0];
+            dq[2 * k + 1] = step[1];
+            let misfit = (0..3)
+                .map(|m| {
+                    let row = &self.rows[3 * k + m];
+                    (rhs[m] - row[2 * k] * step[0] - row[2 * k + 1] * step[1]).powi(2)
+                })
+                .sum::<f64>()
+                .sqrt();
+            let fits = misfit <= opts.tolerance;
+            if !fits {
+                return None;
+            }
+            joint_residuals[k] = misfit;
+        }
+        let q = self.q0 + Angles::from(dq);
+        if !q.iter().all(|v| v.abs() <= limit) {
+            return None;
+        }
+        let residual = joint_residuals.iter().map(|v| v * v).sum::<f64>().sqrt();
+        Some(Decoupled {
+            q,
+            residual,
+            joint_residuals,
+        })
+    }
+}
+
+/// `(AᵀA + δI)⁻¹Aᵀ` of a joint's 3×2 cable Jacobian `a` (m/rad), with the whisker of damping
+/// [`gauss_newton_step`] uses (scaled by the hole radius `r`, m).
+fn least_squares_inverse(a: &[[f64; 2]; 3], r: f64) -> [[f64; 3]; 2] {
+    let mut n = [[0.0; 2]; 2];
+    for row in a {
+        for u in 0..2 {
+            for v in 0..2 {
+                n[u][v] += row[u] * row[v];
+            }
+        }
+    }
+    let damp = DAMPING * r * r;
+    n[0][0] += damp;
+    n[1][1] += damp;
+    let det = n[0][0] * n[1][1] - n[0][1] * n[1][0];
+    let ninv = [
+        [n[1][1] / det, -n[0][1] / det],
+        [-n[1][0] / det, n[0][0] / det],
+    ];
+    std::array::from_fn(|u| std::array::from_fn(|m| ninv[u][0] * a[m][0] + ninv[u][1] * a[m][1]))
+}
+
 /// One joint's Gauss–Newton as it ended.
 #[derive(Debug, Clone, Copy)]
 struct Solved {
@@ -332,7 +460,7 @@ fn gauss_newton_step(e: &[f64; 3], j: &[[f64; 2]; 3], r: f64) -> [f64; 2] {
             }
         }
     }
-    let damp = 1e-12 * r * r;
+    let damp = DAMPING * r * r;
     a[0][0] += damp;
     a[1][1] += damp;
     let det = a[0][0] * a[1][1] - a[0][1] * a[1][0];
@@ -341,6 +469,9 @@ fn gauss_newton_step(e: &[f64; 3], j: &[[f64; 2]; 3], r: f64) -> [f64; 2] {
         -(a[0][0] * g[1] - a[1][0] * g[0]) / det,
     ]
 }
+
+/// The Gauss–Newton damping, relative to the hole radius squared.
+const DAMPING: f64 = 1e-12;
 
 /// The default [`DecoupleOptions::final_step`], rad.
 pub const FINAL_STEP: f64 = 1e-7;
@@ -475,6 +606,66 @@ mod tests {
         assert!(fine < 1e-13, "{fine}");
         // The start's own first step is taken unevaluated: what it leaves shows.
         assert!(coarse < 1e-8 && coarse > 10.0 * fine, "{coarse} vs {fine}");
+    }
+
+    /// From the last tick's pose, the tangent gives what the full solve gives with its first
+    /// step unevaluated, to well below what that step leaves; farther away it declines.
+    #[test]
+    fn the_tangent_takes_the_solve_s_first_step() {
+        let p = RobotParams::default();
+        let q = Angles::from_fn(|j, _| 0.15 * (0.7 * j as f64 + 0.3).sin());
+        let dl = joints_to_cables(&p, &q);
+        let behind = q - Angles::from_fn(|j, _| 1e-4 * (1.3 * j as f64).cos());
+        let coarse = DecoupleOptions {
+            final_step: 1e-3,
+            ..DecoupleOptions::default()
+        };
+        let tangent = Tangent::at(&p, &behind);
+        assert_eq!(tangent.origin(), &behind);
+        let lin = tangent.solve(&p, &dl, &coarse).expect("a step of 1e-4 rad");
+        let full = cables_to_joints_from(&p, &dl, &behind, &coarse).unwrap();
+        assert!(
+            (lin.q - q).abs().max() < 1e-8,
+            "{}",
+            (lin.q - q).abs().max()
+        );
+        assert!((lin.q - full.q).abs().max() < 1e-8);
+        // The linearised equations' misfit: what the earlier joints' tangents leave, a
+        // hundredth of the encoders' micrometre.
+        assert!(lin.residual < 1e-8, "{}", lin.residual);
+        // The default options take no step this large unevaluated, nor do these one of 1e-2.
+        assert!(tangent
+            .solve(&p, &dl, &DecoupleOptions::default())
+            .is_none());
+        let far = Tangent::at(&p, &(q - Angles::from_element(1e-2)));
+        assert!(far.solve(&p, &dl, &coarse).is_none());
+    }
+
+    #[test]
+    fn the_tangent_leaves_bad_cables_to_the_full_solve() {
+        let p = RobotParams::default();
+        let opts = DecoupleOptions {
+            final_step: 1e-3,
+            ..DecoupleOptions::default()
+        };
+        let tangent = Tangent::at(&p, &Angles::zeros());
+        let mut dl = CableChanges::zeros();
+        dl[3] = 1e-4; // one of joint 2's cables alone, by 0.1 mm: no pose fits it
+        assert!(tangent.solve(&p, &dl, &opts).is_none());
+        dl[3] = f64::NAN;
+        assert!(tangent.solve(&p, &dl, &opts).is_none());
+        // At the limit, a step outwards is past it.
+        let mut q = Angles::zeros();
+        q[4] = p.joint_limit();
+        let tangent = Tangent::at(&p, &q);
+        q[4] += 1e-4;
+        assert!(tangent
+            .solve(&p, &joints_to_cables(&p, &q), &opts)
+            .is_none());
+        q[4] -= 2e-4;
+        assert!(tangent
+            .solve(&p, &joints_to_cables(&p, &q), &opts)
+            .is_some());
     }
 
     #[test]

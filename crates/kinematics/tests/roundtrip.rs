@@ -4,7 +4,7 @@
 //! limits. A consistent cable set must give the pose back to 1e-12 rad with a residual ≤ 1e-12 m.
 
 use kinematics::cables::{
-    cables_to_joints, cables_to_joints_from, joints_to_cables, DecoupleOptions,
+    cables_to_joints, cables_to_joints_from, joints_to_cables, DecoupleOptions, Tangent,
 };
 use kinematics::{Angles, RobotParams, ANGLES};
 use proptest::prelude::*;
@@ -104,6 +104,28 @@ proptest! {
         let err = max_abs_diff(&sol.q, &q);
         prop_assert!(err <= ANGLE_TOL, "angle error {:e} rad at {:?} from {:?}", err, q, start);
         prop_assert!(sol.residual <= RESIDUAL_TOL, "residual {:e} m", sol.residual);
+    }
+
+    /// The solve linearised a tick behind (every angle up to 2e-4 rad off, a joint at 0.2
+    /// rad/s for 1 ms) answers anywhere within the limits. What it leaves grows with the
+    /// square of the largest offset h: at most 10·h² rad (about 8·h² at worst over 20,000
+    /// poses, as the full solve's own unevaluated first step).
+    #[test]
+    fn the_tangent_a_tick_behind_leaves_the_square_of_the_offset(
+        q in poses(),
+        off in proptest::array::uniform20(-2e-4..=2e-4f64),
+    ) {
+        let p = RobotParams::default();
+        let l = p.joint_limit();
+        let start = (q - Angles::from_column_slice(&off)).map(|v| v.clamp(-l, l));
+        let opts = DecoupleOptions { final_step: 1e-3, ..DecoupleOptions::default() };
+        let sol = Tangent::at(&p, &start).solve(&p, &joints_to_cables(&p, &q), &opts);
+        prop_assert!(sol.is_some(), "declined at {:?} from {:?}", q, start);
+        let sol = sol.unwrap();
+        let err = max_abs_diff(&sol.q, &q);
+        let h = max_abs_diff(&start, &q);
+        prop_assert!(err <= 10.0 * h * h + 1e-14, "angle error {:e} rad, h {:e}, at {:?} from {:?}", err, h, q, start);
+        prop_assert!(sol.residual <= 1e-8, "misfit {:e} m", sol.residual);
     }
 }
 
