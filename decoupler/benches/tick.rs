@@ -1,7 +1,7 @@
 //! The decoupler's own work per tick, warm and on cold caches: a target through the guard
 //! (Eq. 13 and its cable rates, checked), and a measured cable state through the estimator
-//! (the solve from the last tick's pose, the body line, the clearance). `cargo bench -p
-//! decoupler --bench tick`.
+//! (the solve from the last tick's pose, or its tangent prepared after the last estimate; the
+//! body line, the clearance). `cargo bench -p decoupler --bench tick`.
 //!
 //! "Cold" writes 2 MiB of other memory before each call, more than this core's L2 and less
 //! than the L3: what the other processes of a run leave between two wake-ups of the decoupler.
@@ -11,6 +11,7 @@ use decoupler::maps::{Estimator, Guard};
 use kinematics::cables::joints_to_cables;
 use kinematics::scene::Tank;
 use kinematics::{Angles, RobotParams};
+use std::cell::RefCell;
 use std::hint::black_box;
 
 /// The control period, ns (1 kHz).
@@ -70,6 +71,32 @@ fn benches(c: &mut Criterion) {
                 BatchSize::PerIteration,
             )
         });
+        // As the decoupler runs it: the tangent prepared after the last estimate, untimed.
+        let estimator = RefCell::new(Estimator::new(robot.clone(), Tank::default(), 0.3e-3));
+        let mut k = 0u64;
+        c.bench_function(&format!("estimator_estimate_prepared_{tag}"), |b| {
+            b.iter_batched(
+                || {
+                    estimator.borrow_mut().prepare();
+                    if cold {
+                        other_work(&mut buf);
+                    }
+                    k += 1;
+                    joints_to_cables(&robot, &pose(k).0)
+                },
+                |dl| {
+                    estimator
+                        .borrow_mut()
+                        .estimate(&dl)
+                        .expect("a consistent state")
+                },
+                BatchSize::PerIteration,
+            )
+        });
+        assert!(
+            estimator.borrow().from_tangent() > 0,
+            "the prepared estimator never used its tangent"
+        );
     }
 }
 
