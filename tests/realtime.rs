@@ -58,6 +58,44 @@ fn threads(pid: u32) -> Vec<(u32, String)> {
         .unwrap_or_default()
 }
 
+/// Whether process `pid` has the wake-up latency file open: its hold on the processors' idle
+/// states.
+fn holds_cpu_latency(pid: u32) -> bool {
+    std::fs::read_dir(format!("/proc/{pid}/fd"))
+        .map(|fds| {
+            fds.flatten().any(|fd| {
+                std::fs::read_link(fd.path())
+                    .is_ok_and(|t| t.as_os_str() == realtime::CPU_LATENCY_FILE)
+            })
+        })
+        .unwrap_or(false)
+}
+
+/// The launcher's stderr up to and including its `scheduling:` line.
+fn until_scheduling_line(child: &mut Child) -> String {
+    let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut said = Vec::new();
+    for line in std::io::BufRead::lines(stderr) {
+        let line = line.unwrap();
+        let done = line.contains("scheduling:");
+        said.push(line);
+        if done {
+            break;
+        }
+    }
+    said.join("\n")
+}
+
+/// Stops the launch with SIGINT and waits for it.
+fn interrupt(child: Child) -> Output {
+    nix::sys::signal::kill(
+        nix::unistd::Pid::from_raw(child.id() as i32),
+        nix::sys::signal::Signal::SIGINT,
+    )
+    .unwrap();
+    finish(child)
+}
+
 /// Locked memory of `pid`, kB (`VmLck`).
 fn locked_kb(pid: u32) -> u64 {
     std::fs::read_to_string(format!("/proc/{pid}/status"))
@@ -209,26 +247,22 @@ fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory
         "the writer thread"
     );
     // The launcher says what each process runs under once all run as they asked.
-    let stderr = std::io::BufReader::new(child.stderr.take().unwrap());
-    let mut said = Vec::new();
-    for line in std::io::BufRead::lines(stderr) {
-        let line = line.unwrap();
-        let done = line.contains("scheduling:");
-        said.push(line);
-        if done {
-            break;
-        }
+    let said = until_scheduling_line(&mut child);
+    // The control path holds the processors out of their idle states; the recorder need not.
+    for (f, (name, _)) in seen.iter().zip(&want) {
+        let pid = f.unwrap().0;
+        assert_eq!(
+            holds_cpu_latency(pid),
+            *name != "monitor",
+            "{name}: the hold"
+        );
     }
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(launcher as i32),
-        nix::sys::signal::Signal::SIGINT,
-    )
-    .unwrap();
-    let out = finish(child);
-    let said = said.join("\n");
+    assert_eq!(realtime::cpu_latency_bound(), Some(0), "the bound in force");
+    let out = interrupt(child);
     assert!(
         said.ends_with(
-            "  scheduling: SCHED_FIFO, driver-sim 50, decoupler 45, recorder 30, planner 40"
+            "  scheduling: SCHED_FIFO, driver-sim 50, decoupler 45, recorder 30, planner 40; \
+             idle states off (driver-sim, decoupler, planner hold /dev/cpu_dma_latency at 0 µs)"
         ),
         "the launcher does not say what each process runs under: {said}"
     );
@@ -238,6 +272,39 @@ fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory
         "the launcher did not end by itself: {:?}",
         out.status
     );
+}
+
+#[test]
+fn with_cpus_awake_off_no_process_holds_the_idle_states() {
+    if !fifo_permitted(50) {
+        eprintln!("SCHED_FIFO is not permitted here: the fallback test covers this machine");
+        return;
+    }
+    let sc = format!("{}cpus_awake = false\n", scenario(60, 50));
+    let (mut child, _dir) = launch("awake-off", &sc, &[], false);
+    let launcher = child.id();
+    let said = until_scheduling_line(&mut child);
+    // Read while the run lives: every process is up once the line is said.
+    let holds: Vec<(&str, Vec<bool>)> = ["driver-sim", "decoupler", "planner", "monitor"]
+        .into_iter()
+        .map(|name| {
+            let pids = children_named(launcher, name);
+            (name, pids.into_iter().map(holds_cpu_latency).collect())
+        })
+        .collect();
+    let out = interrupt(child);
+    assert!(
+        said.ends_with("recorder 30, planner 40"),
+        "the launcher speaks of idle states it was not asked to change: {said}"
+    );
+    for (name, held) in holds {
+        assert_eq!(
+            held,
+            [false],
+            "{name}: one process, not holding the idle states"
+        );
+    }
+    assert!(out.status.code().is_some(), "{:?}", out.status);
 }
 
 #[test]

@@ -11,7 +11,7 @@ use crate::ping::{
 };
 use crate::quiet::{mark, Quiet};
 use crate::stats::{median, pct, Pct};
-use crate::{pings, priority, HOPS, PERIOD, PING_WORDS};
+use crate::{cpus_awake, pings, priority, HOPS, PERIOD, PING_WORDS};
 use scenario::RealtimeRole;
 
 /// One floor measurement, in µs.
@@ -83,6 +83,13 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
             .stdout(Stdio::piped());
         if let Some(p) = realtime.and_then(priority) {
             c.env("CABLEARM_PING_FIFO", p.to_string());
+        }
+        if matches!(
+            realtime,
+            Some(RealtimeRole::Decoupler | RealtimeRole::Drives)
+        ) && cpus_awake()
+        {
+            c.env("CABLEARM_PING_AWAKE", "1");
         }
         c.spawn().expect("ping process")
     };

@@ -100,6 +100,11 @@ fn main() {
         {
             ::realtime::enter(&format!("ping {role}"), p, true);
         }
+        // As the decoupler and the drives do in a run of the same scenario: the floor is
+        // measured with the processors' idle states as the run has them.
+        if std::env::var_os("CABLEARM_PING_AWAKE").is_some() {
+            ::realtime::hold_cpu_latency(0).expect("hold the processors awake");
+        }
         match role.as_str() {
             "relay" => ping::relay(&prefix),
             "drive" => ping::drive(&prefix),
@@ -181,10 +186,17 @@ impl Drop for Load {
 
 /// How the run and the floor are scheduled, as the scenario's `[realtime]` asks.
 fn scheduling() -> String {
+    let idle = match cpus_awake() {
+        true => {
+            "; idle states off for both (the control path and the floor's relay and drive \
+                 hold /dev/cpu_dma_latency at 0 µs)"
+        }
+        false => "; idle states on",
+    };
     match priority(scenario::RealtimeRole::Drives) {
         Some(p) => format!(
             "real time asked (SCHED_FIFO from {p}), the floor's processes at the priorities of \
-             the ones in their places"
+             the ones in their places{idle}"
         ),
         None => "real time off, the floor at normal priority".into(),
     }
@@ -195,6 +207,12 @@ fn scheduling() -> String {
 fn priority(role: scenario::RealtimeRole) -> Option<i32> {
     let rt = &bench_scenario().config.realtime;
     rt.enabled.then(|| rt.priority_of(role))
+}
+
+/// Whether the scenario's control path keeps the processors out of their idle states.
+fn cpus_awake() -> bool {
+    let rt = &bench_scenario().config.realtime;
+    rt.enabled && rt.cpus_awake
 }
 
 /// Removes the one file each floor leaves in `/dev/shm` (iceoryx2's node counter of its

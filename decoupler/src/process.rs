@@ -573,7 +573,8 @@ impl Handler for Decoupler {
 pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
     let sc = args.load()?;
     let setup = Setup::new(Process::Decoupler, &args.run)
-        .realtime(args.realtime_priority(&sc, scenario::RealtimeRole::Decoupler));
+        .realtime(args.realtime_priority(&sc, scenario::RealtimeRole::Decoupler))
+        .cpus_awake(args.cpus_awake(&sc));
     let config = Config {
         sc,
         lockstep: args.lockstep,

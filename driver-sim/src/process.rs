@@ -41,6 +41,8 @@ pub struct Options {
     pub lead_ms: f64,
     /// The step loop's `SCHED_FIFO` priority, if it is to run in real time.
     pub realtime: Option<i32>,
+    /// Whether the processors are kept out of their idle states while it runs.
+    pub cpus_awake: bool,
 }
 
 /// Why the process stopped with an error.
@@ -68,7 +70,9 @@ pub fn run(opts: &Options) -> Result<(), ProcessError> {
             period_ms: dt * 1e3,
         });
     }
-    let setup = Setup::new(Process::DriverSim, &opts.run).realtime(opts.realtime);
+    let setup = Setup::new(Process::DriverSim, &opts.run)
+        .realtime(opts.realtime)
+        .cpus_awake(opts.cpus_awake);
     node::run::<DriverSim>(&setup, (opts.clone(), drives))
 }
 
@@ -84,6 +88,7 @@ pub fn run_args(args: &scenario::ProcessArgs) -> Result<(), ProcessError> {
         plant: sc.config.plant.clone(),
         lead_ms: sc.config.control.lead_ms,
         realtime: args.realtime_priority(&sc, scenario::RealtimeRole::Drives),
+        cpus_awake: args.cpus_awake(&sc),
     })
 }
 

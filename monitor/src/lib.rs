@@ -105,6 +105,7 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
         node_name: opts.node_name.clone(),
         reports: None,
         realtime: None,
+        cpus_awake: false,
     }
     .realtime_as("recorder", opts.realtime);
     let attach = Attach {

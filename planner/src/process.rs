@@ -409,7 +409,8 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
     // Real time after the plan: checking it is a burst of computation the rest of the machine
     // should share in; sending it is what must keep time.
     let setup = Setup::new(Process::Planner, &args.run)
-        .realtime(args.realtime_priority(&sc, scenario::RealtimeRole::Planner));
+        .realtime(args.realtime_priority(&sc, scenario::RealtimeRole::Planner))
+        .cpus_awake(args.cpus_awake(&sc));
     let config = Config {
         plan: checked,
         lockstep: args.lockstep,

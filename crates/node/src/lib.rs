@@ -4,7 +4,9 @@
 //! The life of a node, in order (modelled on a task's lifecycle, new / start / process / stop):
 //!
 //! 1. real time, where [`Setup::realtime`] asks for it ([`realtime::enter`], `SCHED_FIFO` and
-//!    locked memory, or one warning and the normal priority), before anything is opened;
+//!    locked memory, or one warning and the normal priority), before anything is opened; with
+//!    [`Setup::cpus_awake`], the processors held out of their idle states
+//!    ([`realtime::hold_cpu_latency`]);
 //! 2. the run's bus, opened as [`Setup::node_name`];
 //! 3. [`Handler::start`]: the handler is made from its configuration and opens its ports;
 //! 4. with [`Setup::reports`], its reports on `/arm/status` ([`bus::report::Reporter`]):
@@ -62,6 +64,9 @@ pub struct Setup {
     pub reports: Option<Process>,
     /// Real time, if the process asks for it.
     pub realtime: Option<Realtime>,
+    /// Whether the node keeps the processors out of their idle states for its life
+    /// ([`realtime::hold_cpu_latency`] at 0 µs).
+    pub cpus_awake: bool,
 }
 
 impl Setup {
@@ -72,7 +77,14 @@ impl Setup {
             node_name: process.name().into(),
             reports: Some(process),
             realtime: None,
+            cpus_awake: false,
         }
+    }
+
+    /// Keeps the processors out of their idle states while the node runs, if `awake`.
+    pub fn cpus_awake(mut self, awake: bool) -> Setup {
+        self.cpus_awake = awake;
+        self
     }
 
     /// Asks for real time at `priority` (none if `None`), under its process name.
@@ -94,6 +106,9 @@ pub fn run<H: Handler>(setup: &Setup, config: H::Config) -> Result<H::Output, H:
     let realtime = setup
         .realtime
         .is_some_and(|rt| realtime::enter(rt.who, rt.priority, true).is_realtime());
+    if setup.cpus_awake {
+        keep_cpus_awake(setup);
+    }
     // Declared first, dropped last: the status publisher outlives the handler's ports.
     let mut ctx = Context::new(Bus::open(&setup.run_id, &setup.node_name)?);
     let (mut handler, inputs) = H::start(config, ctx.bus(), realtime)?;
@@ -118,6 +133,18 @@ pub fn run<H: Handler>(setup: &Setup, config: H::Config) -> Result<H::Output, H:
         }
     }
     result
+}
+
+/// Holds the processors' wake-up latency at 0 µs for the node's life, or says once why not.
+fn keep_cpus_awake(setup: &Setup) {
+    let who = setup.realtime.map_or(setup.node_name.as_str(), |rt| rt.who);
+    match realtime::hold_cpu_latency(0) {
+        Ok(_) => tracing::debug!("{who}: processors kept out of idle states"),
+        Err(e) => tracing::warn!(
+            "{who}: processors not kept awake: {e}; it needs root; \
+             `[realtime] cpus_awake = false` turns it off"
+        ),
+    }
 }
 
 /// [`Handler::begin`], then each phase the handler schedules, until it is done or a signal

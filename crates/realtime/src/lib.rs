@@ -8,6 +8,10 @@
 //! the thread goes on at the normal priority and [`enter`] says why, once, as a warning: a run
 //! is never refused for it. Priorities are 1 (lowest) to 99; the kernel's own real-time
 //! threads sit at 99 and its real-time throttling keeps a share of every second for the rest.
+//!
+//! [`hold_cpu_latency`] keeps the processors out of deep idle states for the process's life
+//! (the PM QoS request `cyclictest` makes too): a thread woken on an idle processor then does
+//! not wait for it to leave an idle state first.
 
 use std::error::Error;
 use std::fmt;
@@ -137,6 +141,65 @@ pub fn enter(who: &str, priority: i32, lock_memory: bool) -> Outcome {
         tracing::debug!("{who}: {outcome}");
     }
     outcome
+}
+
+/// The file through which a process asks the kernel to bound the processors' wake-up
+/// latency (PM QoS): the request holds while the file is open.
+pub const CPU_LATENCY_FILE: &str = "/dev/cpu_dma_latency";
+
+/// This process's open request on [`CPU_LATENCY_FILE`], if any, with the bound it asked for.
+static CPU_LATENCY: std::sync::Mutex<Option<(std::fs::File, u32)>> = std::sync::Mutex::new(None);
+
+/// Why [`hold_cpu_latency`] could not hold the bound.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot hold {CPU_LATENCY_FILE} at {max_us} µs: {source}")]
+pub struct CpuLatencyError {
+    /// The bound asked for, µs.
+    pub max_us: u32,
+    /// The system's error.
+    #[source]
+    pub source: std::io::Error,
+}
+
+/// Keeps every processor out of idle states whose exit takes longer than `max_us` (µs) for
+/// the rest of the process's life: 0 keeps an idle processor polling, so waking a thread on
+/// it costs no idle exit (on a virtual machine, no exit to the host). The kernel drops the
+/// request when the process ends, however it ends. A lower bound asked later replaces a
+/// higher one; a higher one changes nothing. Needs root (the file is the superuser's).
+pub fn hold_cpu_latency(max_us: u32) -> Result<u32, CpuLatencyError> {
+    use std::io::Write;
+    let err = |source| CpuLatencyError { max_us, source };
+    let mut held = CPU_LATENCY.lock().unwrap_or_else(|p| p.into_inner());
+    match held.as_mut() {
+        Some((_, now)) if *now <= max_us => Ok(*now),
+        Some((file, now)) => {
+            file.write_all(&bound_bytes(max_us)).map_err(err)?;
+            *now = max_us;
+            Ok(max_us)
+        }
+        None => {
+            let mut file = std::fs::OpenOptions::new()
+                .write(true)
+                .open(CPU_LATENCY_FILE)
+                .map_err(err)?;
+            file.write_all(&bound_bytes(max_us)).map_err(err)?;
+            *held = Some((file, max_us));
+            Ok(max_us)
+        }
+    }
+}
+
+/// A bound as the kernel takes it: a binary 32-bit signed integer, µs.
+fn bound_bytes(max_us: u32) -> [u8; 4] {
+    (max_us.min(i32::MAX as u32) as i32).to_ne_bytes()
+}
+
+/// The wake-up latency bound in force on the machine now, µs (the least of every process's
+/// request, or the kernel's default without one); `None` where it cannot be read.
+pub fn cpu_latency_bound() -> Option<u32> {
+    let bytes = std::fs::read(CPU_LATENCY_FILE).ok()?;
+    let raw: [u8; 4] = bytes.get(..4)?.try_into().ok()?;
+    u32::try_from(i32::from_ne_bytes(raw)).ok()
 }
 
 /// The calling thread's scheduling policy and priority, read back: `Some(priority)` under
@@ -290,6 +353,26 @@ mod tests {
         })
         .join()
         .unwrap();
+    }
+
+    /// Where the file may be written (as root), the bound reads back as held, a higher request
+    /// leaves it and a lower one replaces it; elsewhere the error names the file.
+    #[test]
+    fn the_cpu_latency_bound_is_held_at_the_lowest_request() {
+        match hold_cpu_latency(5) {
+            Ok(held) => {
+                assert_eq!(held, 5);
+                assert!(cpu_latency_bound().is_some_and(|b| b <= 5));
+                assert_eq!(hold_cpu_latency(50).unwrap(), 5);
+                assert_eq!(hold_cpu_latency(0).unwrap(), 0);
+                assert_eq!(cpu_latency_bound(), Some(0));
+            }
+            Err(e) => {
+                assert!(e
+                    .to_string()
+                    .starts_with("cannot hold /dev/cpu_dma_latency at 5 µs: "));
+            }
+        }
     }
 
     /// The warning reads as it did when the system's error was spelt into the message: the

@@ -100,6 +100,13 @@ impl ProcessArgs {
         (rt.enabled && !self.lockstep && !self.no_realtime).then(|| rt.priority_of(role))
     }
 
+    /// Whether a process of the control path should keep the processors out of their idle
+    /// states (`[realtime] cpus_awake`): only where it runs in real time at all.
+    pub fn cpus_awake(&self, sc: &Scenario) -> bool {
+        let rt = &sc.config.realtime;
+        rt.enabled && rt.cpus_awake && !self.lockstep && !self.no_realtime
+    }
+
     /// The scenario these arguments name (validated), after checking the rate.
     pub fn load(&self) -> Result<Scenario, ScenarioError> {
         self.mission.load()

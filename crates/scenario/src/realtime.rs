@@ -19,6 +19,12 @@ pub struct RealtimeConfig {
     /// the recorder's reader 20 below (see [`RealtimeRole`]), so the stage nearest the motors
     /// wins. 21 to 98.
     pub priority: i32,
+    /// Keep the processors out of their idle states while the control path runs: the drives,
+    /// the decoupler and the planner each hold the kernel's wake-up latency bound
+    /// (`/dev/cpu_dma_latency`) at 0 µs, so an idle core polls instead of sleeping and a
+    /// sample wakes its reader without an idle exit first. Costs the idle time's power (on a
+    /// virtual machine, the host's CPU while idle); needs root, else each warns once.
+    pub cpus_awake: bool,
 }
 
 impl Default for RealtimeConfig {
@@ -26,6 +32,7 @@ impl Default for RealtimeConfig {
         Self {
             enabled: true,
             priority: 80,
+            cpus_awake: true,
         }
     }
 }

@@ -21,6 +21,8 @@ pub(super) struct Prepared {
     pub no_realtime: bool,
     /// Whether the processes are to run under real-time scheduling.
     pub realtime: bool,
+    /// Whether the control path is to keep the processors out of their idle states.
+    pub cpus_awake: bool,
     /// The mission's duration, s.
     pub duration: f64,
     /// The arguments of the control path's processes (drives, decoupler).
@@ -97,6 +99,7 @@ impl Prepared {
             lockstep: opts.lockstep,
             no_realtime: opts.no_realtime,
             realtime: realtime.is_some(),
+            cpus_awake: realtime.is_some_and(|r| r.cpus_awake),
             duration: mission.duration(),
             common,
             monitor,

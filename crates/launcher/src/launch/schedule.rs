@@ -1,22 +1,80 @@
-//! What the process set runs under: the real-time priorities read back from `/proc`.
+//! What the process set runs under: the real-time priorities and the hold on the processors'
+//! idle states, read back from `/proc`.
 
+use super::prepare::Prepared;
 use crate::Supervisor;
+use realtime::CPU_LATENCY_FILE as CPU_LATENCY;
 use std::time::Duration;
 
 /// How long after the planner starts the launcher waits for every process to run under the
 /// real-time priority it asked for before it says which do not.
 pub(super) const SCHEDULING_SETTLES: Duration = Duration::from_secs(5);
 
-/// Whether every child runs under a real-time policy already.
-pub(super) fn all_realtime(sup: &Supervisor) -> bool {
-    sup.pids()
-        .iter()
-        .all(|(_, pid)| fifo_priority(*pid).is_some())
+/// The processes that keep the processors out of their idle states in a real-time run.
+const KEEP_AWAKE: [bus::Process; 3] = [
+    bus::Process::DriverSim,
+    bus::Process::Decoupler,
+    bus::Process::Planner,
+];
+
+/// Whether every child runs under a real-time policy already, and, with `cpus_awake`, every
+/// process of the control path holds the processors awake.
+pub(super) fn all_realtime(sup: &Supervisor, cpus_awake: bool) -> bool {
+    sup.pids().iter().all(|(name, pid)| {
+        fifo_priority(*pid).is_some()
+            && (!cpus_awake || !keeps_awake(name) || holds_cpu_latency(*pid))
+    })
+}
+
+fn keeps_awake(name: &str) -> bool {
+    KEEP_AWAKE.iter().any(|p| p.name() == name)
 }
 
 /// What the process set runs under, in one line: the real-time priority each process was
-/// granted (read back from `/proc`), or that it runs at the normal priority and why.
-pub(super) fn scheduling_line(sup: &Supervisor, requested: bool, refused_by_flag: bool) -> String {
+/// granted (read back from `/proc`), or that it runs at the normal priority and why; then which
+/// processes hold the processors awake.
+pub(super) fn scheduling_line(sup: &Supervisor, run: &Prepared) -> String {
+    let line = priorities(sup, run.realtime, run.no_realtime);
+    if !run.cpus_awake {
+        return line;
+    }
+    let (mut holding, mut not) = (Vec::new(), Vec::new());
+    for (name, pid) in sup.pids() {
+        if keeps_awake(&name) {
+            match holds_cpu_latency(pid) {
+                true => holding.push(name),
+                false => not.push(name),
+            }
+        }
+    }
+    match (holding.is_empty(), not.is_empty()) {
+        (_, true) => format!(
+            "{line}; idle states off ({} hold {CPU_LATENCY} at 0 µs)",
+            holding.join(", ")
+        ),
+        (true, false) => {
+            format!("{line}; idle states on ({CPU_LATENCY} not held, see the warnings above)")
+        }
+        (false, false) => format!(
+            "{line}; idle states off ({} hold {CPU_LATENCY} at 0 µs; not {})",
+            holding.join(", "),
+            not.join(", ")
+        ),
+    }
+}
+
+/// Whether process `pid` has the wake-up latency file open (its hold on the idle states).
+fn holds_cpu_latency(pid: u32) -> bool {
+    let Ok(fds) = std::fs::read_dir(format!("/proc/{pid}/fd")) else {
+        return false;
+    };
+    fds.flatten().any(|fd| {
+        std::fs::read_link(fd.path()).is_ok_and(|target| target.as_os_str() == CPU_LATENCY)
+    })
+}
+
+/// The priorities part of [`scheduling_line`].
+fn priorities(sup: &Supervisor, requested: bool, refused_by_flag: bool) -> String {
     if !requested {
         return format!(
             "  scheduling: normal ({})",

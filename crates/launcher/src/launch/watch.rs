@@ -48,10 +48,10 @@ impl ProcessSet {
                         progress.set_position(e.stamp_ns / 1_000_000);
                     }
                     if !scheduling_told {
-                        let all = all_realtime(&self.sup);
+                        let all = all_realtime(&self.sup, run.cpus_awake);
                         if all || !run.realtime || started.elapsed() > SCHEDULING_SETTLES {
                             scheduling_told = true;
-                            let line = scheduling_line(&self.sup, run.realtime, run.no_realtime);
+                            let line = scheduling_line(&self.sup, run);
                             progress.suspend(|| eprintln!("{line}"));
                         }
                     }
@@ -61,10 +61,7 @@ impl ProcessSet {
         };
         progress.finish_and_clear();
         if !scheduling_told {
-            eprintln!(
-                "{}",
-                scheduling_line(&self.sup, run.realtime, run.no_realtime)
-            );
+            eprintln!("{}", scheduling_line(&self.sup, run));
         }
         Ok((ending, started, estimates))
     }
