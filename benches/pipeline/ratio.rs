@@ -265,9 +265,19 @@ fn summary(
     let with = MONITORS + 1;
     let counted: Vec<usize> = (0..rounds.len()).filter(|&k| flags[k].is_none()).collect();
     // With every round disturbed, the median of them all, said so.
-    let counted = match counted.is_empty() {
-        true => (0..rounds.len()).collect(),
-        false => counted,
+    let (counted, said) = match counted.is_empty() {
+        true => (
+            (0..rounds.len()).collect(),
+            format!(
+                "none of {}: every round was disturbed, so the median and the last column are of \
+                 all of them",
+                rounds.len()
+            ),
+        ),
+        false => {
+            let said = format!("{} of {}", counted.len(), rounds.len());
+            (counted, said)
+        }
     };
     println!(
         "\n## Ratios against the shape with {with} readers (the floor's own µs in brackets), \
@@ -277,12 +287,8 @@ fn summary(
         "Quietest floor of the run, tail µs (relay hops' p99, readers' p99): {:.1}, {:.1}, {:.1}. \
          A round is left out of the median (its ratios in brackets) when a floor around it has a \
          tail more than {DISTURBED}× that, or other work beside it used more than {MAX_FOREIGN} \
-         cores. Counted: {} of {}.\n",
-        quietest[0],
-        quietest[1],
-        quietest[2],
-        counted.len(),
-        rounds.len()
+         cores. Counted: {said}.\n",
+        quietest[0], quietest[1], quietest[2],
     );
     let heads: Vec<String> = (1..=rounds.len()).map(|k| format!("round {k}")).collect();
     println!("| | {} | median | goal | met |", heads.join(" | "));
