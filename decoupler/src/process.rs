@@ -150,8 +150,6 @@ struct Decoupler {
     stopped: Option<Stopped>,
     /// Counts for the log, which reports every 1000th.
     failures: u64,
-    /// Estimates sent.
-    estimates_sent: u64,
 }
 
 impl Decoupler {
@@ -189,7 +187,6 @@ impl Decoupler {
             finished: false,
             stopped: None,
             failures: 0,
-            estimates_sent: 0,
         })
     }
 
@@ -351,7 +348,6 @@ impl Decoupler {
         let cable_error = plan.map_or(0.0, |p| (p.dl - dl).abs().max());
         let est = self.estimate_of(&s, estimate, tip_error, cable_error);
         self.estimates.send(&est)?;
-        self.estimates_sent += 1;
         self.last_estimate = Some(est);
         let obs = Observation {
             plan_gap: self.plan_gap(tick),
@@ -561,7 +557,7 @@ impl Handler for Decoupler {
     ) -> Result<(), ProcessError> {
         tracing::info!(
             "{} estimates, {} of them from the tangent of the last pose, {} not decoupled",
-            self.estimates_sent,
+            self.estimates.next_seq(),
             self.estimator.from_tangent(),
             self.failures
         );

@@ -398,26 +398,16 @@ impl Tangent {
     }
 }
 
-/// `(AᵀA + δI)⁻¹Aᵀ` of a joint's 3×2 cable Jacobian `a` (m/rad), with the whisker of damping
-/// [`gauss_newton_step`] uses (scaled by the hole radius `r`, m).
+/// `(AᵀA + δI)⁻¹Aᵀ` of a joint's 3×2 cable Jacobian `a` (m/rad), the map
+/// [`gauss_newton_step`] applies to the misfits, by its columns: the negated step of each unit
+/// misfit.
 fn least_squares_inverse(a: &[[f64; 2]; 3], r: f64) -> [[f64; 3]; 2] {
-    let mut n = [[0.0; 2]; 2];
-    for row in a {
-        for u in 0..2 {
-            for v in 0..2 {
-                n[u][v] += row[u] * row[v];
-            }
-        }
-    }
-    let damp = DAMPING * r * r;
-    n[0][0] += damp;
-    n[1][1] += damp;
-    let det = n[0][0] * n[1][1] - n[0][1] * n[1][0];
-    let ninv = [
-        [n[1][1] / det, -n[0][1] / det],
-        [-n[1][0] / det, n[0][0] / det],
-    ];
-    std::array::from_fn(|u| std::array::from_fn(|m| ninv[u][0] * a[m][0] + ninv[u][1] * a[m][1]))
+    let columns: [[f64; 2]; 3] = std::array::from_fn(|m| {
+        let mut unit = [0.0; 3];
+        unit[m] = 1.0;
+        gauss_newton_step(&unit, a, r).map(|v| -v)
+    });
+    std::array::from_fn(|u| std::array::from_fn(|m| columns[m][u]))
 }
 
 /// One joint's Gauss–Newton as it ended.
