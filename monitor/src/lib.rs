@@ -107,7 +107,13 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
         realtime: None,
         cpus_awake: false,
     }
-    .realtime_as("recorder", opts.realtime);
+    .realtime_as(
+        match opts.record {
+            Some(_) => "recorder",
+            None => "monitor",
+        },
+        opts.realtime,
+    );
     let attach = Attach {
         opts: opts.clone(),
         run_id,
