@@ -11,7 +11,7 @@ use crate::ping::{
 };
 use crate::quiet::{mark, Quiet};
 use crate::stats::{median, pct, Pct};
-use crate::{cpus_awake, pings, priority, HOPS, PERIOD, PING_WORDS};
+use crate::{cpus_awake, observer_priority, pings, priority, HOPS, PERIOD, PING_WORDS};
 use scenario::RealtimeRole;
 
 /// One floor measurement, in µs.
@@ -61,7 +61,7 @@ fn ping_output(child: Child) -> (Vec<HopSeen>, Sched) {
 /// Pings through the pipeline's shape at 1 kHz with `watchers` extra readers of every stream,
 /// each process scheduled as the one in its place: the origin as the planner, the relay as
 /// the decoupler, the drive as the drives, the first reader as the recorder's reader and the
-/// others, as the extra monitors, at normal priority.
+/// others as the extra monitors ([`crate::observer_priority`]).
 pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
     let start = mark();
     let prefix = format!(
@@ -81,7 +81,13 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
         c.env("CABLEARM_PING_ROLE", role)
             .env("CABLEARM_PING_PREFIX", &prefix)
             .stdout(Stdio::piped());
-        if let Some(p) = realtime.and_then(priority) {
+        let fifo = match realtime {
+            Some(r) => priority(r),
+            // An extra monitor's place.
+            None if role == "watch" => observer_priority(),
+            None => None,
+        };
+        if let Some(p) = fifo {
             c.env("CABLEARM_PING_FIFO", p.to_string());
         }
         if matches!(

@@ -32,8 +32,9 @@
 //!
 //! The floor's processes are scheduled as the ones in their places: when the scenario asks for
 //! real time, the origin at the planner's `SCHED_FIFO` priority, the relay at the decoupler's,
-//! the drive at the drives', the first reader at the recorder's and the other three, as the
-//! extra monitors, at normal priority.
+//! the drive at the drives', the first reader at the recorder's, and the other three as the
+//! extra monitors are: at normal priority, or with `CABLEARM_BENCH_OBSERVERS=realtime` at the
+//! recorder's priority too (`cablearm monitor --realtime`).
 //!
 //! Each floor and each round also list what every process cost the processors, from the
 //! kernel's scheduler statistics (`/proc/PID/task/*/schedstat`): runs a second, µs on a CPU and
@@ -47,7 +48,8 @@
 //! Beside every ratio stand the floor's own figure, the load average and the CPU the rest of
 //! the machine used meanwhile (`/proc/stat` less this benchmark's processes). A round is left
 //! out of the medians, and shown in brackets, when a floor around it has a p99 tail more than
-//! twice the quietest floor of the run, or when other work used more than 0.3 cores beside it.
+//! twice the quietest floor of the run, when other work used more than 0.3 cores beside it, or
+//! when the run ended in a protective stop (shown with its reason; the bench goes on).
 //! `CABLEARM_BENCH_LOAD=N` runs everything beside N busy processes
 //! (`python3 -c 'while 1: pass'`), the load of `cargo bench --bench load`; their CPU is not
 //! counted as other work.
@@ -193,10 +195,14 @@ fn scheduling() -> String {
         }
         false => "; idle states on",
     };
+    let observers = match observer_priority() {
+        Some(p) => format!("; the extra monitors and the floor's readers 2-4 at SCHED_FIFO {p}"),
+        None => "; the extra monitors and the floor's readers 2-4 at normal priority".into(),
+    };
     match priority(scenario::RealtimeRole::Drives) {
         Some(p) => format!(
             "real time asked (SCHED_FIFO from {p}), the floor's processes at the priorities of \
-             the ones in their places{idle}"
+             the ones in their places{observers}{idle}"
         ),
         None => "real time off, the floor at normal priority".into(),
     }
@@ -207,6 +213,16 @@ fn scheduling() -> String {
 fn priority(role: scenario::RealtimeRole) -> Option<i32> {
     let rt = &bench_scenario().config.realtime;
     rt.enabled.then(|| rt.priority_of(role))
+}
+
+/// The `SCHED_FIFO` priority of the extra monitors and of the floor's readers in their place:
+/// none (normal priority), unless `CABLEARM_BENCH_OBSERVERS=realtime` puts them at the
+/// recorder's when the scenario asks for real time (`cablearm monitor --realtime`).
+fn observer_priority() -> Option<i32> {
+    match std::env::var("CABLEARM_BENCH_OBSERVERS").as_deref() {
+        Ok("realtime") => priority(scenario::RealtimeRole::Recorder),
+        _ => None,
+    }
 }
 
 /// Whether the scenario's control path keeps the processors out of their idle states.

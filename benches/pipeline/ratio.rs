@@ -109,7 +109,8 @@ fn tail(f: &[Floor]) -> [f64; 3] {
 }
 
 /// Why a round's ratios cannot be trusted, if they cannot: a floor around it whose tail is
-/// more than [`DISTURBED`] times the quietest floor's, or other work beside it.
+/// more than [`DISTURBED`] times the quietest floor's, other work beside it, or a run that
+/// ended in a protective stop.
 fn disturbed(ours: &Ours, around: &[&Vec<Floor>], quietest: [f64; 3]) -> Option<String> {
     let mut why = Vec::new();
     for (k, f) in around.iter().enumerate() {
@@ -130,6 +131,9 @@ fn disturbed(ours: &Ours, around: &[&Vec<Floor>], quietest: [f64; 3]) -> Option<
                 "{other:.2} cores of other work beside the floor {when} it"
             ));
         }
+    }
+    if let Some(stop) = &ours.stopped {
+        why.push(format!("the run ended in a protective stop ({stop})"));
     }
     if ours.quiet.foreign > MAX_FOREIGN {
         why.push(format!(
@@ -286,8 +290,8 @@ fn summary(
     println!(
         "Quietest floor of the run, tail µs (relay hops' p99, readers' p99): {:.1}, {:.1}, {:.1}. \
          A round is left out of the median (its ratios in brackets) when a floor around it has a \
-         tail more than {DISTURBED}× that, or other work beside it used more than {MAX_FOREIGN} \
-         cores. Counted: {said}.\n",
+         tail more than {DISTURBED}× that, other work beside it used more than {MAX_FOREIGN} \
+         cores, or the run ended in a protective stop. Counted: {said}.\n",
         quietest[0], quietest[1], quietest[2],
     );
     let heads: Vec<String> = (1..=rounds.len()).map(|k| format!("round {k}")).collect();

@@ -12,7 +12,7 @@ use crate::cpu::{children_of, print_sched, Sched, Watch};
 use crate::quiet::{mark, Quiet};
 use crate::recording::Recording;
 use crate::stats::{pct, Pct};
-use crate::{lead_ms, temp_dir, CABLEARM, MONITORS, PERIOD};
+use crate::{lead_ms, observer_priority, temp_dir, CABLEARM, MONITORS, PERIOD};
 
 /// What one monitor saw, by topic: received, gaps, latency.
 type Reader = BTreeMap<String, (u64, u64, Pct)>;
@@ -32,6 +32,23 @@ pub(crate) struct Ours {
     pub(crate) sched: BTreeMap<String, Sched>,
     /// The machine meanwhile.
     pub(crate) quiet: Quiet,
+    /// Why the supervisor stopped the arm, if it did (the launcher's last line): the round is
+    /// then left out of the medians.
+    pub(crate) stopped: Option<String>,
+}
+
+/// The launcher's exit code after a protective stop.
+const PROTECTIVE_STOP: i32 = 3;
+
+/// The last line of a process's output that is not blank.
+fn last_line(bytes: &[u8]) -> String {
+    let text = String::from_utf8_lossy(bytes);
+    text.lines()
+        .rev()
+        .find(|l| !l.trim().is_empty())
+        .unwrap_or("(no output)")
+        .trim()
+        .to_string()
 }
 
 pub(crate) fn realtime(round: usize) -> Ours {
@@ -52,6 +69,15 @@ pub(crate) fn realtime(round: usize) -> Ours {
         "\n## Real time, round {round}: the whole mission at 1 kHz, recorded, {MONITORS} extra monitors\n"
     );
     println!("{quiet}\n");
+    // A stop on a quiet machine is the supervisor answering a stall it saw (a stage silent for
+    // longer than `stale_ms`): what it measured up to the stop is shown, not counted.
+    let stopped = (out.status.code() == Some(PROTECTIVE_STOP)).then(|| {
+        let line = last_line(&out.stderr);
+        line.strip_prefix("error: ").unwrap_or(&line).to_string()
+    });
+    if let Some(why) = &stopped {
+        println!("**The run ended in a protective stop**: {why}\n");
+    }
     let (hop_p50, hop_p99) = print_readers(&readers(&rec, &summaries));
     print_stages(&rec);
     print_ticks(&rec);
@@ -71,6 +97,7 @@ pub(crate) fn realtime(round: usize) -> Ours {
         estimate: pct(&mut estimate),
         sched,
         quiet,
+        stopped,
     }
 }
 
@@ -96,7 +123,7 @@ fn launch_watched(
     }
     let launch = launch
         .stdout(Stdio::piped())
-        .stderr(Stdio::null())
+        .stderr(Stdio::piped())
         .spawn()
         .expect("launch");
     let launcher = launch.id();
@@ -119,14 +146,16 @@ fn launch_watched(
     let monitors: Vec<(Child, PathBuf)> = (1..=MONITORS)
         .map(|k| {
             let summary = dir.join(format!("monitor{k}.json"));
-            let child = Command::new(CABLEARM)
+            let mut monitor = Command::new(CABLEARM);
+            monitor
                 .args(["monitor", "--run", run, "--headless", "--node-name"])
                 .arg(format!("bench-monitor-{k}"))
                 .arg("--summary")
-                .arg(&summary)
-                .stdout(Stdio::null())
-                .spawn()
-                .expect("monitor");
+                .arg(&summary);
+            if let Some(p) = observer_priority() {
+                monitor.arg("--realtime").arg(p.to_string());
+            }
+            let child = monitor.stdout(Stdio::null()).spawn().expect("monitor");
             (child, summary)
         })
         .collect();
@@ -136,7 +165,13 @@ fn launch_watched(
         .collect();
     let monitor_procs = Watch::start(MONITORS, move || ids.clone());
     let out = launch.wait_with_output().expect("launch output");
-    assert!(out.status.success(), "the launch failed");
+    if !out.status.success() && out.status.code() != Some(PROTECTIVE_STOP) {
+        panic!(
+            "the launch failed ({}): {}",
+            out.status,
+            last_line(&out.stderr)
+        );
+    }
     let mut sched = run_procs.finish();
     sched.extend(monitor_procs.finish());
     let mut summaries = Vec::new();
