@@ -44,6 +44,33 @@ impl Sched {
         Some(total)
     }
 
+    /// The calling thread's statistics (the origin's, which runs on the benchmark's own
+    /// thread).
+    pub(crate) fn this_thread() -> Sched {
+        let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
+        let v: Vec<u64> = text
+            .split_whitespace()
+            .filter_map(|x| x.parse().ok())
+            .collect();
+        match v[..] {
+            [on_cpu_ns, waited_ns, runs] => Sched {
+                on_cpu_ns,
+                waited_ns,
+                runs,
+            },
+            _ => Sched::default(),
+        }
+    }
+
+    /// What was spent between `earlier` and this reading.
+    pub(crate) fn since(&self, earlier: &Sched) -> Sched {
+        Sched {
+            on_cpu_ns: self.on_cpu_ns.saturating_sub(earlier.on_cpu_ns),
+            waited_ns: self.waited_ns.saturating_sub(earlier.waited_ns),
+            runs: self.runs.saturating_sub(earlier.runs),
+        }
+    }
+
     /// This process's own statistics (for the ping processes to print before they end).
     pub(crate) fn own() -> Sched {
         Sched::of(std::process::id()).unwrap_or_default()

@@ -107,8 +107,9 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
     await_subscribers(&services, watchers);
     std::thread::sleep(Duration::from_millis(200));
     let sent = Instant::now();
-    let pings = send_pings(&node, &origin);
+    let (pings, origin_sched) = send_pings(&node, &origin);
     let mut floor = collect(relay, drive, watching);
+    floor.sched.insert(0, ("origin".into(), origin_sched));
     floor.quiet = start.since();
     print_floor(when, pings, watchers, &floor, sent.elapsed().as_secs_f64());
     floor
@@ -133,10 +134,12 @@ fn await_subscribers(services: &[PingService], watchers: usize) {
     }
 }
 
-/// Sends the pings at 1 kHz, timed as the planner's ticks, then the last one; returns how many.
-fn send_pings(node: &Node<ipc::Service>, origin: &PingWriter) -> u64 {
+/// Sends the pings at 1 kHz, timed as the planner's ticks, then the last one; returns how many
+/// and what the sending cost this thread.
+fn send_pings(node: &Node<ipc::Service>, origin: &PingWriter) -> (u64, Sched) {
     bus::tight_timer_slack();
     let realtime = priority(RealtimeRole::Planner).map(|p| realtime::enter("origin", p, false));
+    let before = Sched::this_thread();
     let start = Instant::now();
     let mut ping = Ping {
         seq: 0,
@@ -152,10 +155,11 @@ fn send_pings(node: &Node<ipc::Service>, origin: &PingWriter) -> u64 {
         ping.seq = if seq == pings { LAST } else { seq };
         send_ping(origin, ping);
     }
+    let spent = Sched::this_thread().since(&before);
     if realtime.is_some_and(|r| r.is_realtime()) {
         realtime::leave(0);
     }
-    pings
+    (pings, spent)
 }
 
 /// What the ping processes saw, once each has printed it and ended: the watchers' pooled by

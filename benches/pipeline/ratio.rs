@@ -231,7 +231,8 @@ fn cpu_summary(ours: &[Ours], floors: &[Vec<Floor>]) {
     let heads: Vec<String> = (1..=ours.len()).map(|k| format!("round {k}")).collect();
     println!("| | {} |", heads.join(" | "));
     println!("|---|{}", "---|".repeat(ours.len()));
-    let rows: [CpuRow; 3] = [
+    let rows: [CpuRow; 4] = [
+        ("planner vs origin", &|n| n == "planner", &|n| n == "origin"),
         ("decoupler vs relay", &|n| n == "decoupler", &|n| {
             n == "relay"
         }),
