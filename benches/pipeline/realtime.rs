@@ -166,6 +166,12 @@ fn launch_watched(
     let monitor_procs = Watch::start(MONITORS, move || ids.clone());
     let out = launch.wait_with_output().expect("launch output");
     if !out.status.success() && out.status.code() != Some(PROTECTIVE_STOP) {
+        // Attached by run id, the monitors would wait for it for ever: stopped first.
+        for (mut child, _) in monitors {
+            let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+            let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
+            let _ = child.wait();
+        }
         panic!(
             "the launch failed ({}): {}",
             out.status,
