@@ -28,38 +28,36 @@ impl Sched {
         let tasks = std::fs::read_dir(format!("/proc/{pid}/task")).ok()?;
         let mut total = Sched::default();
         for t in tasks.flatten() {
-            let Ok(text) = std::fs::read_to_string(t.path().join("schedstat")) else {
-                continue;
-            };
-            let v: Vec<u64> = text
-                .split_whitespace()
-                .filter_map(|x| x.parse().ok())
-                .collect();
-            if let [on, waited, runs] = v[..] {
-                total.on_cpu_ns += on;
-                total.waited_ns += waited;
-                total.runs += runs;
+            if let Some(s) = Sched::read(&t.path().join("schedstat")) {
+                total.on_cpu_ns += s.on_cpu_ns;
+                total.waited_ns += s.waited_ns;
+                total.runs += s.runs;
             }
         }
         Some(total)
     }
 
-    /// The calling thread's statistics (the origin's, which runs on the benchmark's own
-    /// thread).
-    pub(crate) fn this_thread() -> Sched {
-        let text = std::fs::read_to_string("/proc/thread-self/schedstat").unwrap_or_default();
+    /// One task's statistics from its `schedstat` file, `None` if it cannot be read.
+    fn read(path: &std::path::Path) -> Option<Sched> {
+        let text = std::fs::read_to_string(path).ok()?;
         let v: Vec<u64> = text
             .split_whitespace()
             .filter_map(|x| x.parse().ok())
             .collect();
         match v[..] {
-            [on_cpu_ns, waited_ns, runs] => Sched {
+            [on_cpu_ns, waited_ns, runs] => Some(Sched {
                 on_cpu_ns,
                 waited_ns,
                 runs,
-            },
-            _ => Sched::default(),
+            }),
+            _ => None,
         }
+    }
+
+    /// The calling thread's statistics (the origin's, which runs on the benchmark's own
+    /// thread).
+    pub(crate) fn this_thread() -> Sched {
+        Sched::read("/proc/thread-self/schedstat".as_ref()).unwrap_or_default()
     }
 
     /// What was spent between `earlier` and this reading.

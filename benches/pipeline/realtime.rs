@@ -7,6 +7,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use bus::Stream;
+use launcher::launch::STOP_EXIT_CODE;
 
 use crate::cpu::{children_of, print_sched, Sched, Watch};
 use crate::quiet::{mark, Quiet};
@@ -36,9 +37,6 @@ pub(crate) struct Ours {
     /// then left out of the medians.
     pub(crate) stopped: Option<String>,
 }
-
-/// The launcher's exit code after a protective stop.
-const PROTECTIVE_STOP: i32 = 3;
 
 /// The last line of a process's output that is not blank.
 fn last_line(bytes: &[u8]) -> String {
@@ -71,7 +69,7 @@ pub(crate) fn realtime(round: usize) -> Ours {
     println!("{quiet}\n");
     // A stop on a quiet machine is the supervisor answering a stall it saw (a stage silent for
     // longer than `stale_ms`): what it measured up to the stop is shown, not counted.
-    let stopped = (out.status.code() == Some(PROTECTIVE_STOP)).then(|| {
+    let stopped = (out.status.code() == Some(STOP_EXIT_CODE.into())).then(|| {
         let line = last_line(&out.stderr);
         line.strip_prefix("error: ").unwrap_or(&line).to_string()
     });
@@ -165,12 +163,10 @@ fn launch_watched(
         .collect();
     let monitor_procs = Watch::start(MONITORS, move || ids.clone());
     let out = launch.wait_with_output().expect("launch output");
-    if !out.status.success() && out.status.code() != Some(PROTECTIVE_STOP) {
+    if !out.status.success() && out.status.code() != Some(STOP_EXIT_CODE.into()) {
         // Attached by run id, the monitors would wait for it for ever: stopped first.
         for (mut child, _) in monitors {
-            let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-            let _ = nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM);
-            let _ = child.wait();
+            stop_monitor(&mut child);
         }
         panic!(
             "the launch failed ({}): {}",
@@ -182,13 +178,18 @@ fn launch_watched(
     sched.extend(monitor_procs.finish());
     let mut summaries = Vec::new();
     for (mut child, summary) in monitors {
-        let pid = nix::unistd::Pid::from_raw(child.id() as i32);
-        nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).expect("stop monitor");
-        child.wait().expect("monitor");
+        stop_monitor(&mut child);
         let text = std::fs::read_to_string(&summary).expect("monitor summary");
         summaries.push(serde_json::from_str::<serde_json::Value>(&text).expect("summary json"));
     }
     (out, summaries, sched)
+}
+
+/// Stops an extra monitor as Ctrl-C would (it writes its summary) and waits for it.
+fn stop_monitor(child: &mut Child) {
+    let pid = nix::unistd::Pid::from_raw(child.id() as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGTERM).expect("stop monitor");
+    child.wait().expect("monitor");
 }
 
 /// Every reader of the run: the recorder (from the recording), then the monitors in turn
