@@ -4,7 +4,8 @@
 //! `cargo bench --bench load [-- quiet busy build]` (all three by default) prints Markdown for
 //! BENCHMARKS.md. Each load is measured twice, with real-time scheduling (the default,
 //! `[realtime]`) and with `--no-realtime`; every run is a real-time `cablearm launch` of the
-//! default mission at 1 kHz with its recording, then `cablearm analyze --json` of that file.
+//! default mission at 1 kHz with its recording, then `cablearm analyze --json` of that file;
+//! `CABLEARM_BENCH_SCENARIO=FILE.toml` launches that scenario instead.
 //!
 //! - `quiet`: nothing else running (the baseline of the same sitting);
 //! - `busy`: two CPU-bound processes at normal priority (`python3 -c 'while 1: pass'`, twice),
@@ -164,6 +165,10 @@ fn launch(load: &mut Load, realtime: bool, record: &Path) -> Launched {
     cmd.arg("launch").arg("--record").arg(record);
     if !realtime {
         cmd.arg("--no-realtime");
+    }
+    // Another scenario (e.g. another `[realtime]` table), for a like-for-like comparison.
+    if let Some(scenario) = std::env::var_os("CABLEARM_BENCH_SCENARIO") {
+        cmd.arg("--scenario").arg(scenario);
     }
     let started = Instant::now();
     let mut child = cmd

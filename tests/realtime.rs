@@ -1,7 +1,9 @@
 //! Real-time scheduling of a real-time run, read back from `/proc` of the real processes: the
-//! control path and the recorder's reader under SCHED_FIFO at the scenario's priorities with
-//! their memory locked, the file writer at the lowest normal priority while it keeps up; a stated fallback where the
-//! system does not permit it; nothing asked for in lockstep or with `--no-realtime`.
+//! control path under SCHED_FIFO at the scenario's priorities with its memory locked; the
+//! recorder's reader at the normal priority while it keeps up and at its SCHED_FIFO priority
+//! once held back, its memory locked; the file writer at the lowest normal priority while it
+//! keeps up; a stated fallback where the system does not permit it; nothing asked for in
+//! lockstep or with `--no-realtime`.
 
 mod common;
 use common::{cablearm, children_named, json, refused, SHORT};
@@ -189,7 +191,7 @@ fn scenario(seconds: u32, priority: i32) -> String {
 }
 
 #[test]
-fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory_locked() {
+fn a_real_time_run_runs_its_control_path_under_sched_fifo_and_all_with_memory_locked() {
     if !fifo_permitted(50) {
         eprintln!("SCHED_FIFO is not permitted here: the fallback test covers this machine");
         return;
@@ -212,10 +214,14 @@ fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory
                 Some((pid, scheduling(pid, pid)?))
             })
             .collect();
-        let settled = found
-            .iter()
-            .zip(&want)
-            .all(|(f, (_, p))| f.is_some_and(|(_, s)| s.0 == SCHED_FIFO && s.1 == *p));
+        // The recorder's reader may be raised at the moment it is read: a sample reached it
+        // late (the next test makes it so).
+        let settled = found.iter().zip(&want).all(|(f, (name, p))| {
+            f.is_some_and(|(pid, s)| {
+                (s.0 == SCHED_FIFO && s.1 == *p)
+                    || (*name == "monitor" && s.0 == SCHED_OTHER && locked_kb(pid) > 0)
+            })
+        });
         if settled || Instant::now() > deadline {
             break found;
         }
@@ -227,11 +233,13 @@ fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory
     };
     for (f, (name, priority)) in seen.iter().zip(&want) {
         let (pid, (policy, prio, _)) = f.unwrap_or_else(|| panic!("no {name} found"));
-        assert_eq!(
-            (policy, prio),
-            (SCHED_FIFO, *priority),
-            "{name}: policy and priority"
-        );
+        if !(*name == "monitor" && policy == SCHED_OTHER) {
+            assert_eq!(
+                (policy, prio),
+                (SCHED_FIFO, *priority),
+                "{name}: policy and priority"
+            );
+        }
         assert!(locked_kb(pid) > 0, "{name}: no memory locked");
     }
     // The recorder's file writer keeps up, so it runs at the lowest normal priority (raised to
@@ -261,7 +269,8 @@ fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory
     let out = interrupt(child);
     assert!(
         said.ends_with(
-            "  scheduling: SCHED_FIFO, driver-sim 50, decoupler 45, recorder 30, planner 40; \
+            "  scheduling: SCHED_FIFO, driver-sim 50, decoupler 45, recorder 30 when late, \
+             planner 40; \
              idle states off (driver-sim, decoupler, planner hold /dev/cpu_dma_latency at 0 µs)"
         ),
         "the launcher does not say what each process runs under: {said}"
@@ -272,6 +281,60 @@ fn a_real_time_run_runs_its_control_path_and_reader_under_sched_fifo_with_memory
         "the launcher did not end by itself: {:?}",
         out.status
     );
+}
+
+/// Polls the main thread of `pid` until it runs under `policy` (checked every millisecond, at
+/// most `within`); returns whether it did and the priority seen.
+fn until_policy(pid: u32, policy: u32, within: Duration) -> Option<u32> {
+    let deadline = Instant::now() + within;
+    while Instant::now() < deadline {
+        match scheduling(pid, pid) {
+            Some((p, prio, _)) if p == policy => return Some(prio),
+            Some(_) => std::thread::sleep(Duration::from_millis(1)),
+            None => return None,
+        }
+    }
+    None
+}
+
+#[test]
+fn the_recorder_held_back_is_raised_to_its_priority_and_lowered_once_in_time_again() {
+    if !fifo_permitted(50) {
+        eprintln!("SCHED_FIFO is not permitted here: the fallback test covers this machine");
+        return;
+    }
+    let (mut child, dir) = launch("late", &scenario(60, 50), &[], false);
+    let said = until_scheduling_line(&mut child);
+    assert!(said.contains("recorder 30 when late"), "{said}");
+    let recorder = *children_named(child.id(), "monitor")
+        .first()
+        .expect("the recorder");
+    // Bounds against hanging only: a reader in time stays at the normal priority, and one held
+    // back finds its samples late as soon as it runs again.
+    let bound = Duration::from_secs(30);
+    assert_eq!(
+        until_policy(recorder, SCHED_OTHER, bound),
+        Some(0),
+        "the recorder keeping up runs at the normal priority"
+    );
+    // Held off every core, as a busy machine would hold it: its samples wait for it.
+    let pid = nix::unistd::Pid::from_raw(recorder as i32);
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGSTOP).unwrap();
+    std::thread::sleep(Duration::from_millis(30));
+    nix::sys::signal::kill(pid, nix::sys::signal::Signal::SIGCONT).unwrap();
+    let raised = until_policy(recorder, SCHED_FIFO, bound);
+    let lowered = until_policy(recorder, SCHED_OTHER, bound);
+    let out = interrupt(child);
+    assert_eq!(raised, Some(30), "the recorder held back: not raised");
+    assert_eq!(lowered, Some(0), "the recorder in time again: not lowered");
+    assert!(out.status.code().is_some(), "{:?}", out.status);
+    // 30 ms held back is well inside the readers' buffers: nothing is lost.
+    let record = dir.0.join("run.mcap");
+    let v = json(&cablearm(&["analyze", "--json", record.to_str().unwrap()]));
+    for s in v["streams"].as_array().unwrap() {
+        assert_eq!(s["gaps"]["from_seq"], 0, "{}", s["topic"]);
+        assert_eq!(s["gaps"]["recorder"], 0, "{}", s["topic"]);
+    }
 }
 
 #[test]
@@ -294,7 +357,7 @@ fn with_cpus_awake_off_no_process_holds_the_idle_states() {
         .collect();
     let out = interrupt(child);
     assert!(
-        said.ends_with("recorder 30, planner 40"),
+        said.ends_with("recorder 30 when late, planner 40"),
         "the launcher speaks of idle states it was not asked to change: {said}"
     );
     for (name, held) in holds {
@@ -320,8 +383,11 @@ fn where_real_time_is_not_permitted_each_process_warns_once_and_the_run_complete
             .filter(|l| l.contains(&format!("{who}: real time not granted")))
             .collect::<Vec<_>>();
         assert_eq!(warnings.len(), 1, "{who}: {stderr}");
+        // The recorder, which would take real time only when late, locks no memory where it
+        // may not take it.
         assert!(
-            warnings[0].contains("not permitted") && warnings[0].contains("memory not locked"),
+            warnings[0].contains("not permitted")
+                && (who == "recorder" || warnings[0].contains("memory not locked")),
             "{who}: the warning does not say why: {}",
             warnings[0]
         );

@@ -11,7 +11,9 @@ use crate::ping::{
 };
 use crate::quiet::{mark, Quiet};
 use crate::stats::{median, pct, Pct};
-use crate::{cpus_awake, observer_priority, pings, priority, HOPS, PERIOD, PING_WORDS};
+use crate::{
+    cpus_awake, observer_priority, pings, priority, recorder_when_late, HOPS, PERIOD, PING_WORDS,
+};
 use scenario::RealtimeRole;
 
 /// One floor measurement, in µs.
@@ -87,8 +89,15 @@ pub(crate) fn floor(when: &str, watchers: usize) -> Floor {
             None if role == "watch" => observer_priority(),
             None => None,
         };
-        if let Some(p) = fifo {
-            c.env("CABLEARM_PING_FIFO", p.to_string());
+        match (fifo, realtime) {
+            // The recorder's reader takes real time only while late.
+            (Some(p), Some(RealtimeRole::Recorder)) if recorder_when_late() => {
+                c.env("CABLEARM_PING_WHEN_LATE", p.to_string());
+            }
+            (Some(p), _) => {
+                c.env("CABLEARM_PING_FIFO", p.to_string());
+            }
+            (None, _) => {}
         }
         if matches!(
             realtime,

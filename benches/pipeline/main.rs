@@ -32,7 +32,8 @@
 //!
 //! The floor's processes are scheduled as the ones in their places: when the scenario asks for
 //! real time, the origin at the planner's `SCHED_FIFO` priority, the relay at the decoupler's,
-//! the drive at the drives', the first reader at the recorder's, and the other three as the
+//! the drive at the drives', the first reader as the recorder's reader (at normal priority,
+//! raised to the recorder's `SCHED_FIFO` priority while late), and the other three as the
 //! extra monitors are: at normal priority, or with `CABLEARM_BENCH_OBSERVERS=realtime` at the
 //! recorder's priority too (`cablearm monitor --realtime`).
 //!
@@ -199,10 +200,14 @@ fn scheduling() -> String {
         Some(p) => format!("; the extra monitors and the floor's readers 2-4 at SCHED_FIFO {p}"),
         None => "; the extra monitors and the floor's readers 2-4 at normal priority".into(),
     };
+    let recorder = match recorder_when_late() {
+        true => " (the recorder and reader 1 raised only while late)",
+        false => " (the recorder and reader 1 throughout)",
+    };
     match priority(scenario::RealtimeRole::Drives) {
         Some(p) => format!(
             "real time asked (SCHED_FIFO from {p}), the floor's processes at the priorities of \
-             the ones in their places{observers}{idle}"
+             the ones in their places{recorder}{observers}{idle}"
         ),
         None => "real time off, the floor at normal priority".into(),
     }
@@ -223,6 +228,12 @@ fn observer_priority() -> Option<i32> {
         Ok("realtime") => priority(scenario::RealtimeRole::Recorder),
         _ => None,
     }
+}
+
+/// Whether the scenario's recorder takes real time only while late (and the floor's reader 1
+/// in its place).
+fn recorder_when_late() -> bool {
+    bench_scenario().config.realtime.recorder_when_late
 }
 
 /// Whether the scenario's control path keeps the processors out of their idle states.

@@ -239,6 +239,11 @@ pub(crate) fn watcher(prefix: &str) {
         .map(|(_, l)| waitset.attach_notification(l).expect("attach"))
         .collect();
     let mut seen: Vec<Seen> = (0..HOPS).map(|_| Seen::default()).collect();
+    // In the recorder's place: raised only while late, as the recorder is.
+    let mut raise = std::env::var("CABLEARM_PING_WHEN_LATE")
+        .ok()
+        .and_then(|p| p.parse().ok())
+        .map(|p| ::realtime::RaiseWhenLate::new("ping watch", p).0);
     while !seen.iter().all(|s| s.done) {
         let r = waitset.wait_and_process_once_with_timeout(
             |id| {
@@ -248,7 +253,14 @@ pub(crate) fn watcher(prefix: &str) {
                         let _ = listener.try_wait(|_| {});
                         while let Ok(Some(s)) = sub.receive() {
                             let now = wall_ns();
+                            let age = now.saturating_sub(s.payload().sent_ns);
                             seen[k].add(s.payload(), now);
+                            if let Some(r) = raise.as_mut() {
+                                let age = Duration::from_nanos(age);
+                                if age >= ::realtime::LATE && s.payload().seq != LAST {
+                                    r.arrived(age, Instant::now());
+                                }
+                            }
                         }
                     }
                 }
@@ -257,6 +269,9 @@ pub(crate) fn watcher(prefix: &str) {
             Duration::from_secs(10),
         );
         check(r, "watcher");
+        if let Some(r) = raise.as_mut() {
+            r.awake(Instant::now());
+        }
     }
     let all: Vec<_> = seen.iter().map(Seen::json).collect();
     print_seen(&all);

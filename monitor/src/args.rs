@@ -51,6 +51,12 @@ pub struct MonitorArgs {
     /// normal priority.
     #[arg(long, value_name = "PRIORITY", value_parser = clap::value_parser!(i32).range(1..=98))]
     pub realtime: Option<i32>,
+    /// With --realtime: read at the normal priority while every sample arrives within 2 ms of
+    /// its publish time, and under SCHED_FIFO from a later one until 2 s pass without another
+    /// (doubled, up to 64 s, while it keeps falling behind): what the launcher gives its
+    /// recorder, so a reader that keeps up never preempts the other monitors
+    #[arg(long, requires = "realtime")]
+    pub when_late: bool,
     /// How the recording's chunks are compressed (`[recording] compression` in a launch)
     #[arg(long, value_enum, default_value_t = scenario::Compression::Lz4)]
     pub compression: scenario::Compression,
@@ -92,6 +98,7 @@ impl MonitorArgs {
             node_name: self.node_name.clone(),
             limits,
             realtime: self.realtime,
+            when_late: self.when_late,
             compression: self.compression,
         })
     }
@@ -167,6 +174,14 @@ mod tests {
             .options()
             .unwrap();
         assert!(o.announce && !o.ack);
+        let o = Cli::try_parse_from(["monitor", "--realtime", "60", "--when-late"])
+            .unwrap()
+            .args
+            .options()
+            .unwrap();
+        assert_eq!((o.realtime, o.when_late), (Some(60), true));
+        let alone = Cli::try_parse_from(["monitor", "--when-late"]).unwrap_err();
+        assert!(alone.to_string().contains("--realtime"), "{alone}");
         assert!(Cli::try_parse_from(["monitor", "--meta", "novalue"]).is_err());
         assert!(Cli::try_parse_from(["monitor", "--meta", "=v"]).is_err());
         let missing = Cli::try_parse_from(["monitor", "--meta-file", "k=/nonexistent/file"])

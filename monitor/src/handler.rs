@@ -18,7 +18,7 @@ use crate::record::{Recorder, WriterPriority, WRITER_NICE};
 use crate::stats::{Counts, Stats};
 use crate::view::ViewModel;
 use crate::{
-    EndReason, Limits, MonitorError, MonitorOptions, MonitorSummary, StatsLine, StreamLine,
+    Behind, EndReason, Limits, MonitorError, MonitorOptions, MonitorSummary, StatsLine, StreamLine,
     StreamSummary,
 };
 
@@ -40,6 +40,9 @@ pub(crate) struct Attach {
     pub(crate) run_id: String,
     /// Chosen through the registry: the monitor ends when the run's registration goes.
     pub(crate) from_registry: bool,
+    /// With `when_late`: the reading thread, probed (and its memory locked) before the bus
+    /// was opened, raised while samples reach it late.
+    pub(crate) raise: Option<realtime::RaiseWhenLate>,
 }
 
 /// Nanoseconds since the Unix epoch, now.
@@ -89,6 +92,8 @@ pub(crate) struct Monitor {
     /// Why the loop ended (`Signal` unless it ended itself).
     ended: EndReason,
     done: bool,
+    /// With `when_late`: the reading thread, raised while samples reach it late.
+    raise: Option<realtime::RaiseWhenLate>,
 }
 
 impl Monitor {
@@ -101,6 +106,9 @@ impl Monitor {
     ) -> Result<ControlFlow<EndReason>, MonitorError> {
         self.drain(subs, woken)?;
         let now = Instant::now();
+        if let Some(r) = &mut self.raise {
+            r.awake(now);
+        }
         let period = now.duration_since(self.last_report);
         if period >= REPORT_PERIOD {
             self.last_report = now;
@@ -177,9 +185,14 @@ impl Monitor {
             return Ok(false);
         };
         let received = wall_ns();
-        if sample.publish_time().as_nanos() >= self.attached_ns as i64 {
+        let published = sample.publish_time().as_nanos();
+        if published >= self.attached_ns as i64 {
             self.stats
                 .arrived(sample.stream(), sample.publish_time(), received);
+            let age = Duration::from_nanos(u64::try_from(received as i64 - published).unwrap_or(0));
+            if let Some(r) = self.raise.as_mut().filter(|_| age >= realtime::LATE) {
+                r.arrived(age, Instant::now());
+            }
         }
         if let Some(r) = &mut self.recorder {
             r.write(&sample, received)?;
@@ -264,6 +277,15 @@ impl Monitor {
             protective_stop: self.stats.protective_stop().cloned(),
             acks: self.acks(),
             mcap,
+            behind: self
+                .raise
+                .as_ref()
+                .filter(|r| r.permitted())
+                .map(|r| Behind {
+                    priority: r.priority(),
+                    raises: r.raises(),
+                    raised_s: r.raised_for(Instant::now()).as_secs_f64(),
+                }),
         })
     }
 }
@@ -289,6 +311,8 @@ impl Handler for Monitor {
         // Samples published before this are history (the latest of each stream, handed to a
         // new subscriber): recorded and counted, but their age is no delivery latency.
         let attached_ns = wall_ns();
+        let raise = a.raise;
+        let realtime = realtime || raise.as_ref().is_some_and(|r| r.permitted());
         let writer = match realtime {
             true => WriterPriority::WhenBehind(1),
             false => WriterPriority::Nice(WRITER_NICE),
@@ -322,6 +346,7 @@ impl Handler for Monitor {
             ack: opts.ack,
             ended: EndReason::Signal,
             done: false,
+            raise,
         };
         Ok((m, subs))
     }

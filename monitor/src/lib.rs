@@ -88,7 +88,7 @@ mod view;
 
 pub use args::MonitorArgs;
 pub use options::{Cause, MonitorError, MonitorOptions};
-pub use output::{EndReason, MonitorSummary, StatsLine, StreamSummary};
+pub use output::{Behind, EndReason, MonitorSummary, StatsLine, StreamSummary};
 pub use stats::{Faults, Latency, ProtectiveStop, StreamLine, Tracking};
 pub use view::Limits;
 
@@ -100,6 +100,10 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
     let (run_id, from_registry) = options::attach_to(opts)?;
     // A monitor reports nothing of its own on /arm/status (a recorder announces itself and
     // acknowledges estimates: `bus::report::RecorderReports`).
+    let who = match opts.record {
+        Some(_) => "recorder",
+        None => "monitor",
+    };
     let setup = node::Setup {
         run_id: run_id.clone(),
         node_name: opts.node_name.clone(),
@@ -107,17 +111,19 @@ pub fn run(opts: &MonitorOptions) -> Result<MonitorSummary, MonitorError> {
         realtime: None,
         cpus_awake: false,
     }
-    .realtime_as(
-        match opts.record {
-            Some(_) => "recorder",
-            None => "monitor",
-        },
-        opts.realtime,
-    );
+    // Raised only when late: probed below, raised by the handler.
+    .realtime_as(who, opts.realtime.filter(|_| !opts.when_late));
+    // Where the node harness would enter real time: before the bus is opened, so that locking
+    // the memory does not hold up samples already queued for it.
+    let raise = match (opts.realtime, opts.when_late) {
+        (Some(priority), true) => Some(realtime::RaiseWhenLate::new(who, priority).0),
+        _ => None,
+    };
     let attach = Attach {
         opts: opts.clone(),
         run_id,
         from_registry,
+        raise,
     };
     node::run::<Monitor>(&setup, attach)
 }

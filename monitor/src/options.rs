@@ -38,6 +38,9 @@ pub struct MonitorOptions {
     /// Read the streams under `SCHED_FIFO` at this priority, memory locked (where permitted);
     /// the file writer then runs under `SCHED_FIFO` 1, below the reads, above normal work.
     pub realtime: Option<i32>,
+    /// With `realtime`: read at the normal priority while samples arrive in time, and under
+    /// `SCHED_FIFO` only while they do not ([`realtime::RaiseWhenLate`]).
+    pub when_late: bool,
     /// How the recording's chunks are compressed.
     pub compression: scenario::Compression,
 }
@@ -57,6 +60,7 @@ impl Default for MonitorOptions {
             node_name: Process::Monitor.name().into(),
             limits: Limits::default(),
             realtime: None,
+            when_late: false,
             compression: scenario::Compression::default(),
         }
     }

@@ -73,6 +73,20 @@ pub struct MonitorSummary {
     pub acks: u64,
     /// The MCAP file written, if recording.
     pub mcap: Option<PathBuf>,
+    /// With `--when-late` (where permitted): how often and how long the reading thread ran
+    /// raised because samples reached it late.
+    pub behind: Option<Behind>,
+}
+
+/// How a reader raised only while late spent the run ([`realtime::RaiseWhenLate`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Behind {
+    /// Its `SCHED_FIFO` priority while raised.
+    pub priority: i32,
+    /// How many times it was raised.
+    pub raises: u64,
+    /// Seconds it ran raised, in all.
+    pub raised_s: f64,
 }
 
 /// One `"stats"` line of the JSON output, printed once a second.

@@ -9,12 +9,18 @@
 //! is never refused for it. Priorities are 1 (lowest) to 99; the kernel's own real-time
 //! threads sit at 99 and its real-time throttling keeps a share of every second for the rest.
 //!
+//! [`RaiseWhenLate`] is for a reader that need not preempt anyone while it keeps up (the
+//! recorder): [`probe`] checks at its start that it may be raised, and it then runs at the
+//! normal priority until a sample reaches it [`LATE`], and under `SCHED_FIFO` until a hold
+//! ([`HOLD`], longer while it keeps falling behind) passes without another.
+//!
 //! [`hold_cpu_latency`] keeps the processors out of deep idle states for the process's life
 //! (the PM QoS request `cyclictest` makes too): a thread woken on an idle processor then does
 //! not wait for it to leave an idle state first.
 
 use std::error::Error;
 use std::fmt;
+use std::time::{Duration, Instant};
 
 /// The highest `SCHED_FIFO` priority [`enter`] accepts; the kernel's watchdog and migration
 /// threads run above it.
@@ -129,18 +135,243 @@ fn in_words(e: &RealtimeError) -> String {
 pub fn enter(who: &str, priority: i32, lock_memory: bool) -> Outcome {
     let memory = lock_memory.then(lock_all_memory);
     let scheduling = set_fifo(priority);
-    let outcome = Outcome { scheduling, memory };
-    let refused = outcome.scheduling.is_err() || matches!(outcome.memory, Some(Err(_)));
-    if refused {
+    let outcome = said(who, priority, Outcome { scheduling, memory });
+    if !refused(&outcome) {
+        tracing::debug!("{who}: {outcome}");
+    }
+    outcome
+}
+
+/// For a thread that is to run at the normal priority until it falls behind
+/// ([`RaiseWhenLate`]): checks that it may enter `SCHED_FIFO` at `priority` by entering it and
+/// going back to the normal policy at once, and only then locks the process's memory. What was
+/// refused is said once, as [`enter`] says it; refused scheduling leaves the memory unlocked,
+/// so a locked process is one that may be raised.
+pub fn probe(who: &str, priority: i32) -> Outcome {
+    let scheduling = set_fifo(priority);
+    let memory = match scheduling {
+        Ok(_) => {
+            leave(0);
+            Some(lock_all_memory())
+        }
+        Err(_) => None,
+    };
+    let outcome = said(who, priority, Outcome { scheduling, memory });
+    if !refused(&outcome) {
+        tracing::debug!("{who}: may be raised to {outcome}");
+    }
+    outcome
+}
+
+/// Whether the system refused any part of `outcome`.
+fn refused(outcome: &Outcome) -> bool {
+    outcome.scheduling.is_err() || matches!(outcome.memory, Some(Err(_)))
+}
+
+/// Warns once of what `outcome` says was refused, and returns it.
+fn said(who: &str, priority: i32, outcome: Outcome) -> Outcome {
+    if refused(&outcome) {
         tracing::warn!(
             "{who}: real time not granted, running at {outcome}; it needs CAP_SYS_NICE and \
              CAP_IPC_LOCK (or `ulimit -r {priority}` and `ulimit -l unlimited`); \
              `[realtime] enabled = false` turns it off"
         );
-    } else {
-        tracing::debug!("{who}: {outcome}");
     }
     outcome
+}
+
+/// How late a sample may reach a [`RaiseWhenLate`] thread before it is raised: a small share
+/// of a 1 kHz stream's 128-sample buffers, and far more than a normal thread's wake-up takes on
+/// a machine that is not overloaded.
+pub const LATE: Duration = Duration::from_millis(2);
+/// How long a [`RaiseWhenLate`] thread stays raised after the last late sample, the first
+/// time; a raise within [`AGAIN`] of the last lowering doubles it, up to [`MAX_HOLD`].
+pub const HOLD: Duration = Duration::from_secs(2);
+/// The longest hold: a machine that keeps making the thread late keeps it raised, lowered
+/// once a minute to see whether it may stay so.
+pub const MAX_HOLD: Duration = Duration::from_secs(64);
+/// A raise this soon after a lowering is taken for a machine still busy: the hold doubles.
+/// A lowering that lasts longer starts again from [`HOLD`].
+pub const AGAIN: Duration = Duration::from_secs(10);
+
+/// When a thread that reads samples should run raised: from a sample that reached it
+/// [`LATE`] or more after it was published until the hold has passed without another. The
+/// hold is [`HOLD`], doubled for each raise that comes within [`AGAIN`] of the lowering before
+/// it (up to [`MAX_HOLD`]), so on a busy machine the thread soon stays raised instead of
+/// being late once every [`HOLD`]. The decision only; [`RaiseWhenLate`] acts on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LateHold {
+    /// Until when the thread stays raised; `None`: it runs at the normal priority.
+    pub until: Option<Instant>,
+    /// The hold now.
+    pub hold: Duration,
+    /// When it was last lowered.
+    pub lowered: Option<Instant>,
+}
+
+impl Default for LateHold {
+    fn default() -> Self {
+        LateHold {
+            until: None,
+            hold: HOLD,
+            lowered: None,
+        }
+    }
+}
+
+/// What [`LateHold`] asks of the thread.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Change {
+    /// Enter `SCHED_FIFO`.
+    Raise,
+    /// Go back to the normal policy.
+    Lower,
+    /// Stay as it is.
+    Keep,
+}
+
+impl LateHold {
+    /// A sample reached the thread `age` after its publish time, at `now`.
+    pub fn arrived(&mut self, age: Duration, now: Instant) -> Change {
+        if age < LATE {
+            return Change::Keep;
+        }
+        let change = match self.until {
+            Some(_) => Change::Keep,
+            None => {
+                let soon = self.lowered.is_some_and(|t| now.duration_since(t) < AGAIN);
+                self.hold = match soon {
+                    true => (self.hold * 2).min(MAX_HOLD),
+                    false => HOLD,
+                };
+                Change::Raise
+            }
+        };
+        self.until = Some(now + self.hold);
+        change
+    }
+
+    /// The thread is awake at `now`: lowered once the hold has passed since the last late
+    /// sample.
+    pub fn awake(&mut self, now: Instant) -> Change {
+        match self.until {
+            Some(until) if now >= until => {
+                self.until = None;
+                self.lowered = Some(now);
+                Change::Lower
+            }
+            _ => Change::Keep,
+        }
+    }
+}
+
+/// A reading thread that runs at the normal priority while its samples reach it in time and
+/// under `SCHED_FIFO` while they do not ([`LateHold`]): a recorder that keeps up does not
+/// preempt the other readers, and one that falls behind on a busy machine is raised before its
+/// buffers overflow.
+#[derive(Debug)]
+pub struct RaiseWhenLate {
+    priority: i32,
+    /// `None` once raising was refused.
+    hold: Option<LateHold>,
+    raises: u64,
+    /// Time spent raised, up to the last lowering.
+    raised_for: Duration,
+    /// Since when it runs raised.
+    raised_at: Option<Instant>,
+    who: String,
+}
+
+impl RaiseWhenLate {
+    /// For the calling thread, raised to `priority` when late; [`probe`]s it first (and says
+    /// once if the system refuses, after which the thread is never raised).
+    pub fn new(who: &str, priority: i32) -> (RaiseWhenLate, Outcome) {
+        let outcome = probe(who, priority);
+        let hold = outcome.is_realtime().then(LateHold::default);
+        let me = RaiseWhenLate {
+            priority,
+            hold,
+            raises: 0,
+            raised_for: Duration::ZERO,
+            raised_at: None,
+            who: who.into(),
+        };
+        (me, outcome)
+    }
+
+    /// The `SCHED_FIFO` priority it is raised to.
+    pub fn priority(&self) -> i32 {
+        self.priority
+    }
+
+    /// Whether the thread may be raised (the system permitted it).
+    pub fn permitted(&self) -> bool {
+        self.hold.is_some()
+    }
+
+    /// Whether the thread runs raised now.
+    pub fn raised(&self) -> bool {
+        self.hold.is_some_and(|h| h.until.is_some())
+    }
+
+    /// How many times the thread was raised.
+    pub fn raises(&self) -> u64 {
+        self.raises
+    }
+
+    /// How long the thread has run raised, in all, up to `now`.
+    pub fn raised_for(&self, now: Instant) -> Duration {
+        self.raised_for
+            + self
+                .raised_at
+                .map_or(Duration::ZERO, |t| now.duration_since(t))
+    }
+
+    /// A sample reached the calling thread `age` after its publish time, at `now`.
+    pub fn arrived(&mut self, age: Duration, now: Instant) {
+        if let Some(h) = &mut self.hold {
+            let change = h.arrived(age, now);
+            self.apply(change, age, now);
+        }
+    }
+
+    /// The calling thread is awake at `now`.
+    pub fn awake(&mut self, now: Instant) {
+        if let Some(h) = &mut self.hold {
+            let change = h.awake(now);
+            self.apply(change, Duration::ZERO, now);
+        }
+    }
+
+    fn apply(&mut self, change: Change, age: Duration, now: Instant) {
+        match change {
+            Change::Raise => match set_fifo(self.priority) {
+                Ok(_) => {
+                    self.raises += 1;
+                    self.raised_at = Some(now);
+                    tracing::debug!(
+                        "{}: a sample {:.1} ms late, raised to SCHED_FIFO {} for {} s in time",
+                        self.who,
+                        age.as_secs_f64() * 1e3,
+                        self.priority,
+                        self.hold.map_or(0, |h| h.hold.as_secs())
+                    );
+                }
+                Err(e) => {
+                    tracing::warn!("{}: cannot be raised when behind: {e}", self.who);
+                    self.hold = None;
+                }
+            },
+            Change::Lower => {
+                leave(0);
+                if let Some(t) = self.raised_at.take() {
+                    self.raised_for += now.duration_since(t);
+                }
+                tracing::debug!("{}: in time again, back to the normal priority", self.who);
+            }
+            Change::Keep => {}
+        }
+    }
 }
 
 /// The file through which a process asks the kernel to bound the processors' wake-up
@@ -373,6 +604,80 @@ mod tests {
                     .starts_with("cannot hold /dev/cpu_dma_latency at 5 µs: "));
             }
         }
+    }
+
+    #[test]
+    fn a_late_sample_raises_and_the_hold_lowers_only_after_a_quiet_spell() {
+        let t0 = Instant::now();
+        let mut h = LateHold::default();
+        assert_eq!(h.arrived(LATE - Duration::from_nanos(1), t0), Change::Keep);
+        assert_eq!(h.awake(t0 + 10 * HOLD), Change::Keep, "never raised");
+        assert_eq!(h.arrived(LATE, t0), Change::Raise);
+        assert_eq!(h.until, Some(t0 + HOLD));
+        // Another late sample while raised keeps it raised, for longer.
+        let t1 = t0 + HOLD / 2;
+        assert_eq!(h.arrived(3 * LATE, t1), Change::Keep);
+        assert_eq!(
+            h.awake(t0 + HOLD),
+            Change::Keep,
+            "held from the last late one"
+        );
+        assert_eq!(h.arrived(Duration::ZERO, t1 + HOLD / 2), Change::Keep);
+        assert_eq!(h.awake(t1 + HOLD), Change::Lower);
+        assert_eq!(h.until, None);
+        assert_eq!(h.awake(t1 + 2 * HOLD), Change::Keep);
+    }
+
+    #[test]
+    fn raises_soon_after_a_lowering_double_the_hold_and_a_quiet_spell_resets_it() {
+        let mut now = Instant::now();
+        let mut h = LateHold::default();
+        let mut holds = Vec::new();
+        // A busy machine: late again at once after each lowering.
+        for _ in 0..8 {
+            assert_eq!(h.arrived(LATE, now), Change::Raise);
+            holds.push(h.hold.as_secs());
+            now += h.hold;
+            assert_eq!(h.awake(now), Change::Lower);
+            now += Duration::from_millis(1);
+        }
+        assert_eq!(holds, [2, 4, 8, 16, 32, 64, 64, 64]);
+        // Late again only after a quiet spell: the first hold again.
+        now += AGAIN;
+        assert_eq!(h.arrived(LATE, now), Change::Raise);
+        assert_eq!(h.hold, HOLD);
+    }
+
+    /// Where permitted, a late sample puts the thread under SCHED_FIFO and the end of the hold
+    /// takes it back; where not, the thread is never raised.
+    #[test]
+    fn a_thread_raised_when_late_runs_under_sched_fifo_only_while_held() {
+        std::thread::spawn(|| {
+            let (mut r, outcome) = RaiseWhenLate::new("test", 1);
+            assert_eq!(current_priority(), None, "the probe leaves it normal");
+            assert_eq!(r.permitted(), outcome.is_realtime());
+            let t0 = Instant::now();
+            r.arrived(LATE, t0);
+            match r.permitted() {
+                true => {
+                    assert!(r.raised());
+                    assert_eq!(current_priority(), Some(1));
+                    assert_eq!(r.raises(), 1);
+                }
+                false => {
+                    assert!(!r.raised());
+                    assert_eq!(current_priority(), None);
+                    assert_eq!(r.raises(), 0);
+                }
+            }
+            r.awake(t0 + HOLD);
+            assert!(!r.raised());
+            assert_eq!(current_priority(), None);
+            let raised = if r.permitted() { HOLD } else { Duration::ZERO };
+            assert_eq!(r.raised_for(t0 + 3 * HOLD), raised);
+        })
+        .join()
+        .unwrap();
     }
 
     /// The warning reads as it did when the system's error was spelt into the message: the

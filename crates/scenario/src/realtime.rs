@@ -25,6 +25,12 @@ pub struct RealtimeConfig {
     /// sample wakes its reader without an idle exit first. Costs the idle time's power (on a
     /// virtual machine, the host's CPU while idle); needs root, else each warns once.
     pub cpus_awake: bool,
+    /// Run the recorder's reader at the normal priority while every sample reaches it within
+    /// 2 ms, and at its `SCHED_FIFO` priority from a later one until 2 s pass without another
+    /// (doubled, up to 64 s, for each raise soon after the last): a recorder that keeps up
+    /// then never preempts the other monitors, and one that a busy machine holds back is
+    /// raised long before its 128-sample buffers fill. `false`: under `SCHED_FIFO` throughout.
+    pub recorder_when_late: bool,
 }
 
 impl Default for RealtimeConfig {
@@ -33,6 +39,7 @@ impl Default for RealtimeConfig {
             enabled: true,
             priority: 80,
             cpus_awake: true,
+            recorder_when_late: true,
         }
     }
 }

@@ -21,6 +21,9 @@ pub(super) struct Prepared {
     pub no_realtime: bool,
     /// Whether the processes are to run under real-time scheduling.
     pub realtime: bool,
+    /// The recorder's `SCHED_FIFO` priority (with `realtime`), and whether it takes it only
+    /// while late.
+    pub recorder_priority: (i32, bool),
     /// Whether the control path is to keep the processors out of their idle states.
     pub cpus_awake: bool,
     /// The mission's duration, s.
@@ -99,6 +102,12 @@ impl Prepared {
             lockstep: opts.lockstep,
             no_realtime: opts.no_realtime,
             realtime: realtime.is_some(),
+            recorder_priority: (
+                sc.config
+                    .realtime
+                    .priority_of(scenario::RealtimeRole::Recorder),
+                sc.config.realtime.recorder_when_late,
+            ),
             cpus_awake: realtime.is_some_and(|r| r.cpus_awake),
             duration: mission.duration(),
             common,
@@ -155,7 +164,8 @@ fn common_args(opts: &LaunchOptions, id: &str) -> Vec<String> {
 }
 
 /// The recording monitor's arguments: headless, recording to `record`, its summary to
-/// `summary_file`, the run's metadata, and its real-time priority if it has one.
+/// `summary_file`, the run's metadata, and its real-time priority if it has one (taken only
+/// while samples reach it late).
 fn monitor_args(
     opts: &LaunchOptions,
     id: &str,
@@ -191,6 +201,11 @@ fn monitor_args(
     if let Some(rt) = realtime {
         args.push("--realtime".into());
         args.push(rt.priority_of(scenario::RealtimeRole::Recorder).to_string());
+        // At the normal priority while it keeps up: a recorder that preempted the other
+        // monitors on every tick would make them and itself pay for the switches.
+        if rt.recorder_when_late {
+            args.push("--when-late".into());
+        }
     }
     args
 }

@@ -21,8 +21,29 @@ const KEEP_AWAKE: [bus::Process; 3] = [
 /// process of the control path holds the processors awake.
 pub(super) fn all_realtime(sup: &Supervisor, cpus_awake: bool) -> bool {
     sup.pids().iter().all(|(name, pid)| {
-        fifo_priority(*pid).is_some()
+        granted_to(name, *pid).is_some()
             && (!cpus_awake || !keeps_awake(name) || holds_cpu_latency(*pid))
+    })
+}
+
+/// What process `name` (`pid`) was granted: `Some(Some(priority))` its `SCHED_FIFO`
+/// priority, `Some(None)` for the recorder at the normal priority while it keeps up, which
+/// holds its memory locked only where it may be raised (`realtime::probe`); `None`: nothing.
+fn granted_to(name: &str, pid: u32) -> Option<Option<u32>> {
+    match fifo_priority(pid) {
+        Some(p) => Some(Some(p)),
+        None if name == bus::Process::Monitor.name() && locked_memory(pid) => Some(None),
+        None => None,
+    }
+}
+
+/// Whether process `pid` has memory locked (`VmLck` in `/proc/<pid>/status`).
+fn locked_memory(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/status")).is_ok_and(|s| {
+        s.lines()
+            .find_map(|l| l.strip_prefix("VmLck:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+            .is_some_and(|kb| kb > 0)
     })
 }
 
@@ -34,7 +55,11 @@ fn keeps_awake(name: &str) -> bool {
 /// granted (read back from `/proc`), or that it runs at the normal priority and why; then which
 /// processes hold the processors awake.
 pub(super) fn scheduling_line(sup: &Supervisor, run: &Prepared) -> String {
-    let line = priorities(sup, run.realtime, run.no_realtime);
+    let line = priorities(
+        sup,
+        run.realtime.then_some(run.recorder_priority),
+        run.no_realtime,
+    );
     if !run.cpus_awake {
         return line;
     }
@@ -73,9 +98,10 @@ fn holds_cpu_latency(pid: u32) -> bool {
     })
 }
 
-/// The priorities part of [`scheduling_line`].
-fn priorities(sup: &Supervisor, requested: bool, refused_by_flag: bool) -> String {
-    if !requested {
+/// The priorities part of [`scheduling_line`]; `recorder`: the recorder's priority and whether
+/// it takes it only while late, if real time was asked for.
+fn priorities(sup: &Supervisor, recorder: Option<(i32, bool)>, refused_by_flag: bool) -> String {
+    let Some((recorder, when_late)) = recorder else {
         return format!(
             "  scheduling: normal ({})",
             if refused_by_flag {
@@ -84,18 +110,23 @@ fn priorities(sup: &Supervisor, requested: bool, refused_by_flag: bool) -> Strin
                 "[realtime] enabled = false"
             }
         );
-    }
+    };
     let mut granted = Vec::new();
     let mut normal = Vec::new();
     for (name, pid) in sup.pids() {
-        let name = if name == bus::Process::Monitor.name() {
+        let is_recorder = name == bus::Process::Monitor.name();
+        let shown = if is_recorder {
             "recorder".into()
         } else {
-            name
+            name.clone()
         };
-        match fifo_priority(pid) {
-            Some(p) => granted.push(format!("{name} {p}")),
-            None => normal.push(name),
+        match granted_to(&name, pid) {
+            // Raised now or not, the recorder takes real time only while late.
+            Some(_) if is_recorder && when_late => {
+                granted.push(format!("{shown} {recorder} when late"))
+            }
+            Some(Some(p)) => granted.push(format!("{shown} {p}")),
+            Some(None) | None => normal.push(shown),
         }
     }
     match (granted.is_empty(), normal.is_empty()) {

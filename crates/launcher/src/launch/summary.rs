@@ -50,6 +50,16 @@ pub(super) fn print(path: &Path, wall: Duration) -> Result<serde_json::Value, Er
     if let Some(c) = s["clearance_min_m"].as_f64() {
         println!("  least body clearance (reconstructed) {:.3} mm", c * 1e3);
     }
+    let behind = &s["behind"];
+    if let (Some(n), Some(secs)) = (behind["raises"].as_u64(), behind["raised_s"].as_f64()) {
+        let p = behind["priority"].as_i64().unwrap_or(0);
+        match n {
+            0 => println!("  recorder: in time throughout, at the normal priority"),
+            _ => {
+                println!("  recorder: late {n} times, under SCHED_FIFO {p} for {secs:.1} s in all")
+            }
+        }
+    }
     println!("  faults: {}", s["faults"]);
     let stop = &s["protective_stop"];
     if let (Some(t), Some(reason)) = (stop["t_s"].as_f64(), stop["reason"].as_str()) {
