@@ -191,7 +191,8 @@ pub const HOLD: Duration = Duration::from_secs(2);
 /// once a minute to see whether it may stay so.
 pub const MAX_HOLD: Duration = Duration::from_secs(64);
 /// A raise this soon after a lowering is taken for a machine still busy: the hold doubles.
-/// A lowering that lasts longer starts again from [`HOLD`].
+/// A lowering that lasts longer starts again from [`HOLD`]. Two busy processes on two cores
+/// made the thread late again 2 to 10 s after a lowering.
 pub const AGAIN: Duration = Duration::from_secs(10);
 
 /// When a thread that reads samples should run raised: from a sample that reached it
