@@ -19,20 +19,23 @@ const KEEP_AWAKE: [bus::Process; 3] = [
 
 /// Whether every child runs under a real-time policy already, and, with `cpus_awake`, every
 /// process of the control path holds the processors awake.
-pub(super) fn all_realtime(sup: &Supervisor, cpus_awake: bool) -> bool {
+pub(super) fn all_realtime(sup: &Supervisor, run: &Prepared) -> bool {
+    let when_late = run.recorder_priority.1;
     sup.pids().iter().all(|(name, pid)| {
-        granted_to(name, *pid).is_some()
-            && (!cpus_awake || !keeps_awake(name) || holds_cpu_latency(*pid))
+        granted_to(name, *pid, when_late).is_some()
+            && (!run.cpus_awake || !keeps_awake(name) || holds_cpu_latency(*pid))
     })
 }
 
 /// What process `name` (`pid`) was granted: `Some(Some(priority))` its `SCHED_FIFO`
-/// priority, `Some(None)` for the recorder at the normal priority while it keeps up, which
-/// holds its memory locked only where it may be raised (`realtime::probe`); `None`: nothing.
-fn granted_to(name: &str, pid: u32) -> Option<Option<u32>> {
+/// priority; `Some(None)`, with `recorder_when_late`, the recorder at the normal priority
+/// while it keeps up, which holds its memory locked only where it may be raised
+/// (`realtime::probe`); `None`: nothing.
+fn granted_to(name: &str, pid: u32, recorder_when_late: bool) -> Option<Option<u32>> {
+    let late_recorder = recorder_when_late && name == bus::Process::Monitor.name();
     match fifo_priority(pid) {
         Some(p) => Some(Some(p)),
-        None if name == bus::Process::Monitor.name() && locked_memory(pid) => Some(None),
+        None if late_recorder && locked_memory(pid) => Some(None),
         None => None,
     }
 }
@@ -120,13 +123,13 @@ fn priorities(sup: &Supervisor, recorder: Option<(i32, bool)>, refused_by_flag: 
         } else {
             name.clone()
         };
-        match granted_to(&name, pid) {
+        match granted_to(&name, pid, when_late) {
             // Raised now or not, the recorder takes real time only while late.
             Some(_) if is_recorder && when_late => {
                 granted.push(format!("{shown} {recorder} when late"))
             }
             Some(Some(p)) => granted.push(format!("{shown} {p}")),
-            Some(None) | None => normal.push(shown),
+            _ => normal.push(shown),
         }
     }
     match (granted.is_empty(), normal.is_empty()) {

@@ -48,7 +48,7 @@ impl ProcessSet {
                         progress.set_position(e.stamp_ns / 1_000_000);
                     }
                     if !scheduling_told {
-                        let all = all_realtime(&self.sup, run.cpus_awake);
+                        let all = all_realtime(&self.sup, run);
                         if all || !run.realtime || started.elapsed() > SCHEDULING_SETTLES {
                             scheduling_told = true;
                             let line = scheduling_line(&self.sup, run);
