@@ -2,7 +2,6 @@
 
 use std::collections::BTreeMap;
 use std::path::PathBuf;
-use std::time::Duration;
 
 use bus::{BusError, Process};
 
@@ -69,26 +68,9 @@ impl Default for MonitorOptions {
 /// Why the monitor could not run; each message is one line.
 #[derive(Debug, thiserror::Error)]
 pub enum MonitorError {
-    /// No run id was given and no run is registered.
-    #[error("no cablearm run is active (--wait waits for one)")]
-    NoActiveRun,
-    /// The run named is not active.
-    #[error(
-        "run {run:?} is not active ({}); --wait waits for it",
-        match active.is_empty() {
-            true => "no run is".to_string(),
-            false => format!("active: {}", active.join(", ")),
-        }
-    )]
-    RunNotActive {
-        /// The run named.
-        run: String,
-        /// The runs that are active.
-        active: Vec<String>,
-    },
-    /// No run id was given and several runs are registered.
-    #[error("{} runs are active ({}): choose one with --run ID", .0.len(), .0.join(", "))]
-    SeveralRuns(Vec<String>),
+    /// No run could be chosen to attach to.
+    #[error(transparent)]
+    Attach(#[from] bus::runs::AttachError),
     /// The bus failed (opening, subscribing, publishing an ack, waiting).
     #[error(transparent)]
     Bus(#[from] BusError),
@@ -131,69 +113,21 @@ impl MonitorError {
             self,
             MonitorError::MetaFile { .. }
                 | MonitorError::Scenario { .. }
-                | MonitorError::RunNotActive { .. }
-                | MonitorError::NoActiveRun
-                | MonitorError::SeveralRuns(_)
+                | MonitorError::Attach(_)
                 | MonitorError::Bus(BusError::NotOwner { .. } | BusError::ForeignFile { .. })
         )
     }
 }
 
-/// The run to attach to, and whether it was chosen through the registry (no run named): the
-/// one named once it is live, or the only active one (waiting for either with `wait`).
+/// The run to attach to, and whether it was chosen through the registry (no run named):
+/// [`bus::runs::attach_to`].
 pub(crate) fn attach_to(opts: &MonitorOptions) -> Result<(String, bool), MonitorError> {
-    match &opts.run {
-        Some(r) => {
-            until_live(r, opts.wait)?;
-            Ok((r.clone(), false))
-        }
-        None => loop {
-            match choose_run(bus::runs::active_runs()) {
-                Err(MonitorError::NoActiveRun) if opts.wait => std::thread::sleep(WAIT_POLL),
-                chosen => break Ok((chosen?, true)),
-            }
-        },
-    }
-}
-
-/// How often a monitor told to `wait` looks for its run.
-const WAIT_POLL: Duration = Duration::from_millis(50);
-
-/// Returns once the run `run` is live ([`bus::run_is_live`]): at once, or refusing, without
-/// `wait` (saying whose the run is when it is another user's: [`BusError::NotOwner`]).
-fn until_live(run: &str, wait: bool) -> Result<(), MonitorError> {
-    let mut said = false;
-    while !bus::run_is_live(run) {
-        if !wait {
-            // Each user's runs are their own: say so when the run named is someone else's.
-            if let Some(owner) = bus::runs::other_users_run(run) {
-                return Err(BusError::NotOwner {
-                    run_id: run.to_string(),
-                    owner,
-                }
-                .into());
-            }
-            return Err(MonitorError::RunNotActive {
-                run: run.to_string(),
-                active: bus::runs::active_runs(),
-            });
-        }
-        if !said {
-            tracing::info!("waiting for run {run:?}");
-            said = true;
-        }
-        std::thread::sleep(WAIT_POLL);
-    }
-    Ok(())
-}
-
-/// The run to attach to when none is named: the only active one.
-fn choose_run(mut active: Vec<String>) -> Result<String, MonitorError> {
-    match active.len() {
-        0 => Err(MonitorError::NoActiveRun),
-        1 => Ok(active.remove(0)),
-        _ => Err(MonitorError::SeveralRuns(active)),
-    }
+    let waiting = |run: &str| tracing::info!("waiting for run {run:?}");
+    Ok(bus::runs::attach_to(
+        opts.run.as_deref(),
+        opts.wait,
+        waiting,
+    )?)
 }
 
 /// The "run" metadata record: `run_id` first (replaced if the caller gives one), then the
@@ -207,21 +141,6 @@ pub(crate) fn run_metadata(opts: &MonitorOptions, run_id: &str) -> BTreeMap<Stri
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn the_only_active_run_is_chosen() {
-        assert_eq!(choose_run(vec!["a".into()]).unwrap(), "a");
-        assert_eq!(
-            choose_run(vec![]).unwrap_err().to_string(),
-            "no cablearm run is active (--wait waits for one)"
-        );
-        assert_eq!(
-            choose_run(vec!["a".into(), "b".into()])
-                .unwrap_err()
-                .to_string(),
-            "2 runs are active (a, b): choose one with --run ID"
-        );
-    }
 
     #[test]
     fn run_metadata_has_the_run_id_unless_given() {

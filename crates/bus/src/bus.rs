@@ -2,8 +2,10 @@
 //! [`Subscriber`]s per stream.
 
 use core::time::Duration;
+use std::collections::HashMap;
 use std::sync::Arc;
 
+use iceoryx2::identifiers::UniqueNodeId;
 use iceoryx2::node::NodeWaitFailure;
 use iceoryx2::prelude::{ipc, CallbackProgression, Node, NodeName};
 use iceoryx2::service::service_name::ServiceName;
@@ -330,10 +332,21 @@ impl Bus {
     /// reader that left is taken by the next one). `?` stands for a node whose details cannot
     /// be read.
     pub fn wake_order(&self, stream: Stream) -> Result<Vec<String>, BusError> {
-        use iceoryx2::node::{NodeState, NodeView};
+        let ports = self.ports(stream)?;
+        Ok(ports.control.into_iter().chain(ports.observers).collect())
+    }
+
+    /// Who is on `stream` now, by node name: its publishers, its control-path readers and
+    /// its observers, each in the order a publish reaches them.
+    pub fn ports(&self, stream: Stream) -> Result<StreamPorts, BusError> {
         use iceoryx2::service::port_factory::PortFactory as _;
-        let mut ids = Vec::new();
-        for readers in [Readers::Control, Readers::Observers] {
+        let names = self.node_names(stream)?;
+        let name = |id: &UniqueNodeId| names.get(id).cloned().unwrap_or_else(|| "?".into());
+        let mut listeners = [Vec::new(), Vec::new()];
+        for (ids, readers) in listeners
+            .iter_mut()
+            .zip([Readers::Control, Readers::Observers])
+        {
             self.event_service(stream, readers)?
                 .dynamic_config()
                 .list_listeners(|l| {
@@ -341,7 +354,19 @@ impl Bus {
                     CallbackProgression::Continue
                 });
         }
-        let mut names = std::collections::HashMap::new();
+        let [control, observers] = listeners.map(|ids| ids.iter().map(name).collect());
+        let publishers = self.publisher_nodes(stream)?.iter().map(name).collect();
+        Ok(StreamPorts {
+            publishers,
+            control,
+            observers,
+        })
+    }
+
+    /// The names of this run's live nodes, by id.
+    fn node_names(&self, stream: Stream) -> Result<HashMap<UniqueNodeId, String>, BusError> {
+        use iceoryx2::node::{NodeState, NodeView};
+        let mut names = HashMap::new();
         let listed = Node::<ipc::Service>::list(self.node.config(), |state| {
             if let NodeState::Alive(view) = &state {
                 if let Some(d) = view.details() {
@@ -354,11 +379,35 @@ impl Bus {
             stream,
             source: context("cannot list the nodes", e),
         })?;
-        Ok(ids
-            .iter()
-            .map(|id| names.get(id).cloned().unwrap_or_else(|| "?".into()))
-            .collect())
+        Ok(names)
     }
+
+    /// The nodes of the publishers of `stream`, whose samples are `T`.
+    pub(crate) fn publisher_nodes_of<T: Sample>(
+        &self,
+        stream: Stream,
+    ) -> Result<Vec<UniqueNodeId>, BusError> {
+        use iceoryx2::service::port_factory::PortFactory as _;
+        let (pubsub, _) = self.services::<T>(stream)?;
+        let mut ids = Vec::new();
+        pubsub.dynamic_config().list_publishers(|p| {
+            ids.push(p.node_id);
+            CallbackProgression::Continue
+        });
+        Ok(ids)
+    }
+}
+
+/// Who is on one stream ([`Bus::ports`]): node names, each list in the order a publish
+/// reaches them.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct StreamPorts {
+    /// The nodes that publish on it.
+    pub publishers: Vec<String>,
+    /// The control path's readers, woken first.
+    pub control: Vec<String>,
+    /// The observers (monitors, the recorder, tools), woken after the control path.
+    pub observers: Vec<String>,
 }
 
 fn port_err(port: &'static str, stream: Stream, e: impl Into<Cause>) -> BusError {

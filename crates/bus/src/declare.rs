@@ -286,6 +286,28 @@ macro_rules! streams {
                 )*]))
             }
 
+            /// An observer of one stream ([`crate::Bus::observer_with_buffer`]), whatever its
+            /// sample type: for tools that take any stream by name (`cablearm topic`).
+            pub fn observe(
+                &self,
+                stream: Stream,
+                buffer: usize,
+            ) -> Result<Box<dyn $crate::AnyReader>, $crate::BusError> {
+                Ok(match stream {
+                    $(Stream::$name => Box::new(self.observer_with_buffer::<$name>(stream, buffer)?),)*
+                })
+            }
+
+            /// The nodes of `stream`'s publishers, in the order the stream lists them.
+            pub(crate) fn publisher_nodes(
+                &self,
+                stream: Stream,
+            ) -> Result<Vec<iceoryx2::identifiers::UniqueNodeId>, $crate::BusError> {
+                match stream {
+                    $(Stream::$name => self.publisher_nodes_of::<$name>(stream),)*
+                }
+            }
+
             /// One publisher per stream that never publishes, to count each stream's readers
             /// (e.g. to wait until a process has subscribed).
             pub fn reader_probes(&self) -> Result<$crate::ReaderProbes, $crate::BusError> {

@@ -49,7 +49,7 @@ mod wait;
 
 pub use access::User;
 pub use bus::{
-    Bus, DEFAULT_BUFFER, EVENT_ID_MAX, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS,
+    Bus, StreamPorts, DEFAULT_BUFFER, EVENT_ID_MAX, HISTORY, MAX_BUFFER, MAX_NODES, MAX_PUBLISHERS,
     MAX_SUBSCRIBERS,
 };
 pub use cdr::{cdr_payload, decode, CDR_HEADER, MESSAGE_ENCODING, SCHEMA_ENCODING};

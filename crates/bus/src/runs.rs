@@ -209,6 +209,86 @@ pub fn other_users_run(run_id: &str) -> Option<User> {
     })
 }
 
+/// Why no run could be chosen to attach to ([`attach_to`]); each message is one line.
+#[derive(Debug, thiserror::Error)]
+pub enum AttachError {
+    /// No run id was given and no run is registered.
+    #[error("no cablearm run is active (--wait waits for one)")]
+    NoActiveRun,
+    /// The run named is not active.
+    #[error(
+        "run {run:?} is not active ({}); --wait waits for it",
+        match active.is_empty() {
+            true => "no run is".to_string(),
+            false => format!("active: {}", active.join(", ")),
+        }
+    )]
+    RunNotActive {
+        /// The run named.
+        run: String,
+        /// The runs that are active.
+        active: Vec<String>,
+    },
+    /// No run id was given and several runs are registered.
+    #[error("{} runs are active ({}): choose one with --run ID", .0.len(), .0.join(", "))]
+    SeveralRuns(Vec<String>),
+    /// The run named is another user's.
+    #[error(transparent)]
+    NotOwner(crate::BusError),
+}
+
+/// How often [`attach_to`] told to wait looks for its run.
+const WAIT_POLL: std::time::Duration = std::time::Duration::from_millis(50);
+
+/// The run to attach to, and whether it was chosen through the registry (none named): the
+/// one `named` once it is live ([`crate::run_is_live`]), or the only active one. With `wait`
+/// it waits for either (calling `waiting` once when it starts to wait for a named run);
+/// without, it refuses at once, saying whose the run is when it is another user's.
+pub fn attach_to(
+    named: Option<&str>,
+    wait: bool,
+    mut waiting: impl FnMut(&str),
+) -> Result<(String, bool), AttachError> {
+    let Some(run) = named else {
+        return loop {
+            match choose_run(active_runs()) {
+                Err(AttachError::NoActiveRun) if wait => std::thread::sleep(WAIT_POLL),
+                chosen => break Ok((chosen?, true)),
+            }
+        };
+    };
+    let mut said = false;
+    while !crate::run_is_live(run) {
+        if !wait {
+            if let Some(owner) = other_users_run(run) {
+                return Err(AttachError::NotOwner(crate::BusError::NotOwner {
+                    run_id: run.to_string(),
+                    owner,
+                }));
+            }
+            return Err(AttachError::RunNotActive {
+                run: run.to_string(),
+                active: active_runs(),
+            });
+        }
+        if !said {
+            waiting(run);
+            said = true;
+        }
+        std::thread::sleep(WAIT_POLL);
+    }
+    Ok((run.to_string(), false))
+}
+
+/// The run to attach to when none is named: the only active one.
+fn choose_run(mut active: Vec<String>) -> Result<String, AttachError> {
+    match active.len() {
+        0 => Err(AttachError::NoActiveRun),
+        1 => Ok(active.remove(0)),
+        _ => Err(AttachError::SeveralRuns(active)),
+    }
+}
+
 /// The process a registration belongs to.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 struct Owner {
@@ -275,6 +355,21 @@ fn proc_stat(pid: u32) -> Option<(char, u64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_only_active_run_is_chosen() {
+        assert_eq!(choose_run(vec!["a".into()]).unwrap(), "a");
+        assert_eq!(
+            choose_run(vec![]).unwrap_err().to_string(),
+            "no cablearm run is active (--wait waits for one)"
+        );
+        assert_eq!(
+            choose_run(vec!["a".into(), "b".into()])
+                .unwrap_err()
+                .to_string(),
+            "2 runs are active (a, b): choose one with --run ID"
+        );
+    }
 
     fn scratch(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("bus-runs-{}-{name}", std::process::id()));
