@@ -67,6 +67,10 @@ enum Command {
     Analyze(crate::analyze_cmd::AnalyzeArgs),
     /// Rewrite a damaged recording (e.g. a killed recorder's) into a valid MCAP file.
     Recover(crate::analyze_cmd::RecoverArgs),
+    /// The bus from a shell: list a run's streams and who is on them, print a stream's samples,
+    /// measure its rate (as an observer: never disturbs the run).
+    #[command(subcommand)]
+    Topic(topic::TopicCommand),
 }
 
 /// The monitor's command line.
@@ -180,5 +184,9 @@ pub fn run() -> Result<()> {
         }
         Some(Command::Analyze(args)) => crate::analyze_cmd::run_analyze(&args),
         Some(Command::Recover(args)) => crate::analyze_cmd::run_recover(&args),
+        Some(Command::Topic(cmd)) => topic::run(&cmd).map_err(|e| match e.is_input() {
+            true => input_error(node::one_line(&e)),
+            false => e.into(),
+        }),
     }
 }
