@@ -200,7 +200,7 @@ fn topic_tools_observe_a_live_run_and_print_what_it_records() {
     let rest = frozen_rest.join().unwrap();
     let taken: usize = rest
         .split_once(": ")
-        .and_then(|(_, r)| r.split_once(" samples, "))
+        .and_then(|(_, r)| r.split_once(" sample"))
         .and_then(|(n, _)| n.parse().ok())
         .unwrap_or_else(|| panic!("{rest}"));
     assert!(rest.ends_with("lost; the run ended\n"), "{rest}");

@@ -168,8 +168,12 @@ pub(crate) fn ending(tool: &str, stream: Stream, o: &Observed) -> String {
         End::RunEnded => "the run ended",
         End::Done => "done",
     };
+    let samples = match o.received {
+        1 => "sample",
+        _ => "samples",
+    };
     format!(
-        "topic {tool} {stream}: {} samples, {} lost; {why}",
+        "topic {tool} {stream}: {} {samples}, {} lost; {why}",
         o.received, o.gaps
     )
 }
