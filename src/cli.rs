@@ -91,6 +91,10 @@ struct PlannerArgs {
     /// In lockstep, also wait for the recorder's acknowledgement of every tick.
     #[arg(long)]
     recorder_ack: bool,
+    /// Send the targets of this recording instead of planning the mission: in their recorded
+    /// order, at their recorded mission times.
+    #[arg(long, value_name = "FILE.mcap")]
+    replay: Option<PathBuf>,
     /// Started by `cablearm launch`, which reports a protective stop itself.
     #[arg(long, hide = true)]
     launched: bool,
@@ -158,14 +162,17 @@ pub fn run() -> Result<()> {
         Some(Command::Plan(args)) => crate::plan_cmd::run(&args),
         Some(Command::Launch(args)) => crate::launch::run(&args),
         None => crate::launch::run(&crate::launch::LaunchArgs::default()),
-        Some(Command::Planner(a)) => match planner::run_args(&a.args, a.recorder_ack) {
-            Err(planner::ProcessError::ProtectiveStop(stop)) => Err(StopError {
-                line: stop.to_string(),
-                quiet: a.launched,
+        Some(Command::Planner(a)) => {
+            match planner::run_args(&a.args, a.recorder_ack, a.replay.as_deref()) {
+                Err(planner::ProcessError::ProtectiveStop(stop)) => Err(StopError {
+                    line: stop.to_string(),
+                    quiet: a.launched,
+                }
+                .into()),
+                Err(e @ planner::ProcessError::Replay { .. }) => Err(input_error(e.to_string())),
+                other => Ok(other?),
             }
-            .into()),
-            other => Ok(other?),
-        },
+        }
         Some(Command::Decoupler(args)) => Ok(decoupler::run_args(&args)?),
         Some(Command::DriverSim(args)) => Ok(driver_sim::run_args(&args)?),
         Some(Command::Monitor(m)) => {

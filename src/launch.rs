@@ -24,22 +24,72 @@ pub struct LaunchArgs {
     /// (`[realtime]`, on by default in real-time runs).
     #[arg(long)]
     no_realtime: bool,
+    /// Replay the targets of this recording in the plan's place, to run the decoupler and the
+    /// drives again on them. The scenario and rate are the recording's, unless --scenario is
+    /// given (then --rate too).
+    #[arg(long, value_name = "FILE.mcap")]
+    replay: Option<PathBuf>,
 }
 
 impl LaunchArgs {
     /// The launcher's options, the scenario read first so a bad file is refused (exit code 2)
     /// before anything starts.
     fn options(&self) -> Result<LaunchOptions> {
+        let recorded = match (&self.replay, &self.mission.scenario) {
+            (Some(file), None) => recorded_mission(file)?,
+            _ => None,
+        };
+        let (scenario, scenario_text, rate_hz) = match recorded {
+            Some((sc, text, rate)) => (sc, Some(text), rate),
+            None => (
+                crate::plan_cmd::load_mission(&self.mission)?,
+                None,
+                self.mission.rate,
+            ),
+        };
         Ok(LaunchOptions {
-            scenario: crate::plan_cmd::load_mission(&self.mission)?,
+            scenario,
+            scenario_text,
+            replay: self.replay.clone(),
             scenario_file: self.mission.scenario.clone(),
-            rate_hz: self.mission.rate,
+            rate_hz,
             lockstep: self.lockstep,
             record: self.record.clone(),
             run_id: self.run.clone(),
             no_realtime: self.no_realtime,
         })
     }
+}
+
+/// The scenario (parsed, and its text) and rate a recording was made with, from its "run"
+/// metadata; `None` (with a warning) for a file that has none.
+fn recorded_mission(file: &std::path::Path) -> Result<Option<(scenario::Scenario, String, f64)>> {
+    let bad = |why: String| input_error(format!("--replay {}: {why}", file.display()));
+    let f = std::fs::File::open(file).map_err(|e| bad(e.to_string()))?;
+    let meta = analysis::replay::run_metadata(std::io::BufReader::new(f))
+        .map_err(|e| bad(analysis::one_line(&e)))?;
+    let Some(meta) = meta.filter(|m| m.contains_key("scenario")) else {
+        tracing::warn!(
+            "{} names no scenario: replaying with the built-in one",
+            file.display()
+        );
+        return Ok(None);
+    };
+    let text = meta["scenario"].clone();
+    let sc = scenario::Scenario::from_toml_str(&text)
+        .map_err(|e| bad(format!("its recorded scenario: {}", node::one_line(&e))))?;
+    let rate = match meta.get("rate_hz").map(|r| r.parse::<f64>()) {
+        Some(Ok(r)) => r,
+        Some(Err(_)) => {
+            return Err(bad(format!(
+                "its rate_hz {:?} is not a number",
+                meta["rate_hz"]
+            )))
+        }
+        None => 1000.0,
+    };
+    scenario::check_rate("the recorded rate_hz", rate).map_err(input_error)?;
+    Ok(Some((sc, text, rate)))
 }
 
 /// Launches the run; the options' faults exit with 2, a protective stop with 3.

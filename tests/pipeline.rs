@@ -236,6 +236,129 @@ fn a_lockstep_run_records_the_committed_control_payloads() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `launch --replay` runs the decoupler and the drives again on a recording's targets: in
+/// lockstep, the new run's control streams are the old one's byte for byte (but for the
+/// wall-clock publish time), with the scenario and rate taken from the recording.
+#[test]
+fn a_replayed_lockstep_run_reproduces_its_cable_commands_byte_for_byte() {
+    let dir = temp_dir("replay");
+    // Not the built-in scenario or rate: the replay must take both from the recording.
+    let text = format!("{SHORT}\n[drives]\nnoise_um = 2\nseed = 5\n");
+    let scenario = dir.join("scenario.toml");
+    std::fs::write(&scenario, &text).unwrap();
+    let first = dir.join("first.mcap");
+    let out = cablearm(&[
+        "launch",
+        "--lockstep",
+        "--rate",
+        "500",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--record",
+        first.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let again = dir.join("again.mcap");
+    let out = cablearm(&[
+        "launch",
+        "--lockstep",
+        "--replay",
+        first.to_str().unwrap(),
+        "--record",
+        again.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (a, b) = (
+        payloads(&std::fs::read(&first).unwrap()),
+        payloads(&std::fs::read(&again).unwrap()),
+    );
+    for s in [
+        Stream::JointTarget,
+        Stream::CableCommand,
+        Stream::CableState,
+        Stream::JointEstimate,
+    ] {
+        let (x, y) = (&a[s.topic()], &b[s.topic()]);
+        assert_eq!(x.len(), 1001, "{s}: a 2 s mission at 500 Hz");
+        assert_eq!(x.len(), y.len(), "{s}");
+        if let Some(k) = (0..x.len()).find(|&k| x[k] != y[k]) {
+            panic!("{s}: sample {k} differs");
+        }
+    }
+    // A different scenario makes different commands from the same targets: the comparison
+    // above would see a replay that ignored the recorded one.
+    let other = dir.join("other.mcap");
+    let out = cablearm(&[
+        "launch",
+        "--lockstep",
+        "--replay",
+        first.to_str().unwrap(),
+        "--scenario",
+        dir.join("plain.toml").to_str().unwrap(),
+        "--rate",
+        "500",
+        "--record",
+        other.to_str().unwrap(),
+    ]);
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "the scenario file does not exist"
+    );
+    std::fs::write(dir.join("plain.toml"), SHORT).unwrap();
+    let out = cablearm(&[
+        "launch",
+        "--lockstep",
+        "--replay",
+        first.to_str().unwrap(),
+        "--scenario",
+        dir.join("plain.toml").to_str().unwrap(),
+        "--rate",
+        "500",
+        "--record",
+        other.to_str().unwrap(),
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let c = payloads(&std::fs::read(&other).unwrap());
+    assert_eq!(a["/arm/joint_target"], c["/arm/joint_target"]);
+    assert_ne!(a["/arm/cable_state"], c["/arm/cable_state"]);
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// A file that cannot be replayed is refused before anything starts, naming it.
+#[test]
+fn a_file_that_cannot_be_replayed_is_refused() {
+    let dir = temp_dir("bad-replay");
+    let not_mcap = dir.join("not.mcap");
+    std::fs::write(&not_mcap, "not a recording").unwrap();
+    common::refused(
+        &[
+            "launch",
+            "--lockstep",
+            "--replay",
+            not_mcap.to_str().unwrap(),
+        ],
+        &["not.mcap", "not an MCAP file"],
+    );
+    common::refused(
+        &["launch", "--replay", "/nonexistent/run.mcap"],
+        &["/nonexistent/run.mcap"],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// A real-time `cablearm launch` recording to `record` (stderr piped), once all four of its
 /// children run (waited for, bounded only against hanging); with their pids.
 fn launch_running(record: &Path) -> (std::process::Child, Vec<u32>) {

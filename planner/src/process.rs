@@ -14,6 +14,7 @@
 
 use crate::plan::{plan, Plan};
 use bus::report::acknowledged;
+use bus::Sample;
 use bus::{
     fault, target_flag, Bus, JointEstimate, JointTarget, Process, ProcessState, Publisher,
     RecorderReport, Status, Stream, Subscriber, Waiter,
@@ -102,12 +103,84 @@ pub enum ProcessError {
     /// The supervisor stopped the arm; the mission was not finished.
     #[error("{0}")]
     ProtectiveStop(StopReport),
+    /// The recording to replay cannot be read.
+    #[error("{}: {line}", path.display())]
+    Replay {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What is wrong with it, in one line.
+        line: String,
+    },
+}
+
+/// What the process sends: the checked plan's ticks, or a recording's targets.
+enum Targets {
+    Plan(Box<Plan>),
+    /// Recorded targets, each sent as it was recorded but for the header (and the last one
+    /// flagged last); at `rate_hz`.
+    Recorded {
+        targets: Vec<JointTarget>,
+        rate_hz: f64,
+    },
+}
+
+impl Targets {
+    fn len(&self) -> usize {
+        match self {
+            Targets::Plan(p) => p.ticks.len(),
+            Targets::Recorded { targets, .. } => targets.len(),
+        }
+    }
+
+    fn rate_hz(&self) -> f64 {
+        match self {
+            Targets::Plan(p) => p.summary.rate_hz,
+            Targets::Recorded { rate_hz, .. } => *rate_hz,
+        }
+    }
+
+    /// The mission time of target `k` (s), counted from the first one sent.
+    fn t(&self, k: usize) -> Option<f64> {
+        match self {
+            Targets::Plan(p) => p.ticks.get(k).map(|t| t.t),
+            Targets::Recorded { targets, .. } => {
+                let first = targets.first()?.stamp_ns;
+                targets
+                    .get(k)
+                    .map(|t| t.stamp_ns.saturating_sub(first) as f64 * 1e-9)
+            }
+        }
+    }
+
+    /// Fills target `k` (all but the header the publisher sets).
+    fn fill(&self, k: usize, s: &mut JointTarget) {
+        let last = k + 1 == self.len();
+        match self {
+            Targets::Plan(plan) => {
+                let tick = &plan.ticks[k];
+                s.stamp_ns = scenario::tick_stamp_ns(k as u64, plan.summary.rate_hz);
+                s.q.copy_from_slice(tick.q.as_slice());
+                s.qd.copy_from_slice(plan.sent_rates(k).as_slice());
+                s.tip_target.copy_from_slice(tick.reference.as_slice());
+                s.segment = tick.segment as u32;
+                s.flags = if last { target_flag::LAST } else { 0 };
+            }
+            Targets::Recorded { targets, .. } => {
+                let (seq, publish_time) = (s.seq, s.publish_time);
+                *s = targets[k];
+                s.set_header(seq, publish_time);
+                if last {
+                    s.flags |= target_flag::LAST;
+                }
+            }
+        }
+    }
 }
 
 /// What the process sends, and how.
 struct Config {
-    /// The checked plan.
-    plan: Plan,
+    /// What it sends.
+    targets: Targets,
     lockstep: bool,
     /// Lockstep: also keep within the window of the recorder's acknowledgements.
     recorder_ack: bool,
@@ -148,7 +221,7 @@ struct Planner {
 
 impl Planner {
     fn ticks(&self) -> u64 {
-        self.config.plan.ticks.len() as u64
+        self.config.targets.len() as u64
     }
 
     /// Takes in the estimates and statuses that have arrived: the seq of the last estimate, and
@@ -171,19 +244,12 @@ impl Planner {
 
     /// Sends the next tick of the plan.
     fn send(&mut self, ctx: &mut Context) -> Result<(), ProcessError> {
-        let plan = &self.config.plan;
         let k = self.sent as usize;
-        let tick = &plan.ticks[k];
-        let stamp_ns = scenario::tick_stamp_ns(self.sent, plan.summary.rate_hz);
-        let qd = plan.sent_rates(k);
-        let last = k + 1 == plan.ticks.len();
+        let mut stamp_ns = 0;
+        let targets = &self.config.targets;
         self.targets.publish(|s| {
-            s.stamp_ns = stamp_ns;
-            s.q.copy_from_slice(tick.q.as_slice());
-            s.qd.copy_from_slice(qd.as_slice());
-            s.tip_target.copy_from_slice(tick.reference.as_slice());
-            s.segment = tick.segment as u32;
-            s.flags = if last { target_flag::LAST } else { 0 };
+            targets.fill(k, s);
+            stamp_ns = s.stamp_ns;
         })?;
         self.sent += 1;
         ctx.beat_due(stamp_ns)?;
@@ -300,7 +366,7 @@ impl Handler for Planner {
             true => bus.subscriber_with_buffer(Stream::Status, bus::MAX_BUFFER)?,
             false => bus.observer_with_buffer(Stream::Status, bus::MAX_BUFFER)?,
         };
-        let phase = match config.plan.ticks.is_empty() {
+        let phase = match config.targets.len() == 0 {
             true => Phase::Done,
             false => Phase::Sending,
         };
@@ -356,12 +422,7 @@ impl Handler for Planner {
 
     /// Each target goes out `lead` ahead of its time; the drives hold it until then.
     fn due(&self) -> Instant {
-        let t = self
-            .config
-            .plan
-            .ticks
-            .get(self.sent as usize)
-            .map_or(0.0, |t| t.t);
+        let t = self.config.targets.t(self.sent as usize).unwrap_or(0.0);
         self.started + Duration::from_secs_f64((t - self.config.lead).max(0.0))
     }
 
@@ -390,29 +451,53 @@ impl Handler for Planner {
 
     /// The end of what was sent: the stamp of the tick after the last one.
     fn final_stamp_ns(&self) -> u64 {
-        scenario::tick_stamp_ns(self.sent, self.config.plan.summary.rate_hz)
+        match &self.config.targets {
+            Targets::Recorded { targets, rate_hz } => {
+                let first = targets.first().map_or(0, |t| t.stamp_ns);
+                first + scenario::tick_stamp_ns(self.sent, *rate_hz)
+            }
+            Targets::Plan(_) => scenario::tick_stamp_ns(self.sent, self.config.targets.rate_hz()),
+        }
     }
 }
 
 /// Runs the mission once, then returns (or earlier on SIGINT/SIGTERM, or on a protective
-/// stop).
-pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), ProcessError> {
+/// stop). With `replay`, the targets are a recording's instead of the plan's: sent in their
+/// recorded order at their recorded mission times (`ReplayError` if the file cannot be read).
+pub fn run_args(
+    args: &scenario::ProcessArgs,
+    recorder_ack: bool,
+    replay: Option<&std::path::Path>,
+) -> Result<(), ProcessError> {
     let sc = args.load()?;
-    // Said before anything moves: a mission that cannot be done is refused here. What was
-    // checked is what is sent.
-    let checked = plan(&sc, args.rate())?;
-    tracing::info!(
-        "mission checked: {} ticks, least clearance {:.3} mm",
-        checked.summary.ticks,
-        checked.summary.min_clearance.value_mm
-    );
+    let targets = match replay {
+        Some(path) => {
+            let targets = recorded_targets(path)?;
+            tracing::info!("replaying {} targets of {}", targets.len(), path.display());
+            Targets::Recorded {
+                targets,
+                rate_hz: args.rate(),
+            }
+        }
+        None => {
+            // Said before anything moves: a mission that cannot be done is refused here. What
+            // was checked is what is sent.
+            let checked = plan(&sc, args.rate())?;
+            tracing::info!(
+                "mission checked: {} ticks, least clearance {:.3} mm",
+                checked.summary.ticks,
+                checked.summary.min_clearance.value_mm
+            );
+            Targets::Plan(Box::new(checked))
+        }
+    };
     // Real time after the plan: checking it is a burst of computation the rest of the machine
     // should share in; sending it is what must keep time.
     let setup = Setup::new(Process::Planner, &args.run)
         .realtime(args.realtime_priority(&sc, scenario::RealtimeRole::Planner))
         .cpus_awake(args.cpus_awake(&sc));
     let config = Config {
-        plan: checked,
+        targets,
         lockstep: args.lockstep,
         recorder_ack,
         lead: sc.config.control.lead_ms * 1e-3,
@@ -421,4 +506,31 @@ pub fn run_args(args: &scenario::ProcessArgs, recorder_ack: bool) -> Result<(), 
         Some(stop) => Err(ProcessError::ProtectiveStop(stop)),
         None => Ok(()),
     }
+}
+
+/// Every `/arm/joint_target` sample of the recording at `path`, in log-time order.
+pub fn recorded_targets(path: &std::path::Path) -> Result<Vec<JointTarget>, ProcessError> {
+    let failed = |e: analysis::AnalysisError| ProcessError::Replay {
+        path: path.to_path_buf(),
+        line: analysis::one_line(&e),
+    };
+    let file = std::fs::File::open(path).map_err(|e| ProcessError::Replay {
+        path: path.to_path_buf(),
+        line: e.to_string(),
+    })?;
+    let options = analysis::replay::ReplayOptions {
+        streams: vec![Stream::JointTarget],
+        ..Default::default()
+    };
+    let mut replay = analysis::replay::Replay::new(std::io::BufReader::new(file), options);
+    let mut targets = Vec::new();
+    while let Some(r) = replay.next_sample().map_err(failed)? {
+        if let bus::Decoded::JointTarget(t) = r.sample {
+            targets.push(t);
+        }
+    }
+    if let Some(analysis::Completeness::Incomplete(i)) = replay.completeness() {
+        tracing::warn!("{}: incomplete: {i}", path.display());
+    }
+    Ok(targets)
 }

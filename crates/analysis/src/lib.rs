@@ -96,6 +96,7 @@ pub mod output;
 pub mod plot_sink;
 pub mod read;
 pub mod recover;
+pub mod replay;
 pub mod report;
 pub mod sample;
 mod stop;

@@ -69,6 +69,23 @@ pub enum Error {
     /// The recorder's summary is not JSON.
     #[error(transparent)]
     Summary(#[from] serde_json::Error),
+    /// The recording to replay cannot be read, or holds no target.
+    #[error(transparent)]
+    Replay(planner::ProcessError),
+    /// The recording to replay holds no `/arm/joint_target` sample.
+    #[error("{} holds no /arm/joint_target sample to replay", path.display())]
+    NothingToReplay {
+        /// The recording.
+        path: PathBuf,
+    },
+    /// The scenario recorded with the run to replay cannot be written for the processes.
+    #[error("cannot write the recorded scenario to {}", path.display())]
+    RecordedScenario {
+        /// Where it was to go.
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
     /// A protective stop ended the mission: what stopped the arm, when, in one line.
     #[error("{line}")]
     ProtectiveStop { line: String },
@@ -77,6 +94,12 @@ pub enum Error {
 impl Error {
     /// Whether the user's input is at fault (the options or the scenario), not the run.
     pub fn is_input(&self) -> bool {
-        matches!(self, Error::SyncShift { .. } | Error::Register { .. })
+        matches!(
+            self,
+            Error::SyncShift { .. }
+                | Error::Register { .. }
+                | Error::Replay(_)
+                | Error::NothingToReplay { .. }
+        )
     }
 }

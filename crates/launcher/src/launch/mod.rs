@@ -50,6 +50,11 @@ pub struct LaunchOptions {
     pub run_id: Option<String>,
     /// Normal scheduling for every process, even where the scenario asks for real time.
     pub no_realtime: bool,
+    /// Replay this recording's targets in the plan's place (the planner process sends them).
+    pub replay: Option<PathBuf>,
+    /// The scenario's text, to be written for the processes when `scenario_file` is `None`
+    /// (the one a replayed recording was made with); the built-in scenario when both are `None`.
+    pub scenario_text: Option<String>,
 }
 
 /// Launches the run and watches it to its end; prints the recorder's summary on stdout. A

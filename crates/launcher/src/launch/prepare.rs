@@ -5,7 +5,7 @@ use super::private_dir::{PrivateDir, SUMMARY};
 use super::{Error, LaunchOptions};
 use crate::ChildSpec;
 use bus::runs::RunRegistration;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 /// A launch ready to start.
 pub(super) struct Prepared {
@@ -28,6 +28,8 @@ pub(super) struct Prepared {
     pub cpus_awake: bool,
     /// The mission's duration, s.
     pub duration: f64,
+    /// The recording whose targets are replayed, if any.
+    pub replay: Option<PathBuf>,
     /// The arguments of the control path's processes (drives, decoupler).
     pub common: Vec<String>,
     /// The recording monitor's arguments.
@@ -76,7 +78,19 @@ impl Prepared {
         summary_dir.sweep_others();
         let summary_file = summary_dir.path().join(SUMMARY);
         let exe = std::env::current_exe().map_err(Error::Exe)?;
-        let common = common_args(opts, &id);
+        // A replay's recorded scenario, for every process to read as it read the original.
+        let scenario_file = match (&opts.scenario_file, &opts.scenario_text) {
+            (None, Some(text)) => {
+                let path = summary_dir.path().join("scenario.toml");
+                std::fs::write(&path, text).map_err(|source| Error::RecordedScenario {
+                    path: path.clone(),
+                    source,
+                })?;
+                Some(path)
+            }
+            (file, _) => file.clone(),
+        };
+        let common = common_args(opts, scenario_file.as_deref(), &id);
         let realtime = &sc.config.realtime;
         let realtime =
             (realtime.enabled && !opts.lockstep && !opts.no_realtime).then_some(realtime);
@@ -91,6 +105,14 @@ impl Prepared {
         ));
         let mut planner = common.clone();
         planner.push("--launched".into());
+        let duration = match &opts.replay {
+            Some(path) => {
+                planner.push("--replay".into());
+                planner.push(path.display().to_string());
+                replay_duration(path, rate)?
+            }
+            None => mission.duration(),
+        };
         if opts.lockstep {
             planner.push("--recorder-ack".into());
         }
@@ -109,7 +131,8 @@ impl Prepared {
                 sc.config.realtime.recorder_when_late,
             ),
             cpus_awake: realtime.is_some_and(|r| r.cpus_awake),
-            duration: mission.duration(),
+            duration,
+            replay: opts.replay.clone(),
             common,
             monitor,
             planner,
@@ -133,6 +156,19 @@ impl Prepared {
     }
 }
 
+/// How long the replay of the recording at `path` lasts at `rate` Hz (s): from its first
+/// target's mission time to one period after its last. Reading it first also refuses a file
+/// that cannot be replayed before anything starts.
+fn replay_duration(path: &Path, rate: f64) -> Result<f64, Error> {
+    let targets = planner::process::recorded_targets(path).map_err(Error::Replay)?;
+    match (targets.first(), targets.last()) {
+        (Some(a), Some(b)) => Ok(b.stamp_ns.saturating_sub(a.stamp_ns) as f64 * 1e-9 + 1.0 / rate),
+        _ => Err(Error::NothingToReplay {
+            path: path.to_path_buf(),
+        }),
+    }
+}
+
 /// A run id made from the time and the process id.
 fn time_run_id() -> String {
     let secs = std::time::SystemTime::now()
@@ -143,14 +179,14 @@ fn time_run_id() -> String {
 }
 
 /// What every process is given: the run, the rate, the scenario and the scheduling flags.
-fn common_args(opts: &LaunchOptions, id: &str) -> Vec<String> {
+fn common_args(opts: &LaunchOptions, scenario_file: Option<&Path>, id: &str) -> Vec<String> {
     let mut common = vec![
         "--run".to_string(),
         id.to_string(),
         "--rate".into(),
         opts.rate_hz.to_string(),
     ];
-    if let Some(s) = &opts.scenario_file {
+    if let Some(s) = scenario_file {
         common.push("--scenario".into());
         common.push(s.display().to_string());
     }

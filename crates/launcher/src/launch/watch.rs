@@ -17,8 +17,12 @@ impl ProcessSet {
         &mut self,
         run: &Prepared,
     ) -> Result<(Ending, Instant, Subscriber<JointEstimate>), Error> {
+        let what = match &run.replay {
+            Some(file) => format!("replay of {}", file.display()),
+            None => "mission".into(),
+        };
         eprintln!(
-            "cablearm: run {}, {} mission of {:.0} s at {:.0} Hz, recording to {}",
+            "cablearm: run {}, {} {what} of {:.0} s at {:.0} Hz, recording to {}",
             run.id,
             if run.lockstep {
                 "lockstep"
