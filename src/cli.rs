@@ -67,6 +67,9 @@ enum Command {
     Analyze(crate::analyze_cmd::AnalyzeArgs),
     /// Rewrite a damaged recording (e.g. a killed recorder's) into a valid MCAP file.
     Recover(crate::analyze_cmd::RecoverArgs),
+    /// Publish a recording back onto a run's bus at its recorded timing (pause, step, rate,
+    /// seek while it plays).
+    Play(player::PlayArgs),
     /// The bus from a shell: list a run's streams and who is on them, print a stream's samples,
     /// measure its rate (as an observer: never disturbs the run).
     #[command(subcommand)]
@@ -191,6 +194,14 @@ pub fn run() -> Result<()> {
         }
         Some(Command::Analyze(args)) => crate::analyze_cmd::run_analyze(&args),
         Some(Command::Recover(args)) => crate::analyze_cmd::run_recover(&args),
+        Some(Command::Play(args)) => {
+            let summary = player::run(&args).map_err(|e| match e.is_input() {
+                true => input_error(node::one_line(&e)),
+                false => e.into(),
+            })?;
+            player::print(&summary, args.json);
+            Ok(())
+        }
         Some(Command::Topic(cmd)) => topic::run(&cmd).map_err(|e| match e.is_input() {
             true => input_error(node::one_line(&e)),
             false => e.into(),

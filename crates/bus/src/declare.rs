@@ -266,6 +266,21 @@ macro_rules! streams {
         }
 
         $(
+            impl $crate::AnyPublisher for $crate::Publisher<$name> {
+                fn send_any(&mut self, sample: &Decoded) -> Result<u64, $crate::BusError> {
+                    match sample {
+                        Decoded::$name(s) => self.send(s),
+                        other => Err($crate::BusError::WrongStream {
+                            type_name: core::any::type_name::<$name>(),
+                            expected: Stream::$name,
+                            asked: other.stream(),
+                        }),
+                    }
+                }
+            }
+        )*
+
+        $(
             impl From<$name> for Decoded {
                 fn from(s: $name) -> Decoded {
                     Decoded::$name(s)
@@ -295,6 +310,17 @@ macro_rules! streams {
             ) -> Result<Box<dyn $crate::AnyReader>, $crate::BusError> {
                 Ok(match stream {
                     $(Stream::$name => Box::new(self.observer_with_buffer::<$name>(stream, buffer)?),)*
+                })
+            }
+
+            /// A publisher of one stream, whatever its sample type: for tools that publish
+            /// recorded samples of any stream (`cablearm play`).
+            pub fn publisher_any(
+                &self,
+                stream: Stream,
+            ) -> Result<Box<dyn $crate::AnyPublisher>, $crate::BusError> {
+                Ok(match stream {
+                    $(Stream::$name => Box::new(self.publisher::<$name>(stream)?),)*
                 })
             }
 

@@ -61,7 +61,7 @@ pub use error::{one_line, BusError};
 pub use field::{Elements, Field, FieldType, Value};
 pub use per_stream::PerStream;
 pub use ports::{Publisher, Subscriber};
-pub use readers::{AnyReader, CountsReaders, ReaderProbes};
+pub use readers::{AnyPublisher, AnyReader, CountsReaders, ReaderProbes};
 pub use run_files::{bus_root, run_is_live, run_prefix, sweep_dead_runs, Sweep};
 pub use samples::{
     angle_name, cable_name, CableCommand, CableState, Decoded, JointEstimate, JointTarget,

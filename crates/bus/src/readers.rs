@@ -42,6 +42,14 @@ impl<T: Sample> CountsReaders for Publisher<T> {
     }
 }
 
+/// A publisher of any stream, handed samples as [`crate::Decoded`]
+/// ([`crate::Bus::publisher_any`]).
+pub trait AnyPublisher: CountsReaders {
+    /// Sends a copy of `sample` with this publisher's `seq` and `publish_time` (the rest as it
+    /// is); an error if it is another stream's.
+    fn send_any(&mut self, sample: &crate::Decoded) -> Result<u64, crate::BusError>;
+}
+
 /// One idle publisher per stream ([`crate::Bus::reader_probes`]), to count readers.
 pub struct ReaderProbes(pub(crate) PerStream<Box<dyn CountsReaders>>);
 

@@ -185,6 +185,14 @@ impl Stream {
     pub fn from_topic(topic: &str) -> Option<Stream> {
         Stream::ALL.into_iter().find(|s| s.topic() == topic)
     }
+
+    /// The stream named by its topic (`/arm/joint_estimate`) or its short name
+    /// (`joint_estimate`), as a user types it.
+    pub fn named(name: &str) -> Option<Stream> {
+        Stream::ALL
+            .into_iter()
+            .find(|s| s.topic() == name || s.name() == name)
+    }
 }
 
 impl core::fmt::Display for Stream {

@@ -98,10 +98,7 @@ pub fn run(cmd: &TopicCommand) -> Result<(), TopicError> {
 
 /// The stream named by its topic (`/arm/joint_estimate`) or its short name (`joint_estimate`).
 pub fn parse_stream(name: &str) -> Result<Stream, TopicError> {
-    Stream::ALL
-        .into_iter()
-        .find(|s| s.topic() == name || s.name() == name)
-        .ok_or_else(|| TopicError::UnknownStream { name: name.into() })
+    Stream::named(name).ok_or_else(|| TopicError::UnknownStream { name: name.into() })
 }
 
 fn stream_names() -> String {
