@@ -296,36 +296,29 @@ fn a_replayed_lockstep_run_reproduces_its_cable_commands_byte_for_byte() {
     // A different scenario makes different commands from the same targets: the comparison
     // above would see a replay that ignored the recorded one.
     let other = dir.join("other.mcap");
-    let out = cablearm(&[
-        "launch",
-        "--lockstep",
-        "--replay",
-        first.to_str().unwrap(),
-        "--scenario",
-        dir.join("plain.toml").to_str().unwrap(),
-        "--rate",
-        "500",
-        "--record",
-        other.to_str().unwrap(),
-    ]);
+    let plain = dir.join("plain.toml");
+    let replay_on_plain = || {
+        cablearm(&[
+            "launch",
+            "--lockstep",
+            "--replay",
+            first.to_str().unwrap(),
+            "--scenario",
+            plain.to_str().unwrap(),
+            "--rate",
+            "500",
+            "--record",
+            other.to_str().unwrap(),
+        ])
+    };
+    let out = replay_on_plain();
     assert_eq!(
         out.status.code(),
         Some(2),
         "the scenario file does not exist"
     );
-    std::fs::write(dir.join("plain.toml"), SHORT).unwrap();
-    let out = cablearm(&[
-        "launch",
-        "--lockstep",
-        "--replay",
-        first.to_str().unwrap(),
-        "--scenario",
-        dir.join("plain.toml").to_str().unwrap(),
-        "--rate",
-        "500",
-        "--record",
-        other.to_str().unwrap(),
-    ]);
+    std::fs::write(&plain, SHORT).unwrap();
+    let out = replay_on_plain();
     assert!(
         out.status.success(),
         "{}",

@@ -9,7 +9,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use bus::{Decoded, Stream};
-use common::{cablearm, record_short, refused};
+use common::{cablearm, ended, record_short, refused, signal};
 use serde_json::Value;
 
 fn temp_dir(tag: &str) -> PathBuf {
@@ -26,21 +26,6 @@ fn spawn(args: &[&str], stdin: Stdio, stdout: Stdio) -> Child {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap()
-}
-
-/// Waits for `child` to end, bounded only against hanging.
-fn ended(child: &mut Child, who: &str) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if t0.elapsed() > Duration::from_secs(120) {
-            let _ = child.kill();
-            panic!("{who} never ended");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// A stream's payloads in file order, the sample's wall-clock publish time zeroed.
@@ -102,11 +87,7 @@ fn a_played_recording_is_recorded_again_as_it_was() {
     assert_eq!(summary["by_topic"]["/arm/joint_target"], 2001);
     assert_eq!(summary["by_topic"]["/arm/cable_state"], 2001);
     assert!(summary["by_topic"].get("/arm/cable_command").is_none());
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(recorder.id() as i32),
-        nix::sys::signal::Signal::SIGINT,
-    )
-    .unwrap();
+    signal(&recorder, nix::sys::signal::Signal::SIGINT);
     assert!(ended(&mut recorder, "the recorder").success());
     for s in [Stream::JointTarget, Stream::CableState] {
         let (a, b) = (payloads(&original, s), payloads(&again, s));
@@ -296,11 +277,7 @@ fn a_live_run_s_own_streams_are_never_played_into() {
         ],
         &["already publishes /arm/joint_target (planner)"],
     );
-    nix::sys::signal::kill(
-        nix::unistd::Pid::from_raw(launch.id() as i32),
-        nix::sys::signal::Signal::SIGINT,
-    )
-    .unwrap();
+    signal(&launch, nix::sys::signal::Signal::SIGINT);
     let _ = ended(&mut launch, "the launch");
     std::fs::remove_dir_all(&dir).unwrap();
 }

@@ -10,7 +10,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use bus::{Decoded, Stream};
-use common::{cablearm, json, refused, SHORT};
+use common::{cablearm, ended, json, refused, signal, SHORT};
 use serde_json::Value;
 
 fn temp_dir(tag: &str) -> PathBuf {
@@ -40,21 +40,6 @@ fn attached(child: &mut Child) -> (String, std::thread::JoinHandle<String>) {
         s
     });
     (first, rest)
-}
-
-/// Waits for `child` to end, bounded only against hanging.
-fn ended(child: &mut Child, who: &str) -> std::process::ExitStatus {
-    let t0 = Instant::now();
-    loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            return s;
-        }
-        if t0.elapsed() > Duration::from_secs(120) {
-            let _ = child.kill();
-            panic!("{who} never ended");
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
 }
 
 /// Every recorded sample of `stream`, by seq.
@@ -114,8 +99,7 @@ fn topic_tools_observe_a_live_run_and_print_what_it_records() {
     let (first, frozen_rest) = attached(&mut frozen);
     assert!(first.contains(&format!("attached to run {run}")), "{first}");
     // Held off the processors for the rest of the run: its buffer fills, nobody waits for it.
-    let frozen_pid = nix::unistd::Pid::from_raw(frozen.id() as i32);
-    nix::sys::signal::kill(frozen_pid, nix::sys::signal::Signal::SIGSTOP).unwrap();
+    signal(&frozen, nix::sys::signal::Signal::SIGSTOP);
 
     // Who is on each stream, while the run is live: every tool is an observer, after the
     // control path, whichever subscribed first.
@@ -195,7 +179,7 @@ fn topic_tools_observe_a_live_run_and_print_what_it_records() {
         assert_eq!(s["gaps"]["recorder"], 0, "{}", s["topic"]);
     }
     // The frozen one, let go, sees the run has ended and says what it lost.
-    nix::sys::signal::kill(frozen_pid, nix::sys::signal::Signal::SIGCONT).unwrap();
+    signal(&frozen, nix::sys::signal::Signal::SIGCONT);
     assert!(ended(&mut frozen, "the frozen echo").success());
     let rest = frozen_rest.join().unwrap();
     let taken: usize = rest

@@ -143,3 +143,24 @@ pub fn in_closed_chunks(bytes: &[u8]) -> usize {
     .map_while(Result::ok)
     .count()
 }
+
+/// Waits for `child` to end, bounded only against hanging (then it is killed and the test fails
+/// naming `who`).
+pub fn ended(child: &mut std::process::Child, who: &str) -> std::process::ExitStatus {
+    let t0 = std::time::Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        if t0.elapsed() > std::time::Duration::from_secs(120) {
+            let _ = child.kill();
+            panic!("{who} never ended");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+}
+
+/// Sends `signal` to `child`.
+pub fn signal(child: &std::process::Child, signal: nix::sys::signal::Signal) {
+    nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), signal).unwrap();
+}

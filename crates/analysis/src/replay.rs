@@ -327,7 +327,7 @@ mod tests {
         ]);
         let options = ReplayOptions {
             streams: vec![t],
-            start_offset_ns: 1 * ms,
+            start_offset_ns: ms,
             duration_ns: Some(2 * ms),
         };
         // From 11 ms up to (not including) 13 ms of log time: only target 1.

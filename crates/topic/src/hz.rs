@@ -209,6 +209,57 @@ pub fn text(r: &HzReport) -> String {
     s
 }
 
+/// Runs `topic hz` until its end (see the crate docs); the ending on standard error.
+pub fn run(args: &HzArgs) -> Result<(), TopicError> {
+    let stream: Stream = parse_stream(&args.stream)?;
+    let mut window = Window::new(args.window as usize);
+    let stdout = std::io::stdout();
+    let mut out = stdout.lock();
+    let mut attached_ns = 0i64;
+    let start = std::time::Instant::now();
+    let mut reported = 0u64;
+    let observed = observe(&args.attach, stream, "topic-hz", |event| match event {
+        Event::Attached(run, at) => {
+            eprintln!("topic hz {stream}: attached to run {run}");
+            attached_ns = at.as_nanos();
+            Ok(ControlFlow::Continue(()))
+        }
+        Event::Sample(sample, at) => {
+            let published = sample.publish_time().as_nanos();
+            let latency = (published >= attached_ns).then(|| at.as_nanos() - published);
+            window.push(sample.seq(), published, latency);
+            Ok(ControlFlow::Continue(()))
+        }
+        Event::Second { received, gaps } => {
+            let (rate_hz, period_ms, latency_us) = window.figures();
+            let report = HzReport {
+                kind: "hz",
+                topic: stream.topic(),
+                elapsed_s: start.elapsed().as_secs_f64(),
+                received,
+                gaps,
+                window: window.len(),
+                seqs: window.seqs(),
+                new: received - reported,
+                rate_hz,
+                period_ms,
+                latency_us,
+            };
+            reported = received;
+            let line = match args.json {
+                true => serde_json::to_string(&report).expect("a report serialises"),
+                false => text(&report),
+            };
+            Ok(match out_line(&mut out, &line)? {
+                true => ControlFlow::Continue(()),
+                false => ControlFlow::Break(()),
+            })
+        }
+    })?;
+    eprintln!("{}", ending("hz", stream, &observed));
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -271,55 +322,4 @@ mod tests {
         assert!(t.contains("p50 30.0 µs"), "{t}");
         assert!(text(&HzReport { new: 0, ..r }).contains("no new samples"));
     }
-}
-
-/// Runs `topic hz` until its end (see the crate docs); the ending on standard error.
-pub fn run(args: &HzArgs) -> Result<(), TopicError> {
-    let stream: Stream = parse_stream(&args.stream)?;
-    let mut window = Window::new(args.window as usize);
-    let stdout = std::io::stdout();
-    let mut out = stdout.lock();
-    let mut attached_ns = 0i64;
-    let start = std::time::Instant::now();
-    let mut reported = 0u64;
-    let observed = observe(&args.attach, stream, "topic-hz", |event| match event {
-        Event::Attached(run, at) => {
-            eprintln!("topic hz {stream}: attached to run {run}");
-            attached_ns = at.as_nanos();
-            Ok(ControlFlow::Continue(()))
-        }
-        Event::Sample(sample, at) => {
-            let published = sample.publish_time().as_nanos();
-            let latency = (published >= attached_ns).then(|| at.as_nanos() - published);
-            window.push(sample.seq(), published, latency);
-            Ok(ControlFlow::Continue(()))
-        }
-        Event::Second { received, gaps } => {
-            let (rate_hz, period_ms, latency_us) = window.figures();
-            let report = HzReport {
-                kind: "hz",
-                topic: stream.topic(),
-                elapsed_s: start.elapsed().as_secs_f64(),
-                received,
-                gaps,
-                window: window.len(),
-                seqs: window.seqs(),
-                new: received - reported,
-                rate_hz,
-                period_ms,
-                latency_us,
-            };
-            reported = received;
-            let line = match args.json {
-                true => serde_json::to_string(&report).expect("a report serialises"),
-                false => text(&report),
-            };
-            Ok(match out_line(&mut out, &line)? {
-                true => ControlFlow::Continue(()),
-                false => ControlFlow::Break(()),
-            })
-        }
-    })?;
-    eprintln!("{}", ending("hz", stream, &observed));
-    Ok(())
 }
