@@ -70,6 +70,9 @@ enum Command {
     /// Publish a recording back onto a run's bus at its recorded timing (pause, step, rate,
     /// seek while it plays).
     Play(player::PlayArgs),
+    /// Serve a running set in 3D to Foxglove (WebSocket, ws://127.0.0.1:8765): the arm, the
+    /// tank, the tip's paths, the clearance and every stream raw.
+    View(viewer::ViewArgs),
     /// The bus from a shell: list a run's streams and who is on them, print a stream's samples,
     /// measure its rate (as an observer: never disturbs the run).
     #[command(subcommand)]
@@ -200,6 +203,14 @@ pub fn run() -> Result<()> {
                 false => e.into(),
             })?;
             player::print(&summary, args.json);
+            Ok(())
+        }
+        Some(Command::View(args)) => {
+            let viewed = viewer::run(&args).map_err(|e| match e.is_input() {
+                true => input_error(node::one_line(&e)),
+                false => e.into(),
+            })?;
+            eprintln!("view: {} samples, {} scenes", viewed.samples, viewed.scenes);
             Ok(())
         }
         Some(Command::Topic(cmd)) => topic::run(&cmd).map_err(|e| match e.is_input() {

@@ -1,0 +1,304 @@
+//! `cablearm view`: a run in 3D for Foxglove, over its WebSocket protocol
+//! (`ws://127.0.0.1:8765` by default; in the Foxglove app: Open connection).
+//!
+//! Live, it attaches to a run as an observer of every stream (as a monitor does: it never
+//! delays the control path) and serves, on a server thread of its own:
+//!
+//! - `/view/frames` (`foxglove.FrameTransforms`): the 20 disk frames and the tip frame of each
+//!   estimate drawn, from `world`, stamped with the estimate's publish time;
+//! - `/view/arm` (`foxglove.SceneUpdate`): the body as capsules of the body radius;
+//! - `/view/tank`: the tank's shell and the rims of its walls and openings (once a second);
+//! - `/view/paths`: the planned tip path (the targets' `tip_target`) and the measured tip's
+//!   trail (the estimates' `tip`);
+//! - `/view/clearance`: a marker on the tank at the body's nearest point, green from 20 mm,
+//!   amber from 5 mm, red below, with the clearance in its metadata;
+//! - every bus stream as it is (`/arm/…`, ros2msg schema, CDR bytes), so Foxglove's plot and
+//!   raw-message panels read them too.
+//!
+//! The scene is drawn from the latest estimate at most 30 times a second; the raw streams go
+//! out sample by sample, to subscribed clients only. The robot and the tank are the
+//! `--scenario`'s (the built-in one by default), as the run's processes read them.
+
+#![warn(missing_docs)]
+
+pub mod scene;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use bus::{Bus, Decoded, PerStream, Stream, WaitOutcome, Waiter};
+use foxglove::messages::{FrameTransforms, SceneUpdate};
+use foxglove::{Channel, ChannelBuilder, PartialMetadata, RawChannel, Schema};
+use kinematics::Angles;
+use nalgebra::Vector3;
+
+/// How often the scene is drawn, at most.
+const SCENE_EVERY: Duration = Duration::from_millis(33);
+/// How often the tank is sent again (for clients that connect later).
+const TANK_EVERY: Duration = Duration::from_secs(1);
+/// Points kept of each tip path (the oldest dropped).
+const PATH_POINTS: usize = 4000;
+/// One path point per this many samples (at 1 kHz: every 10 ms).
+const PATH_STRIDE: u64 = 10;
+
+/// The `view` command line.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ViewArgs {
+    /// The run to attach to (the only active one when absent).
+    #[arg(long, value_name = "ID", value_parser = bus::runs::parse_run_id)]
+    pub run: Option<String>,
+    /// Wait for the run (or, with no --run, for one to become active) instead of refusing.
+    #[arg(long)]
+    pub wait: bool,
+    /// The address the server listens on.
+    #[arg(long, value_name = "HOST", default_value = "127.0.0.1")]
+    pub bind: String,
+    /// The port the server listens on (0: any free one, printed at the start).
+    #[arg(long, default_value_t = 8765)]
+    pub port: u16,
+    /// The scenario whose robot and tank are drawn (the built-in one when absent).
+    #[arg(long, value_name = "FILE.toml")]
+    pub scenario: Option<PathBuf>,
+    /// End after this many seconds.
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+}
+
+/// Why the viewer could not run; each message is one line.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewError {
+    /// No run could be attached to.
+    #[error(transparent)]
+    Attach(#[from] bus::runs::AttachError),
+    /// The scenario cannot be read or is invalid.
+    #[error("--scenario: {0}")]
+    Scenario(#[from] scenario::ScenarioError),
+    /// The server could not start (e.g. the port is taken).
+    #[error("cannot serve on {host}:{port}: {why}")]
+    Serve {
+        /// The address.
+        host: String,
+        /// The port.
+        port: u16,
+        /// Why.
+        why: String,
+    },
+    /// A channel could not be made.
+    #[error("cannot make the channel {topic}: {why}")]
+    Channel {
+        /// The topic.
+        topic: String,
+        /// Why.
+        why: String,
+    },
+    /// The bus failed.
+    #[error(transparent)]
+    Bus(#[from] bus::BusError),
+}
+
+impl ViewError {
+    /// Whether the user's input is at fault (exit code 2).
+    pub fn is_input(&self) -> bool {
+        matches!(
+            self,
+            ViewError::Attach(_) | ViewError::Scenario(_) | ViewError::Serve { .. }
+        )
+    }
+}
+
+/// The viewer's channels.
+struct Channels {
+    frames: Channel<FrameTransforms>,
+    arm: Channel<SceneUpdate>,
+    tank: Channel<SceneUpdate>,
+    paths: Channel<SceneUpdate>,
+    clearance: Channel<SceneUpdate>,
+    raw: PerStream<Arc<RawChannel>>,
+}
+
+impl Channels {
+    fn new() -> Result<Channels, ViewError> {
+        let mut raw = Vec::new();
+        for s in Stream::ALL {
+            let schema = Schema::new(
+                s.schema_name(),
+                bus::SCHEMA_ENCODING,
+                s.schema_text().as_bytes().to_vec(),
+            );
+            let ch = ChannelBuilder::new(s.topic())
+                .message_encoding(bus::MESSAGE_ENCODING)
+                .schema(schema)
+                .build_raw()
+                .map_err(|e| ViewError::Channel {
+                    topic: s.topic().into(),
+                    why: e.to_string(),
+                })?;
+            raw.push(ch);
+        }
+        let mut raw = raw.into_iter();
+        Ok(Channels {
+            frames: ChannelBuilder::new("/view/frames").build(),
+            arm: ChannelBuilder::new("/view/arm").build(),
+            tank: ChannelBuilder::new("/view/tank").build(),
+            paths: ChannelBuilder::new("/view/paths").build(),
+            clearance: ChannelBuilder::new("/view/clearance").build(),
+            raw: PerStream::from_fn(|_| raw.next().expect("a channel per stream")),
+        })
+    }
+}
+
+/// What the viewer did, for its last line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Viewed {
+    /// Samples taken from the bus.
+    pub samples: u64,
+    /// Scenes drawn.
+    pub scenes: u64,
+}
+
+/// A tip path: every [`PATH_STRIDE`]th point, the latest [`PATH_POINTS`].
+#[derive(Default)]
+struct Path {
+    points: std::collections::VecDeque<Vector3<f64>>,
+    seen: u64,
+}
+
+impl Path {
+    fn push(&mut self, p: [f64; 3]) {
+        if self.seen.is_multiple_of(PATH_STRIDE) && p.iter().all(|v| v.is_finite()) {
+            if self.points.len() == PATH_POINTS {
+                self.points.pop_front();
+            }
+            self.points.push_back(Vector3::from(p));
+        }
+        self.seen += 1;
+    }
+
+    fn points(&self) -> Vec<Vector3<f64>> {
+        self.points.iter().copied().collect()
+    }
+}
+
+/// Serves the run live (see the crate docs) until SIGINT/SIGTERM, the duration, or the end of
+/// a launched run.
+pub fn run(args: &ViewArgs) -> Result<Viewed, ViewError> {
+    let sc = match &args.scenario {
+        None => scenario::Scenario::default(),
+        Some(path) => {
+            let text = scenario::read_text_file(path).map_err(|e| {
+                scenario::ScenarioError(format!("cannot read {}: {e}", path.display()))
+            })?;
+            scenario::Scenario::from_toml_str(&text)?
+        }
+    };
+    let waiting = |run: &str| tracing::info!("waiting for run {run:?}");
+    let (run, _) = bus::runs::attach_to(args.run.as_deref(), args.wait, waiting)?;
+    let registered = bus::runs::active_runs().contains(&run);
+    let channels = Channels::new()?;
+    let server = foxglove::WebSocketServer::new()
+        .name(format!("cablearm run {run}"))
+        .bind(args.bind.clone(), args.port)
+        .start_blocking()
+        .map_err(|e| ViewError::Serve {
+            host: args.bind.clone(),
+            port: args.port,
+            why: e.to_string(),
+        })?;
+    eprintln!(
+        "view: ws://{}:{} serves run {run} (Foxglove: Open connection)",
+        args.bind,
+        server.port()
+    );
+    let bus = Bus::open(&run, "viewer")?;
+    let readers = bus.observe_all(bus::MAX_BUFFER)?;
+    let mut waiter = Waiter::new()?;
+    for s in Stream::ALL {
+        waiter.watch(readers[s].as_ref());
+    }
+    let start = Instant::now();
+    let until = args
+        .duration
+        .map(|d| start + Duration::from_secs_f64(d.max(0.0)));
+    let (mut latest, mut drawn): (Option<(Angles, i64)>, bool) = (None, true);
+    let (mut planned, mut trail) = (Path::default(), Path::default());
+    let (mut samples, mut scenes) = (0u64, 0u64);
+    let mut next_scene = start;
+    let mut next_tank = start;
+    let mut live_check = start;
+    loop {
+        for s in Stream::ALL {
+            while let Some(d) = readers[s].try_recv_any() {
+                samples += 1;
+                let publish_ns = d.publish_time().as_nanos();
+                let raw = &channels.raw[s];
+                if raw.has_sinks() {
+                    let mut payload = Vec::with_capacity(bus::CDR_HEADER.len() + s.size());
+                    payload.extend_from_slice(&bus::CDR_HEADER);
+                    payload.extend_from_slice(d.bytes());
+                    raw.log_with_meta(
+                        &payload,
+                        PartialMetadata::with_log_time(publish_ns.max(0) as u64),
+                    );
+                }
+                match d {
+                    Decoded::JointEstimate(e) => {
+                        latest = Some((Angles::from_column_slice(&e.q), publish_ns));
+                        drawn = false;
+                        trail.push(e.tip);
+                    }
+                    Decoded::JointTarget(t) => planned.push(t.tip_target),
+                    _ => {}
+                }
+            }
+        }
+        let now = Instant::now();
+        if until.is_some_and(|u| now >= u) {
+            break;
+        }
+        if now >= next_tank {
+            channels
+                .tank
+                .log(&scene::update(vec![scene::tank(&sc.tank)]));
+            next_tank = now + TANK_EVERY;
+        }
+        if now >= next_scene && !drawn {
+            if let Some((q, at)) = &latest {
+                if q.iter().all(|v| v.is_finite()) {
+                    channels.frames.log(&scene::frames(&sc.robot, q, *at));
+                    channels
+                        .arm
+                        .log(&scene::update(vec![scene::arm(&sc.robot, q, *at)]));
+                    if let Some(c) = scene::clearance(&sc.robot, &sc.tank, q, *at) {
+                        channels.clearance.log(&scene::update(vec![c]));
+                    }
+                    channels.paths.log(&scene::update(vec![
+                        scene::path("planned", &planned.points(), scene::planned(), *at),
+                        scene::path("measured", &trail.points(), scene::measured(), *at),
+                    ]));
+                    scenes += 1;
+                }
+            }
+            drawn = true;
+            next_scene = now + SCENE_EVERY;
+        }
+        if now >= live_check {
+            if registered && !bus::runs::active_runs().contains(&run) {
+                break;
+            }
+            live_check = now + Duration::from_millis(250);
+        }
+        let wake = [Some(next_scene), Some(next_tank), Some(live_check), until]
+            .into_iter()
+            .flatten()
+            .filter(|t| *t > now)
+            .min()
+            .unwrap_or(now + SCENE_EVERY);
+        match waiter.wait(wake.saturating_duration_since(now))? {
+            WaitOutcome::Signal => break,
+            WaitOutcome::Woke(_) | WaitOutcome::Timeout => {}
+        }
+    }
+    server.stop().wait_blocking();
+    Ok(Viewed { samples, scenes })
+}
