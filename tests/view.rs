@@ -192,3 +192,56 @@ fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
     );
     std::fs::remove_dir_all(&dir).unwrap();
 }
+
+/// The Foxglove layout shipped in `docs/` names only what the viewer serves: its 3D panel the
+/// scene's topics, its plots fields (and elements) of the streams' own schemas.
+#[test]
+fn the_shipped_layout_names_only_what_the_viewer_serves() {
+    let text = std::fs::read_to_string("docs/foxglove-layout.json").unwrap();
+    let layout: Value = serde_json::from_str(&text).unwrap();
+    let panels = layout["configById"].as_object().unwrap();
+    let mut plotted = 0;
+    for (id, config) in panels {
+        if id.starts_with("3D!") {
+            let topics = config["topics"].as_object().unwrap();
+            assert_eq!(topics.len(), viewer::SCENE_TOPICS.len(), "{id}");
+            for t in topics.keys() {
+                assert!(viewer::SCENE_TOPICS.contains(&t.as_str()), "{id}: {t}");
+            }
+        }
+        for p in config["paths"].as_array().into_iter().flatten() {
+            let path = p["value"].as_str().unwrap();
+            let (topic, field) = path.split_once('.').unwrap();
+            let stream = Stream::from_topic(topic).unwrap_or_else(|| panic!("{path}"));
+            let (name, index) = match field.split_once('[') {
+                Some((n, i)) => (n, i.trim_end_matches(']').parse::<usize>().unwrap()),
+                None => (field, 0),
+            };
+            let f = stream
+                .fields()
+                .iter()
+                .find(|f| f.name == name)
+                .unwrap_or_else(|| panic!("{path}: no field {name}"));
+            assert!(index < f.len(), "{path}: {} elements", f.len());
+            plotted += 1;
+        }
+    }
+    assert_eq!(plotted, 22, "tip error, clearance and the 20 angles");
+    // Every panel placed in the layout tree is configured.
+    fn leaves(v: &Value, out: &mut Vec<String>) {
+        match v {
+            Value::String(s) => out.push(s.clone()),
+            Value::Object(o) => {
+                leaves(&o["first"], out);
+                leaves(&o["second"], out);
+            }
+            _ => panic!("{v}"),
+        }
+    }
+    let mut placed = Vec::new();
+    leaves(&layout["layout"], &mut placed);
+    placed.sort();
+    let mut configured: Vec<String> = panels.keys().cloned().collect();
+    configured.sort();
+    assert_eq!(placed, configured);
+}

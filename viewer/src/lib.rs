@@ -33,6 +33,15 @@ use foxglove::{Channel, ChannelBuilder, PartialMetadata, RawChannel, Schema};
 use kinematics::Angles;
 use nalgebra::Vector3;
 
+/// The topics of the drawn scene, as the layout in `docs/foxglove-layout.json` names them.
+pub const SCENE_TOPICS: [&str; 5] = [
+    "/view/frames",
+    "/view/arm",
+    "/view/tank",
+    "/view/paths",
+    "/view/clearance",
+];
+
 /// How often the scene is drawn, at most.
 const SCENE_EVERY: Duration = Duration::from_millis(33);
 /// How often the tank is sent again (for clients that connect later).
@@ -138,11 +147,11 @@ impl Channels {
         }
         let mut raw = raw.into_iter();
         Ok(Channels {
-            frames: ChannelBuilder::new("/view/frames").build(),
-            arm: ChannelBuilder::new("/view/arm").build(),
-            tank: ChannelBuilder::new("/view/tank").build(),
-            paths: ChannelBuilder::new("/view/paths").build(),
-            clearance: ChannelBuilder::new("/view/clearance").build(),
+            frames: ChannelBuilder::new(SCENE_TOPICS[0]).build(),
+            arm: ChannelBuilder::new(SCENE_TOPICS[1]).build(),
+            tank: ChannelBuilder::new(SCENE_TOPICS[2]).build(),
+            paths: ChannelBuilder::new(SCENE_TOPICS[3]).build(),
+            clearance: ChannelBuilder::new(SCENE_TOPICS[4]).build(),
             raw: PerStream::from_fn(|_| raw.next().expect("a channel per stream")),
         })
     }
