@@ -43,6 +43,16 @@ fn payloads(file: &Path, stream: Stream) -> Vec<Vec<u8>> {
         .collect()
 }
 
+/// The player's summary (`--json`) of a play that succeeded.
+fn summary(out: &std::process::Output) -> Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 #[test]
 fn a_played_recording_is_recorded_again_as_it_was() {
     let dir = temp_dir("again");
@@ -77,12 +87,7 @@ fn a_played_recording_is_recorded_again_as_it_was() {
         "0.1",
         "--json",
     ]);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let summary = summary(&out);
     assert_eq!(summary["ended"], "end");
     assert_eq!(summary["by_topic"]["/arm/joint_target"], 2001);
     assert_eq!(summary["by_topic"]["/arm/cable_state"], 2001);
@@ -184,12 +189,7 @@ fn a_paused_player_steps_seeks_and_quits_on_its_control_lines() {
     say("quit");
     drop(control);
     let out = player.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let summary: Value = serde_json::from_slice(&out.stdout).unwrap();
+    let summary = summary(&out);
     assert_eq!(summary["ended"], "quit");
     assert_eq!(summary["published"], 4);
     assert!(ended(&mut echo, "the echo").success());

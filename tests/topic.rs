@@ -80,15 +80,7 @@ fn topic_tools_observe_a_live_run_and_print_what_it_records() {
     let mut hz = tool(&hz_args, Stdio::piped());
     let frozen_args = with_run(&["topic", "echo", "cable_command"]);
     let mut frozen = tool(&frozen_args, Stdio::null());
-    let mut launch = Command::new(env!("CARGO_BIN_EXE_cablearm"))
-        .args(["launch", "--run", &run, "--scenario"])
-        .arg(&scenario)
-        .arg("--record")
-        .arg(&record)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut launch = common::launch_live(&run, &scenario, &record);
     let hz_out = hz.stdout.take().unwrap();
     let hz_lines = std::thread::spawn(move || {
         BufReader::new(hz_out)

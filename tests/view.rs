@@ -31,15 +31,7 @@ fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    let mut launch = Command::new(env!("CARGO_BIN_EXE_cablearm"))
-        .args(["launch", "--run", &run, "--scenario"])
-        .arg(&scenario)
-        .arg("--record")
-        .arg(&record)
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut launch = common::launch_live(&run, &scenario, &record);
     let mut err = BufReader::new(viewer.stderr.take().unwrap());
     let mut first = String::new();
     err.read_line(&mut first).unwrap();

@@ -164,3 +164,18 @@ pub fn ended(child: &mut std::process::Child, who: &str) -> std::process::ExitSt
 pub fn signal(child: &std::process::Child, signal: nix::sys::signal::Signal) {
     nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), signal).unwrap();
 }
+
+/// A real-time `cablearm launch` of the scenario file `scenario` as run `run`, recording to
+/// `record`, its standard error piped (for the launch's report) and its standard output
+/// dropped.
+pub fn launch_live(run: &str, scenario: &Path, record: &Path) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_cablearm"))
+        .args(["launch", "--run", run, "--scenario"])
+        .arg(scenario)
+        .arg("--record")
+        .arg(record)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
