@@ -237,3 +237,18 @@ fn the_shipped_layout_names_only_what_the_viewer_serves() {
     configured.sort();
     assert_eq!(placed, configured);
 }
+
+/// What the viewer cannot use is refused with exit code 2 before it serves anything.
+#[test]
+fn bad_view_input_is_refused_with_exit_code_2() {
+    common::refused(&["view", "--duration", "nan"], &["--duration"]);
+    common::refused(&["view", "--duration", "0"], &["--duration"]);
+    common::refused(
+        &["view", "--run", "never-started-run"],
+        &["run \"never-started-run\" is not active"],
+    );
+    common::refused(
+        &["view", "--scenario", "/nonexistent/s.toml"],
+        &["/nonexistent/s.toml"],
+    );
+}

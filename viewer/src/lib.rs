@@ -70,7 +70,7 @@ pub struct ViewArgs {
     #[arg(long, value_name = "FILE.toml")]
     pub scenario: Option<PathBuf>,
     /// End after this many seconds.
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", value_parser = scenario::parse_duration_s)]
     pub duration: Option<f64>,
 }
 

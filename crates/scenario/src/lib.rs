@@ -23,7 +23,10 @@ pub use input::{read_text_file, MissionArgs, ProcessArgs, MAX_TEXT_FILE};
 pub use plant::{GainError, InjectedFault, PlantConfig};
 pub use realtime::{RealtimeConfig, RealtimeRole};
 pub use recording::{Compression, RecordingConfig};
-pub use time::{check_rate, stamp_tick, tick_stamp_ns, MAX_SEGMENT_S, MAX_TICKS, RATE_RANGE_HZ};
+pub use time::{
+    check_rate, parse_duration_s, stamp_tick, tick_stamp_ns, MAX_SEGMENT_S, MAX_TICKS,
+    RATE_RANGE_HZ,
+};
 
 /// Why a scenario was refused. One line, naming the key.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -11,6 +11,16 @@ pub const MAX_TICKS: u64 = 1_000_000;
 /// The longest a mission segment may last, s.
 pub const MAX_SEGMENT_S: f64 = 3600.0;
 
+/// A command-line span of time (`--duration SECONDS`): a finite number of seconds above 0 and
+/// below 10⁹, or the one-line reason it is not (clap names the flag).
+pub fn parse_duration_s(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 && v < 1e9 => Ok(v),
+        Ok(_) => Err("must be a number of seconds above 0".into()),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 /// Checks a control rate given as `flag`: a finite number of Hz within [`RATE_RANGE_HZ`] whose
 /// period is a whole number of nanoseconds, so every tick's stamp is exact. The error is one
 /// line naming `flag`.

@@ -17,17 +17,8 @@ pub struct Attach {
     #[arg(long)]
     pub wait: bool,
     /// End after this many seconds.
-    #[arg(long, value_name = "SECONDS", value_parser = positive_seconds)]
+    #[arg(long, value_name = "SECONDS", value_parser = scenario::parse_duration_s)]
     pub duration: Option<f64>,
-}
-
-/// A `--duration` value: a finite number of seconds above 0.
-fn positive_seconds(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 && v < 1e9 => Ok(v),
-        Ok(_) => Err("must be a number of seconds above 0".into()),
-        Err(e) => Err(e.to_string()),
-    }
 }
 
 /// What the observing loop hands to its caller.
