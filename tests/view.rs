@@ -12,27 +12,19 @@ use std::time::Duration;
 use bus::{Decoded, Stream};
 use common::{ended, SHORT};
 use foxglove::messages::{FrameTransforms, SceneUpdate};
+use foxglove::websocket::{PlaybackCommand, PlaybackControlRequest, PlaybackState, PlaybackStatus};
+use foxglove::ws_protocol::server::ServerMessage;
+use foxglove::ws_protocol::BinaryMessage;
 use foxglove::Decode;
 use serde_json::Value;
 use tungstenite::client::IntoClientRequest;
 use tungstenite::Message;
 
-#[test]
-fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
-    let dir = std::env::temp_dir().join(format!("cablearm-view-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let scenario = dir.join("short.toml");
-    std::fs::write(&scenario, SHORT).unwrap();
-    let record = dir.join("run.mcap");
-    let run = format!("view-{}", std::process::id());
-    let mut viewer = Command::new(env!("CARGO_BIN_EXE_cablearm"))
-        .args(["view", "--run", &run, "--wait", "--port", "0"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut launch = common::launch_live(&run, &scenario, &record);
-    let mut err = BufReader::new(viewer.stderr.take().unwrap());
+type Socket = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::net::TcpStream>>;
+
+/// Connects a Foxglove client (subprotocol `foxglove.sdk.v1`) to the viewer whose standard
+/// error is `err`, at the port its first line names.
+fn connect(err: &mut impl BufRead) -> Socket {
     let mut first = String::new();
     err.read_line(&mut first).unwrap();
     let port: u16 = first
@@ -41,7 +33,6 @@ fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
         .and_then(|r| r.split_whitespace().next())
         .and_then(|p| p.parse().ok())
         .unwrap_or_else(|| panic!("no address in {first:?}"));
-
     let mut request = format!("ws://127.0.0.1:{port}/")
         .into_client_request()
         .unwrap();
@@ -56,15 +47,13 @@ fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
     if let tungstenite::stream::MaybeTlsStream::Plain(tcp) = ws.get_mut() {
         tcp.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
     }
-    // serverInfo, then the channels advertised.
+    ws
+}
+
+/// The serverInfo, and the channel ids by topic once every `wanted` topic is advertised.
+fn adverts(ws: &mut Socket, wanted: &[&str]) -> (Value, HashMap<String, u64>) {
     let mut info = None;
     let mut channels: HashMap<String, u64> = HashMap::new();
-    let wanted = [
-        "/view/frames",
-        "/view/arm",
-        "/view/tank",
-        "/arm/joint_estimate",
-    ];
     while info.is_none() || !wanted.iter().all(|t| channels.contains_key(*t)) {
         let Message::Text(text) = ws.read().unwrap() else {
             continue;
@@ -83,7 +72,11 @@ fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
             _ => {}
         }
     }
-    assert!(info.unwrap()["name"].as_str().unwrap().contains(&run));
+    (info.unwrap(), channels)
+}
+
+/// Subscribes to `wanted`, subscription ids in their order.
+fn subscribe(ws: &mut Socket, wanted: &[&str], channels: &HashMap<String, u64>) {
     let subscriptions: Vec<Value> = wanted
         .iter()
         .enumerate()
@@ -92,6 +85,34 @@ fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
     let subscribe = serde_json::json!({"op": "subscribe", "subscriptions": subscriptions});
     ws.send(Message::Text(subscribe.to_string().into()))
         .unwrap();
+}
+
+#[test]
+fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
+    let dir = std::env::temp_dir().join(format!("cablearm-view-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = dir.join("short.toml");
+    std::fs::write(&scenario, SHORT).unwrap();
+    let record = dir.join("run.mcap");
+    let run = format!("view-{}", std::process::id());
+    let mut viewer = Command::new(env!("CARGO_BIN_EXE_cablearm"))
+        .args(["view", "--run", &run, "--wait", "--port", "0"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut launch = common::launch_live(&run, &scenario, &record);
+    let mut err = BufReader::new(viewer.stderr.take().unwrap());
+    let mut ws = connect(&mut err);
+    let wanted = [
+        "/view/frames",
+        "/view/arm",
+        "/view/tank",
+        "/arm/joint_estimate",
+    ];
+    let (info, channels) = adverts(&mut ws, &wanted);
+    assert!(info["name"].as_str().unwrap().contains(&run));
+    subscribe(&mut ws, &wanted, &channels);
     // Everything sent until the viewer ends with the run and closes the connection.
     let mut got: Vec<Vec<Vec<u8>>> = vec![Vec::new(); wanted.len()];
     loop {
@@ -185,6 +206,222 @@ fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// One decoded server message of interest to the playback test.
+enum Got {
+    /// A message on subscription `sub` (its log time, its payload).
+    Data(u32, u64, Vec<u8>),
+    /// The server's time.
+    Time(u64),
+    /// A playback state.
+    State(PlaybackState),
+}
+
+fn next(ws: &mut Socket) -> Got {
+    loop {
+        let Message::Binary(b) = ws.read().unwrap() else {
+            continue;
+        };
+        match ServerMessage::parse_binary(&b).unwrap() {
+            ServerMessage::MessageData(m) => {
+                return Got::Data(m.subscription_id, m.log_time, m.data.to_vec())
+            }
+            ServerMessage::Time(t) => return Got::Time(t.timestamp),
+            ServerMessage::PlaybackState(p) => return Got::State(p),
+            _ => {}
+        }
+    }
+}
+
+fn request(ws: &mut Socket, command: PlaybackCommand, speed: f32, seek: Option<u64>, id: &str) {
+    let r = PlaybackControlRequest {
+        playback_command: command,
+        playback_speed: speed,
+        seek_time: seek,
+        request_id: id.into(),
+    };
+    ws.send(Message::Binary(r.to_bytes().into())).unwrap();
+}
+
+/// The tip frame's stamp (ns) and translation (m).
+fn tip(frames: &[u8]) -> (i64, [f64; 3]) {
+    let f = FrameTransforms::decode(frames).unwrap();
+    let tip = f
+        .transforms
+        .iter()
+        .find(|t| t.child_frame_id == "tip")
+        .unwrap();
+    let ts = tip.timestamp.unwrap();
+    let t = tip.translation.unwrap();
+    (
+        ts.sec() as i64 * 1_000_000_000 + ts.nsec() as i64,
+        [t.x, t.y, t.z],
+    )
+}
+
+/// `cablearm view FILE.mcap`: a real client drives Foxglove's playback controls. Play sends every
+/// recorded estimate, its bytes and log time as recorded, and frames where the kinematics
+/// puts them, then the state Ended; a seek while paused shows the arm at the time sought, and
+/// Play goes on from there to the end.
+#[test]
+fn a_recording_plays_with_foxglove_playback_controls() {
+    let dir = std::env::temp_dir().join(format!("cablearm-view-file-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let record = common::record_short(&dir, "viewfile");
+    let bytes = std::fs::read(&record).unwrap();
+    let mut all: Vec<(u64, String, Vec<u8>)> = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .map(|m| (m.log_time, m.channel.topic.clone(), m.data.to_vec()))
+        .collect();
+    all.sort_by_key(|m| m.0);
+    let (start, end) = (all[0].0, all[all.len() - 1].0);
+    let estimates: Vec<(u64, Vec<u8>)> = all
+        .iter()
+        .filter(|m| m.1 == Stream::JointEstimate.topic())
+        .map(|m| (m.0, m.2.clone()))
+        .collect();
+    let by_stamp: HashMap<i64, (u64, kinematics::Angles)> = estimates
+        .iter()
+        .map(|(log, data)| {
+            let d = Decoded::decode(Stream::JointEstimate, data).unwrap();
+            let Decoded::JointEstimate(e) = d else {
+                unreachable!()
+            };
+            let q = kinematics::Angles::from_column_slice(&e.q);
+            (d.publish_time().as_nanos(), (*log, q))
+        })
+        .collect();
+    let robot = kinematics::RobotParams::default();
+    // Each frame drawn is logged at its estimate's log time, its tip at FK of that estimate.
+    let check_frame = |log_time: u64, data: &[u8]| {
+        let (stamp, at) = tip(data);
+        let (log, q) = by_stamp
+            .get(&stamp)
+            .expect("a frame of a recorded estimate");
+        assert_eq!(*log, log_time);
+        let want = kinematics::fk::tip(&robot, q).origin;
+        let off = (0..3).map(|i| (at[i] - want[i]).abs()).fold(0.0, f64::max);
+        assert!(off < 1e-9, "tip frame {off} m off FK of its estimate");
+        stamp
+    };
+
+    let mut viewer = Command::new(env!("CARGO_BIN_EXE_cablearm"))
+        .arg("view")
+        .arg(&record)
+        .args(["--port", "0", "--start-paused"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(viewer.stderr.take().unwrap());
+    let mut ws = connect(&mut err);
+    let wanted = ["/view/frames", "/arm/joint_estimate"];
+    let (info, channels) = adverts(&mut ws, &wanted);
+    let caps: Vec<&str> = info["capabilities"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c.as_str().unwrap())
+        .collect();
+    assert!(
+        caps.contains(&"playbackControl") && caps.contains(&"time"),
+        "{caps:?}"
+    );
+    let ns = |t: &Value| t["sec"].as_u64().unwrap() * 1_000_000_000 + t["nsec"].as_u64().unwrap();
+    assert_eq!(ns(&info["dataStartTime"]), start);
+    assert_eq!(ns(&info["dataEndTime"]), end);
+    subscribe(&mut ws, &wanted, &channels);
+
+    // Play from the start to the end.
+    request(&mut ws, PlaybackCommand::Play, 2.0, None, "play");
+    let (mut sent, mut frames, mut times) = (Vec::new(), Vec::new(), Vec::new());
+    let mut answered = false;
+    loop {
+        match next(&mut ws) {
+            Got::State(p) if p.request_id.as_deref() == Some("play") => {
+                assert_eq!((p.status, p.playback_speed), (PlaybackStatus::Playing, 2.0));
+                answered = true;
+            }
+            Got::State(p) if p.status == PlaybackStatus::Ended => {
+                assert_eq!(p.current_time, end);
+                break;
+            }
+            Got::State(p) => panic!("unexpected {p:?}"),
+            Got::Time(t) => times.push(t),
+            Got::Data(0, log, data) => frames.push(check_frame(log, &data)),
+            Got::Data(_, log, data) => sent.push((log, data)),
+        }
+    }
+    assert!(answered);
+    assert_eq!(sent.len(), estimates.len());
+    assert!(
+        sent == estimates,
+        "the estimates sent are not those recorded"
+    );
+    // However fast it played, the last pose is drawn before the end is announced.
+    let last = Decoded::decode(Stream::JointEstimate, &estimates[estimates.len() - 1].1)
+        .unwrap()
+        .publish_time()
+        .as_nanos();
+    assert_eq!(frames.last(), Some(&last), "{} frames drawn", frames.len());
+    assert!(times.windows(2).all(|w| w[0] <= w[1]), "time went back");
+    assert!(times.iter().all(|t| (start..=end).contains(t)));
+    assert_eq!(times.last(), Some(&end));
+
+    // Seek to the middle while paused: the arm at the first estimate from there.
+    let k = estimates.len() / 2;
+    let mid = estimates[k].0 - 1;
+    request(&mut ws, PlaybackCommand::Pause, 1.0, Some(mid), "seek");
+    let mut shown = None;
+    let mut after = Vec::new();
+    while shown.is_none() {
+        match next(&mut ws) {
+            Got::State(p) => {
+                assert_eq!(p.request_id.as_deref(), Some("seek"));
+                assert_eq!(
+                    (p.status, p.did_seek, p.current_time),
+                    (PlaybackStatus::Paused, true, mid)
+                );
+            }
+            Got::Data(0, log, data) => shown = Some(check_frame(log, &data)),
+            Got::Data(_, log, data) => after.push((log, data)),
+            Got::Time(_) => {}
+        }
+    }
+    let want = Decoded::decode(Stream::JointEstimate, &estimates[k].1)
+        .unwrap()
+        .publish_time()
+        .as_nanos();
+    assert_eq!(
+        shown,
+        Some(want),
+        "the arm shown is not the one at the time sought"
+    );
+    // Play on from there: the rest of the estimates, each once.
+    request(&mut ws, PlaybackCommand::Play, 4.0, None, "resume");
+    loop {
+        match next(&mut ws) {
+            Got::State(p) if p.status == PlaybackStatus::Ended => break,
+            Got::State(p) => assert_eq!(p.request_id.as_deref(), Some("resume")),
+            Got::Data(0, log, data) => _ = check_frame(log, &data),
+            Got::Data(_, log, data) => after.push((log, data)),
+            Got::Time(t) => assert!(t >= mid, "time {t} before the seek's {mid}"),
+        }
+    }
+    assert!(
+        after == estimates[k..],
+        "after the seek: {} estimates sent of {}",
+        after.len(),
+        estimates.len() - k
+    );
+    common::signal(&viewer, nix::sys::signal::Signal::SIGTERM);
+    assert!(ended(&mut viewer, "the viewer").success());
+    let mut rest = String::new();
+    err.read_to_string(&mut rest).unwrap();
+    assert!(rest.contains(" samples, "), "{rest}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// The Foxglove layout shipped in `docs/` names only what the viewer serves: its 3D panel the
 /// scene's topics, its plots fields (and elements) of the streams' own schemas.
 #[test]
@@ -251,4 +488,14 @@ fn bad_view_input_is_refused_with_exit_code_2() {
         &["view", "--scenario", "/nonexistent/s.toml"],
         &["/nonexistent/s.toml"],
     );
+    common::refused(
+        &["view", "/nonexistent/run.mcap"],
+        &["/nonexistent/run.mcap"],
+    );
+    common::refused(&["view", "--start-paused"], &["FILE.mcap"]);
+    common::refused(&["view", "x.mcap", "--run", "r"], &["--run"]);
+    let text = std::env::temp_dir().join(format!("cablearm-view-text-{}.mcap", std::process::id()));
+    std::fs::write(&text, "not a recording\n").unwrap();
+    common::refused(&["view", text.to_str().unwrap()], &["not an MCAP file"]);
+    std::fs::remove_file(&text).unwrap();
 }

@@ -26,20 +26,21 @@
 
 pub mod clock;
 pub mod control;
+pub mod recording;
 
 use std::collections::BTreeMap;
-use std::fs::File;
-use std::io::{BufReader, IsTerminal, Write};
-use std::path::{Path, PathBuf};
+use std::io::{IsTerminal, Write};
+use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use analysis::replay::{Recorded, Replay, ReplayOptions};
-use analysis::{AnalysisError, Completeness};
+use analysis::replay::Recorded;
+use analysis::AnalysisError;
 use bus::{AnyPublisher, Bus, PerStream, Stream};
 use serde::Serialize;
 
 use clock::PlayClock;
 use control::{Control, Controls, RATE_STEP};
+use recording::Recording;
 
 /// The fastest rate asked for (recorded seconds per second).
 pub const MAX_RATE: f64 = 1000.0;
@@ -265,86 +266,6 @@ pub fn print(summary: &PlaySummary, json: bool) {
     }
 }
 
-/// The recording, read from its start offset, again for each loop and seek.
-struct Source {
-    path: PathBuf,
-    streams: Vec<Stream>,
-    /// The start offset and the end of the window (ns from the first message).
-    from_ns: u64,
-    until_ns: Option<u64>,
-    replay: Replay<BufReader<File>>,
-}
-
-impl Source {
-    fn open(
-        path: &Path,
-        streams: &[Stream],
-        from_ns: u64,
-        until_ns: Option<u64>,
-    ) -> Result<Source, PlayError> {
-        let replay = Self::reader(path, streams, from_ns, until_ns)?;
-        Ok(Source {
-            path: path.to_path_buf(),
-            streams: streams.to_vec(),
-            from_ns,
-            until_ns,
-            replay,
-        })
-    }
-
-    fn reader(
-        path: &Path,
-        streams: &[Stream],
-        from_ns: u64,
-        until_ns: Option<u64>,
-    ) -> Result<Replay<BufReader<File>>, PlayError> {
-        let file = File::open(path).map_err(|source| PlayError::Open {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        let options = ReplayOptions {
-            streams: streams.to_vec(),
-            start_offset_ns: from_ns,
-            duration_ns: until_ns.map(|u| u.saturating_sub(from_ns)),
-        };
-        Ok(Replay::new(BufReader::new(file), options))
-    }
-
-    fn next(&mut self) -> Result<Option<Recorded>, PlayError> {
-        self.replay.next_sample().map_err(|source| PlayError::Read {
-            path: self.path.clone(),
-            source,
-        })
-    }
-
-    /// From `at_ns` after the first message (within the window), again.
-    fn restart(&mut self, at_ns: u64) -> Result<(), PlayError> {
-        let at = at_ns.max(self.from_ns);
-        self.replay = Self::reader(&self.path, &self.streams, at, self.until_ns)?;
-        Ok(())
-    }
-
-    /// What `analyze` would warn about, of what was read so far.
-    fn warnings(&self) -> Vec<String> {
-        let mut w = Vec::new();
-        if let Some(Completeness::Incomplete(i)) = self.replay.completeness() {
-            w.push(format!("incomplete: {i}"));
-        }
-        let skipped = self.replay.skipped();
-        for (topic, n) in &skipped.unknown {
-            w.push(format!(
-                "{n} messages on {topic} are not of a cablearm stream (skipped)"
-            ));
-        }
-        for (topic, n) in &skipped.undecodable {
-            w.push(format!(
-                "{n} messages on {topic} are not its stream's samples (skipped)"
-            ));
-        }
-        w
-    }
-}
-
 /// The streams to play: `--topics` (all when empty) less `--exclude-topics`, in pipeline order.
 fn chosen(args: &PlayArgs) -> Result<Vec<Stream>, PlayError> {
     let streams: Vec<Stream> = Stream::ALL
@@ -383,8 +304,8 @@ pub fn run(args: &PlayArgs) -> Result<PlaySummary, PlayError> {
     let from_ns = (args.start_offset * 1e9).round() as u64;
     let until_ns = args.duration.map(|d| from_ns + (d * 1e9).round() as u64);
     // Read before anything is opened: a file that cannot be played is refused first.
-    let mut source = Source::open(&args.file, &streams, from_ns, until_ns)?;
-    let Some(first) = source.next()? else {
+    let mut source = Recording::open(&args.file, &streams, from_ns, until_ns)?;
+    let Some(first) = source.next_sample()? else {
         for w in source.warnings() {
             eprintln!("warning: {}: {w}", args.file.display());
         }
@@ -463,14 +384,14 @@ pub fn run(args: &PlayArgs) -> Result<PlaySummary, PlayError> {
         }
         let rec = match pending.take() {
             Some(r) => r,
-            None => match source.next()? {
+            None => match source.next_sample()? {
                 Some(r) => r,
                 None if args.repeat => {
                     source.restart(from_ns)?;
                     loops += 1;
                     player.clock.unanchor();
                     player.last_due = i64::MIN;
-                    match source.next()? {
+                    match source.next_sample()? {
                         Some(r) => r,
                         None => break "end",
                     }
@@ -545,7 +466,7 @@ impl Player<'_> {
     fn apply(
         &mut self,
         c: Control,
-        source: &mut Source,
+        source: &mut Recording,
         pending: &mut Option<Recorded>,
     ) -> Result<(), PlayError> {
         let now = self.now_ns();
@@ -641,7 +562,7 @@ impl Player<'_> {
     fn summary(
         &mut self,
         run: &str,
-        source: &Source,
+        source: &Recording,
         loops: u64,
         ended: &'static str,
     ) -> PlaySummary {

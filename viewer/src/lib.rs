@@ -18,9 +18,14 @@
 //! The scene is drawn from the latest estimate at most 30 times a second; the raw streams go
 //! out sample by sample, to subscribed clients only. The robot and the tank are the
 //! `--scenario`'s (the built-in one by default), as the run's processes read them.
+//!
+//! From a file (`cablearm view FILE.mcap`, [`file`]), it serves the recording with Foxglove's
+//! playback controls (play, pause, seek, speed): the same scene, drawn from the recorded
+//! estimates and targets, and the recorded streams, each message at its recorded log time.
 
 #![warn(missing_docs)]
 
+pub mod file;
 pub mod scene;
 
 use std::path::PathBuf;
@@ -44,6 +49,8 @@ pub const SCENE_TOPICS: [&str; 5] = [
 
 /// How often the scene is drawn, at most.
 const SCENE_EVERY: Duration = Duration::from_millis(33);
+/// How often the tip paths are sent, at most (they change slowly, and are long).
+const PATHS_EVERY: Duration = Duration::from_millis(200);
 /// How often the tank is sent again (for clients that connect later).
 const TANK_EVERY: Duration = Duration::from_secs(1);
 /// Points kept of each tip path (the oldest dropped).
@@ -54,6 +61,9 @@ const PATH_STRIDE: u64 = 10;
 /// The `view` command line.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ViewArgs {
+    /// A recording to serve with Foxglove's playback controls, instead of a live run.
+    #[arg(value_name = "FILE.mcap", conflicts_with_all = ["run", "wait"])]
+    pub file: Option<PathBuf>,
     /// The run to attach to (the only active one when absent).
     #[arg(long, value_name = "ID", value_parser = bus::runs::parse_run_id)]
     pub run: Option<String>,
@@ -66,12 +76,16 @@ pub struct ViewArgs {
     /// The port the server listens on (0: any free one, printed at the start).
     #[arg(long, default_value_t = 8765)]
     pub port: u16,
-    /// The scenario whose robot and tank are drawn (the built-in one when absent).
+    /// The scenario whose robot and tank are drawn (live: the built-in one when absent; from a
+    /// file: the one it was recorded with).
     #[arg(long, value_name = "FILE.toml")]
     pub scenario: Option<PathBuf>,
     /// End after this many seconds.
     #[arg(long, value_name = "SECONDS", value_parser = scenario::parse_duration_s)]
     pub duration: Option<f64>,
+    /// From a file: wait for a client's Play instead of playing when the first client connects.
+    #[arg(long, requires = "file")]
+    pub start_paused: bool,
 }
 
 /// Why the viewer could not run; each message is one line.
@@ -104,30 +118,50 @@ pub enum ViewError {
     /// The bus failed.
     #[error(transparent)]
     Bus(#[from] bus::BusError),
+    /// The recording cannot be read (as `analyze` would say).
+    #[error(transparent)]
+    Recording(#[from] player::PlayError),
+    /// The recording holds no estimate to draw.
+    #[error("{0}: no sample of /arm/joint_estimate to draw")]
+    NoEstimate(String),
 }
 
 impl ViewError {
     /// Whether the user's input is at fault (exit code 2).
     pub fn is_input(&self) -> bool {
-        matches!(
-            self,
-            ViewError::Attach(_) | ViewError::Scenario(_) | ViewError::Serve { .. }
-        )
+        match self {
+            ViewError::Attach(_)
+            | ViewError::Scenario(_)
+            | ViewError::Serve { .. }
+            | ViewError::NoEstimate(_) => true,
+            ViewError::Recording(e) => e.is_input(),
+            ViewError::Channel { .. } | ViewError::Bus(_) => false,
+        }
     }
 }
 
-/// The viewer's channels.
-struct Channels {
+/// The viewer's channels, and what it has drawn on them.
+struct Drawer {
     frames: Channel<FrameTransforms>,
     arm: Channel<SceneUpdate>,
     tank: Channel<SceneUpdate>,
     paths: Channel<SceneUpdate>,
     clearance: Channel<SceneUpdate>,
     raw: PerStream<Arc<RawChannel>>,
+    sc: scenario::Scenario,
+    scenes: u64,
 }
 
-impl Channels {
-    fn new() -> Result<Channels, ViewError> {
+/// Logs `msg` on `ch` at log time `at` (ns since the epoch), or now when `None`.
+fn log<T: foxglove::Encode>(ch: &Channel<T>, msg: &T, at: Option<u64>) {
+    match at {
+        Some(t) => ch.log_with_meta(msg, PartialMetadata::with_log_time(t)),
+        None => ch.log(msg),
+    }
+}
+
+impl Drawer {
+    fn new(sc: scenario::Scenario) -> Result<Drawer, ViewError> {
         let mut raw = Vec::new();
         for s in Stream::ALL {
             let schema = Schema::new(
@@ -146,21 +180,74 @@ impl Channels {
             raw.push(ch);
         }
         let mut raw = raw.into_iter();
-        Ok(Channels {
+        Ok(Drawer {
             frames: ChannelBuilder::new(SCENE_TOPICS[0]).build(),
             arm: ChannelBuilder::new(SCENE_TOPICS[1]).build(),
             tank: ChannelBuilder::new(SCENE_TOPICS[2]).build(),
             paths: ChannelBuilder::new(SCENE_TOPICS[3]).build(),
             clearance: ChannelBuilder::new(SCENE_TOPICS[4]).build(),
             raw: PerStream::from_fn(|_| raw.next().expect("a channel per stream")),
+            sc,
+            scenes: 0,
         })
+    }
+
+    /// A bus sample as it is (its CDR payload), to the clients subscribed to its stream only.
+    fn raw(&self, d: &Decoded, log_time: u64) {
+        let raw = &self.raw[d.stream()];
+        if raw.has_sinks() {
+            let mut payload = Vec::with_capacity(bus::CDR_HEADER.len() + d.bytes().len());
+            payload.extend_from_slice(&bus::CDR_HEADER);
+            payload.extend_from_slice(d.bytes());
+            raw.log_with_meta(&payload, PartialMetadata::with_log_time(log_time));
+        }
+    }
+
+    /// The tank.
+    fn tank(&self, at: Option<u64>) {
+        log(
+            &self.tank,
+            &scene::update(vec![scene::tank(&self.sc.tank)]),
+            at,
+        );
+    }
+
+    /// The arm at pose `q` (estimated at `stamp_ns`): its frames, body and clearance. Nothing
+    /// for a pose that is not finite.
+    fn pose(&mut self, q: &Angles, stamp_ns: i64, at: Option<u64>) {
+        if !q.iter().all(|v| v.is_finite()) {
+            return;
+        }
+        let robot = &self.sc.robot;
+        log(&self.frames, &scene::frames(robot, q, stamp_ns), at);
+        let body = scene::update(vec![scene::arm(robot, q, stamp_ns)]);
+        log(&self.arm, &body, at);
+        if let Some(c) = scene::clearance(robot, &self.sc.tank, q, stamp_ns) {
+            log(&self.clearance, &scene::update(vec![c]), at);
+        }
+        self.scenes += 1;
+    }
+
+    /// The planned tip path and the measured trail (m).
+    fn paths(
+        &self,
+        planned: &[Vector3<f64>],
+        trail: &[Vector3<f64>],
+        stamp_ns: i64,
+        at: Option<u64>,
+    ) {
+        let update = scene::update(vec![
+            scene::path("planned", planned, scene::planned(), stamp_ns),
+            scene::path("measured", trail, scene::measured(), stamp_ns),
+        ]);
+        log(&self.paths, &update, at);
     }
 }
 
 /// What the viewer did, for its last line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Viewed {
-    /// Samples taken from the bus.
+    /// Samples taken from the bus or the file.
     pub samples: u64,
     /// Scenes drawn.
     pub scenes: u64,
@@ -189,31 +276,51 @@ impl Path {
     }
 }
 
-/// Serves the run live (see the crate docs) until SIGINT/SIGTERM, the duration, or the end of
-/// a launched run.
-pub fn run(args: &ViewArgs) -> Result<Viewed, ViewError> {
-    let sc = match &args.scenario {
-        None => scenario::Scenario::default(),
-        Some(path) => {
-            let text = scenario::read_text_file(path).map_err(|e| {
-                scenario::ScenarioError(format!("cannot read {}: {e}", path.display()))
-            })?;
-            scenario::Scenario::from_toml_str(&text)?
-        }
+/// The scenario of `--scenario`, or `None` when it is not given.
+fn scenario_arg(args: &ViewArgs) -> Result<Option<scenario::Scenario>, ViewError> {
+    let Some(path) = &args.scenario else {
+        return Ok(None);
     };
-    let waiting = |run: &str| tracing::info!("waiting for run {run:?}");
-    let (run, _) = bus::runs::attach_to(args.run.as_deref(), args.wait, waiting)?;
-    let registered = bus::runs::active_runs().contains(&run);
-    let channels = Channels::new()?;
-    let server = foxglove::WebSocketServer::new()
-        .name(format!("cablearm run {run}"))
+    let text = scenario::read_text_file(path)
+        .map_err(|e| scenario::ScenarioError(format!("cannot read {}: {e}", path.display())))?;
+    Ok(Some(scenario::Scenario::from_toml_str(&text)?))
+}
+
+/// Starts the server on `--bind`/`--port`.
+fn serve(
+    args: &ViewArgs,
+    server: foxglove::WebSocketServer,
+) -> Result<foxglove::WebSocketServerHandle, ViewError> {
+    server
         .bind(args.bind.clone(), args.port)
         .start_blocking()
         .map_err(|e| ViewError::Serve {
             host: args.bind.clone(),
             port: args.port,
             why: e.to_string(),
-        })?;
+        })
+}
+
+/// Serves a live run, or with a file its recording (see the crate docs), until SIGINT/SIGTERM,
+/// the duration, or the end of a launched run.
+pub fn run(args: &ViewArgs) -> Result<Viewed, ViewError> {
+    match &args.file {
+        Some(path) => file::run(args, path),
+        None => live(args),
+    }
+}
+
+/// Serves the run live.
+fn live(args: &ViewArgs) -> Result<Viewed, ViewError> {
+    let sc = scenario_arg(args)?.unwrap_or_default();
+    let waiting = |run: &str| tracing::info!("waiting for run {run:?}");
+    let (run, _) = bus::runs::attach_to(args.run.as_deref(), args.wait, waiting)?;
+    let registered = bus::runs::active_runs().contains(&run);
+    let mut drawer = Drawer::new(sc)?;
+    let server = serve(
+        args,
+        foxglove::WebSocketServer::new().name(format!("cablearm run {run}")),
+    )?;
     eprintln!(
         "view: ws://{}:{} serves run {run} (Foxglove: Open connection)",
         args.bind,
@@ -231,25 +338,15 @@ pub fn run(args: &ViewArgs) -> Result<Viewed, ViewError> {
         .map(|d| start + Duration::from_secs_f64(d.max(0.0)));
     let (mut latest, mut drawn): (Option<(Angles, i64)>, bool) = (None, true);
     let (mut planned, mut trail) = (Path::default(), Path::default());
-    let (mut samples, mut scenes) = (0u64, 0u64);
-    let mut next_scene = start;
-    let mut next_tank = start;
-    let mut live_check = start;
+    let mut samples = 0u64;
+    let (mut next_scene, mut next_paths, mut next_tank, mut live_check) =
+        (start, start, start, start);
     loop {
         for s in Stream::ALL {
             while let Some(d) = readers[s].try_recv_any() {
                 samples += 1;
                 let publish_ns = d.publish_time().as_nanos();
-                let raw = &channels.raw[s];
-                if raw.has_sinks() {
-                    let mut payload = Vec::with_capacity(bus::CDR_HEADER.len() + s.size());
-                    payload.extend_from_slice(&bus::CDR_HEADER);
-                    payload.extend_from_slice(d.bytes());
-                    raw.log_with_meta(
-                        &payload,
-                        PartialMetadata::with_log_time(publish_ns.max(0) as u64),
-                    );
-                }
+                drawer.raw(&d, publish_ns.max(0) as u64);
                 match d {
                     Decoded::JointEstimate(e) => {
                         latest = Some((Angles::from_column_slice(&e.q), publish_ns));
@@ -266,26 +363,15 @@ pub fn run(args: &ViewArgs) -> Result<Viewed, ViewError> {
             break;
         }
         if now >= next_tank {
-            channels
-                .tank
-                .log(&scene::update(vec![scene::tank(&sc.tank)]));
+            drawer.tank(None);
             next_tank = now + TANK_EVERY;
         }
         if now >= next_scene && !drawn {
             if let Some((q, at)) = &latest {
-                if q.iter().all(|v| v.is_finite()) {
-                    channels.frames.log(&scene::frames(&sc.robot, q, *at));
-                    channels
-                        .arm
-                        .log(&scene::update(vec![scene::arm(&sc.robot, q, *at)]));
-                    if let Some(c) = scene::clearance(&sc.robot, &sc.tank, q, *at) {
-                        channels.clearance.log(&scene::update(vec![c]));
-                    }
-                    channels.paths.log(&scene::update(vec![
-                        scene::path("planned", &planned.points(), scene::planned(), *at),
-                        scene::path("measured", &trail.points(), scene::measured(), *at),
-                    ]));
-                    scenes += 1;
+                drawer.pose(q, *at, None);
+                if now >= next_paths {
+                    drawer.paths(&planned.points(), &trail.points(), *at, None);
+                    next_paths = now + PATHS_EVERY;
                 }
             }
             drawn = true;
@@ -309,5 +395,8 @@ pub fn run(args: &ViewArgs) -> Result<Viewed, ViewError> {
         }
     }
     server.stop().wait_blocking();
-    Ok(Viewed { samples, scenes })
+    Ok(Viewed {
+        samples,
+        scenes: drawer.scenes,
+    })
 }
