@@ -422,6 +422,81 @@ fn a_recording_plays_with_foxglove_playback_controls() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `view FILE --snapshot`: a PNG of the scene, the body drawn where the kinematics puts the
+/// recording's last estimate, the background around it.
+#[test]
+fn a_snapshot_draws_the_arm_where_the_kinematics_puts_it() {
+    let dir = std::env::temp_dir().join(format!("cablearm-view-still-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let record = common::record_short(&dir, "viewstill");
+    let out = dir.join("still.png");
+    let (w, h) = (640u32, 360u32);
+    let run = Command::new(env!("CARGO_BIN_EXE_cablearm"))
+        .arg("view")
+        .arg(&record)
+        .arg("--snapshot")
+        .arg(&out)
+        .args(["--size", &format!("{w}x{h}")])
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let decoder = png::Decoder::new(std::io::Cursor::new(std::fs::read(&out).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut rgb = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut rgb).unwrap();
+    assert_eq!((info.width, info.height), (w, h));
+    let pixel = |x: f64, y: f64| {
+        let i = ((y.round() as usize) * w as usize + x.round() as usize) * 3;
+        [rgb[i], rgb[i + 1], rgb[i + 2]]
+    };
+    // The last recorded estimate's body.
+    let bytes = std::fs::read(&record).unwrap();
+    let last = mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.topic == Stream::JointEstimate.topic())
+        .last()
+        .unwrap();
+    let Decoded::JointEstimate(e) = Decoded::decode(Stream::JointEstimate, &last.data).unwrap()
+    else {
+        unreachable!()
+    };
+    let robot = kinematics::RobotParams::default();
+    let line = kinematics::fk::body_polyline(&robot, &kinematics::Angles::from_column_slice(&e.q));
+    let cam = viewer::snapshot::Camera::for_scene(&kinematics::scene::Tank::default(), (w, h));
+    let body = [217i32, 140, 38];
+    for k in [2, 5, 8] {
+        let (x, y, _) = cam.project(&((line[k] + line[k + 1]) / 2.0)).unwrap();
+        let got = pixel(x, y);
+        let off = (0..3)
+            .map(|c| (got[c] as i32 - body[c]).abs())
+            .max()
+            .unwrap();
+        assert!(
+            off <= 12,
+            "link {k} at ({x:.0}, {y:.0}) is {got:?}, not the body's colour"
+        );
+    }
+    assert_eq!(pixel(w as f64 - 3.0, 3.0), [21, 21, 27], "the background");
+    // A time past the recording is refused.
+    common::refused(
+        &[
+            "view",
+            record.to_str().unwrap(),
+            "--snapshot",
+            out.to_str().unwrap(),
+            "--at",
+            "1000",
+        ],
+        &["--at 1000 s"],
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 /// The Foxglove layout shipped in `docs/` names only what the viewer serves: its 3D panel the
 /// scene's topics, its plots fields (and elements) of the streams' own schemas.
 #[test]

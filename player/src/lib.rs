@@ -68,10 +68,10 @@ pub struct PlayArgs {
     #[arg(long = "loop")]
     pub repeat: bool,
     /// Start this many seconds after the recording's first message.
-    #[arg(long, value_name = "SECONDS", default_value_t = 0.0, value_parser = seconds)]
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0, value_parser = scenario::parse_offset_s)]
     pub start_offset: f64,
     /// Play only this many seconds of the recording.
-    #[arg(long, value_name = "SECONDS", value_parser = seconds)]
+    #[arg(long, value_name = "SECONDS", value_parser = scenario::parse_offset_s)]
     pub duration: Option<f64>,
     /// Play only these streams (topics or short names, comma-separated or repeated).
     #[arg(long, value_name = "STREAM", num_args = 1.., value_delimiter = ',', value_parser = stream)]
@@ -94,14 +94,6 @@ fn rate(s: &str) -> Result<f64, String> {
     match s.parse::<f64>() {
         Ok(r) if r > 0.0 && r <= MAX_RATE => Ok(r),
         Ok(_) => Err(format!("must be above 0 and at most {MAX_RATE}")),
-        Err(e) => Err(e.to_string()),
-    }
-}
-
-fn seconds(s: &str) -> Result<f64, String> {
-    match s.parse::<f64>() {
-        Ok(v) if v.is_finite() && (0.0..1e9).contains(&v) => Ok(v),
-        Ok(_) => Err("must be a number of seconds, 0 or more".into()),
         Err(e) => Err(e.to_string()),
     }
 }

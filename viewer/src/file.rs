@@ -204,6 +204,9 @@ pub(crate) fn run(args: &ViewArgs, path: &Path) -> Result<Viewed, ViewError> {
             scenario::Scenario::default()
         }
     };
+    if let Some(out) = &args.snapshot {
+        return snapshot(args, path, out, &index, sc);
+    }
     let (start, end) = index.range;
     let state = Arc::new(Mutex::new(Playback {
         status: PlaybackStatus::Paused,
@@ -378,5 +381,79 @@ pub(crate) fn run(args: &ViewArgs, path: &Path) -> Result<Viewed, ViewError> {
     Ok(Viewed {
         samples,
         scenes: drawer.scenes,
+    })
+}
+
+/// Draws the scene at `--at` (the last estimate when absent) to `out` as a PNG.
+fn snapshot(
+    args: &ViewArgs,
+    path: &Path,
+    out: &Path,
+    index: &Index,
+    sc: scenario::Scenario,
+) -> Result<Viewed, ViewError> {
+    let from = args.at.map_or(0, |s| (s * 1e9).round() as u64);
+    let mut rec = Recording::open(path, &[Stream::JointEstimate], from, None)?;
+    let mut shown = None;
+    while let Some(r) = rec.next_sample()? {
+        shown = Some(r);
+        if args.at.is_some() {
+            break;
+        }
+    }
+    let last = index.trail.last().map_or(0, |t| t.0);
+    let Some(r) = shown else {
+        return Err(ViewError::At {
+            at: args.at.unwrap_or(0.0),
+            last: last.saturating_sub(index.range.0) as f64 * 1e-9,
+        });
+    };
+    let Decoded::JointEstimate(e) = r.sample else {
+        unreachable!("only estimates are read")
+    };
+    let q = Angles::from_column_slice(&e.q);
+    let stamp = r.sample.publish_time().as_nanos();
+    let mut entities = vec![
+        crate::scene::tank(&sc.tank),
+        crate::scene::path("planned", &index.planned, crate::scene::planned(), stamp),
+        crate::scene::path(
+            "measured",
+            &index.trail_until(r.log_time),
+            crate::scene::measured(),
+            stamp,
+        ),
+        crate::scene::arm(&sc.robot, &q, stamp),
+    ];
+    let mut text = vec![format!(
+        "{} at {:.3} s (mission time {:.3} s)",
+        path.file_name().map_or_else(
+            || path.display().to_string(),
+            |n| n.to_string_lossy().into()
+        ),
+        r.log_time.saturating_sub(index.range.0) as f64 * 1e-9,
+        r.sample.stamp_ns() as f64 * 1e-9
+    )];
+    text.push(format!(
+        "tip ({:.1}, {:.1}, {:.1}) mm",
+        e.tip[0] * 1e3,
+        e.tip[1] * 1e3,
+        e.tip[2] * 1e3
+    ));
+    if let Some(c) = crate::scene::clearance(&sc.robot, &sc.tank, &q, stamp) {
+        let mm = c.metadata.first().map_or("?".into(), |m| m.value.clone());
+        text.push(format!("clearance {mm} mm at the marker"));
+        entities.push(c);
+    }
+    text.push("blue: planned tip path   red: measured tip".into());
+    let cam = crate::snapshot::Camera::for_scene(&sc.tank, args.size);
+    let png = crate::snapshot::render(&entities, &sc.tank, &cam, &text)?;
+    std::fs::write(out, png).map_err(|source| ViewError::Write {
+        path: out.display().to_string(),
+        source,
+    })?;
+    eprintln!("view: {} ({})", out.display(), text[0]);
+    Ok(Viewed {
+        samples: 1,
+        scenes: 1,
     })
 }

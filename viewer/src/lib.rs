@@ -27,6 +27,7 @@
 
 pub mod file;
 pub mod scene;
+pub mod snapshot;
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -86,6 +87,23 @@ pub struct ViewArgs {
     /// From a file: wait for a client's Play instead of playing when the first client connects.
     #[arg(long, requires = "file")]
     pub start_paused: bool,
+    /// From a file: draw the scene as a PNG to this file, and end (nothing is served).
+    #[arg(long, value_name = "OUT.png", requires = "file")]
+    pub snapshot: Option<PathBuf>,
+    /// With --snapshot: the time drawn, in seconds after the recording's first message (the
+    /// first estimate from then on; the last estimate when absent).
+    #[arg(long, value_name = "SECONDS", requires = "snapshot", value_parser = scenario::parse_offset_s)]
+    pub at: Option<f64>,
+    /// With --snapshot: the image's size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size)]
+    pub size: (u32, u32),
+}
+
+/// An image size, `WxH` in pixels.
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let bad = || format!("{s:?} is not WIDTHxHEIGHT in pixels, as 1280x720");
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(bad)?;
+    Ok((w.parse().map_err(|_| bad())?, h.parse().map_err(|_| bad())?))
 }
 
 /// Why the viewer could not run; each message is one line.
@@ -124,6 +142,26 @@ pub enum ViewError {
     /// The recording holds no estimate to draw.
     #[error("{0}: no sample of /arm/joint_estimate to draw")]
     NoEstimate(String),
+    /// `--at` is past the recording's last estimate.
+    #[error("--at {at} s: the recording's last estimate is at {last:.3} s")]
+    At {
+        /// The time asked for (s).
+        at: f64,
+        /// The last estimate's time (s after the first message).
+        last: f64,
+    },
+    /// The still could not be made.
+    #[error(transparent)]
+    Snapshot(#[from] snapshot::SnapshotError),
+    /// The still could not be written.
+    #[error("cannot write {path}")]
+    Write {
+        /// The file.
+        path: String,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
 }
 
 impl ViewError {
@@ -133,9 +171,11 @@ impl ViewError {
             ViewError::Attach(_)
             | ViewError::Scenario(_)
             | ViewError::Serve { .. }
-            | ViewError::NoEstimate(_) => true,
+            | ViewError::NoEstimate(_)
+            | ViewError::At { .. } => true,
             ViewError::Recording(e) => e.is_input(),
-            ViewError::Channel { .. } | ViewError::Bus(_) => false,
+            ViewError::Snapshot(e) => matches!(e, snapshot::SnapshotError::Size(..)),
+            ViewError::Channel { .. } | ViewError::Bus(_) | ViewError::Write { .. } => false,
         }
     }
 }

@@ -25,7 +25,28 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 pub use error::PlotError;
+pub use font::{register_font, FONT};
 pub use mission::mission_svg;
+
+/// An RGB image (8 bits a channel, rows top to bottom, `w` × `h` pixels) as a PNG file's
+/// bytes; `what` names it in the error.
+pub fn encode_png(rgb: &[u8], (w, h): (u32, u32), what: &str) -> Result<Vec<u8>, PlotError> {
+    let encode = || -> Result<Vec<u8>, png::EncodingError> {
+        let mut out = Vec::new();
+        let mut encoder = png::Encoder::new(&mut out, w, h);
+        encoder.set_color(png::ColorType::Rgb);
+        encoder.set_depth(png::BitDepth::Eight);
+        encoder.set_compression(png::Compression::High);
+        let mut writer = encoder.write_header()?;
+        writer.write_image_data(rgb)?;
+        writer.finish()?;
+        Ok(out)
+    };
+    encode().map_err(|source| PlotError::Encode {
+        what: what.into(),
+        source,
+    })
+}
 
 /// A point in a view's plane (mm).
 pub(crate) type Pt = (f64, f64);

@@ -24,8 +24,8 @@ pub use plant::{GainError, InjectedFault, PlantConfig};
 pub use realtime::{RealtimeConfig, RealtimeRole};
 pub use recording::{Compression, RecordingConfig};
 pub use time::{
-    check_rate, parse_duration_s, stamp_tick, tick_stamp_ns, MAX_SEGMENT_S, MAX_TICKS,
-    RATE_RANGE_HZ,
+    check_rate, parse_duration_s, parse_offset_s, stamp_tick, tick_stamp_ns, MAX_SEGMENT_S,
+    MAX_TICKS, RATE_RANGE_HZ,
 };
 
 /// Why a scenario was refused. One line, naming the key.

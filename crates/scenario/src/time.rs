@@ -21,6 +21,15 @@ pub fn parse_duration_s(s: &str) -> Result<f64, String> {
     }
 }
 
+/// A time offset on the command line, in seconds: a finite number, 0 or more (below 1e9).
+pub fn parse_offset_s(s: &str) -> Result<f64, String> {
+    match s.parse::<f64>() {
+        Ok(v) if v.is_finite() && (0.0..1e9).contains(&v) => Ok(v),
+        Ok(_) => Err("must be a number of seconds, 0 or more".into()),
+        Err(e) => Err(e.to_string()),
+    }
+}
+
 /// Checks a control rate given as `flag`: a finite number of Hz within [`RATE_RANGE_HZ`] whose
 /// period is a whole number of nanoseconds, so every tick's stamp is exact. The error is one
 /// line naming `flag`.

@@ -78,10 +78,7 @@ pub fn write(dir: &Path, sink: &PlotSink, report: &Report) -> Result<Vec<PathBuf
                     source: e.into(),
                 })?;
         }
-        let png = encode_png(&rgb, (w, h)).map_err(|source| PlotError::Encode {
-            what: what(),
-            source,
-        })?;
+        let png = crate::encode_png(&rgb, (w, h), &what())?;
         for (ext, bytes) in [("png", png), ("svg", svg.into_bytes())] {
             let path = dir.join(format!("{}.{ext}", fig.name()));
             std::fs::write(&path, bytes).map_err(|source| PlotError::Write {
@@ -92,19 +89,6 @@ pub fn write(dir: &Path, sink: &PlotSink, report: &Report) -> Result<Vec<PathBuf
         }
     }
     Ok(written)
-}
-
-/// An RGB image (8 bits a channel, rows top to bottom) as a PNG file's bytes.
-fn encode_png(rgb: &[u8], (w, h): (u32, u32)) -> std::result::Result<Vec<u8>, png::EncodingError> {
-    let mut out = Vec::new();
-    let mut encoder = png::Encoder::new(&mut out, w, h);
-    encoder.set_color(png::ColorType::Rgb);
-    encoder.set_depth(png::BitDepth::Eight);
-    encoder.set_compression(png::Compression::High);
-    let mut writer = encoder.write_header()?;
-    writer.write_image_data(rgb)?;
-    writer.finish()?;
-    Ok(out)
 }
 
 /// The five figures.
