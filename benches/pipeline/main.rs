@@ -1,8 +1,8 @@
 //! The live pipeline in real time, against the floor of bare iceoryx2, and the launcher's
 //! reaction to a killed child.
 //!
-//! `cargo bench --bench pipeline [-- floor realtime reaction]` (all three by default) prints
-//! Markdown tables for BENCHMARKS.md:
+//! `cargo bench --bench pipeline [-- floor realtime reaction viewer]` (the first three by
+//! default) prints Markdown tables for BENCHMARKS.md:
 //!
 //! - `floor`: bare iceoryx2 in the pipeline's own shape, with the bus's service settings
 //!   (publish-subscribe plus a paired event, history 1, safe overflow, 128-sample reader
@@ -21,6 +21,9 @@
 //!   its cable command's, and so on) and the planner's tick jitter, from the recording.
 //! - `reaction`: `kill -9` of each process of a real-time run in turn; the time until the
 //!   launcher has stopped and reaped a surviving child, and until it has exited.
+//! - `viewer` (only when named): `CABLEARM_BENCH_ROUNDS` pairs of real-time runs without and
+//!   with `cablearm view` and a client subscribed to all it serves: the decoupler's hops of
+//!   each, the viewer's CPU per second and what it served a second (see [`viewer`]).
 //!
 //!
 //! The sequence is floor, then `CABLEARM_BENCH_ROUNDS` (default 3) times real time and floor
@@ -66,6 +69,7 @@ mod reaction;
 mod realtime;
 mod recording;
 mod stats;
+mod viewer;
 
 use common::machine;
 
@@ -148,6 +152,10 @@ fn main() {
     }
     if wants("reaction") {
         reaction::reaction();
+    }
+    // Only when asked for by name: it adds 6 runs of the whole mission.
+    if asked.iter().any(|a| a == "viewer") {
+        viewer::viewer();
     }
     drop(load);
     remove_floor_leftovers();

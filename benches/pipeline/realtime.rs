@@ -39,7 +39,7 @@ pub(crate) struct Ours {
 }
 
 /// The last line of a process's output that is not blank.
-fn last_line(bytes: &[u8]) -> String {
+pub(crate) fn last_line(bytes: &[u8]) -> String {
     let text = String::from_utf8_lossy(bytes);
     text.lines()
         .rev()
@@ -55,7 +55,7 @@ pub(crate) fn realtime(round: usize) -> Ours {
     let run = format!("bench-{}", std::process::id());
     let start = mark();
     let t0 = Instant::now();
-    let (out, summaries, sched) = launch_watched(&run, &dir, &record);
+    let (out, summaries, sched, _) = launch_watched(&run, &dir, &record, MONITORS, false);
     let seconds = t0.elapsed().as_secs_f64();
     let quiet = start.since();
 
@@ -99,17 +99,21 @@ pub(crate) fn realtime(round: usize) -> Ours {
     }
 }
 
-/// Launches run `run` recording to `record`, attaches the extra monitors once it is up, waits
-/// for it to end and stops them: the launcher's output, each monitor's summary and what each
-/// process cost the processors.
-fn launch_watched(
+/// Launches run `run` recording to `record`, attaches `monitors` extra monitors (and, with
+/// `viewer`, a `cablearm view` with a client subscribed to all it serves) once it is up, waits
+/// for it to end and stops them: the launcher's output, each monitor's summary, what each
+/// process cost the processors (the viewer's as `viewer`) and what the viewer served.
+pub(crate) fn launch_watched(
     run: &str,
     dir: &Path,
     record: &Path,
+    monitors: usize,
+    viewer: bool,
 ) -> (
     std::process::Output,
     Vec<serde_json::Value>,
     BTreeMap<String, Sched>,
+    Option<crate::viewer::Served>,
 ) {
     let t0 = Instant::now();
     let mut launch = Command::new(CABLEARM);
@@ -141,7 +145,9 @@ fn launch_watched(
         );
         std::thread::sleep(Duration::from_millis(2));
     }
-    let monitors: Vec<(Child, PathBuf)> = (1..=MONITORS)
+    let attached = viewer.then(|| crate::viewer::Attached::start(run));
+    let count = monitors;
+    let monitors: Vec<(Child, PathBuf)> = (1..=count)
         .map(|k| {
             let summary = dir.join(format!("monitor{k}.json"));
             let mut monitor = Command::new(CABLEARM);
@@ -157,23 +163,28 @@ fn launch_watched(
             (child, summary)
         })
         .collect();
-    let ids: Vec<(String, u32)> = (1..=MONITORS)
+    let mut ids: Vec<(String, u32)> = (1..=count)
         .map(|k| format!("monitor {k}"))
         .zip(monitors.iter().map(|(c, _)| c.id()))
         .collect();
-    let monitor_procs = Watch::start(MONITORS, move || ids.clone());
+    ids.extend(attached.as_ref().map(|a| ("viewer".to_string(), a.pid())));
+    let expected = ids.len();
+    let monitor_procs = Watch::start(expected, move || ids.clone());
     let out = launch.wait_with_output().expect("launch output");
     if !out.status.success() && out.status.code() != Some(STOP_EXIT_CODE.into()) {
         // Attached by run id, the monitors would wait for it for ever: stopped first.
         for (mut child, _) in monitors {
             stop_monitor(&mut child);
         }
+        drop(attached);
         panic!(
             "the launch failed ({}): {}",
             out.status,
             last_line(&out.stderr)
         );
     }
+    // The viewer ends with the run's registration, and its client with it.
+    let served = attached.map(|a| a.finish());
     let mut sched = run_procs.finish();
     sched.extend(monitor_procs.finish());
     let mut summaries = Vec::new();
@@ -182,7 +193,7 @@ fn launch_watched(
         let text = std::fs::read_to_string(&summary).expect("monitor summary");
         summaries.push(serde_json::from_str::<serde_json::Value>(&text).expect("summary json"));
     }
-    (out, summaries, sched)
+    (out, summaries, sched, served)
 }
 
 /// Stops an extra monitor as Ctrl-C would (it writes its summary) and waits for it.

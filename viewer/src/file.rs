@@ -28,12 +28,12 @@ use player::clock::PlayClock;
 use player::recording::Recording;
 
 use crate::{
-    scenario_arg, serve, Drawer, ViewArgs, ViewError, Viewed, PATHS_EVERY, PATH_STRIDE,
+    scenario_arg, serve, Drawer, ViewArgs, ViewError, Viewed, BATCH, PATHS_EVERY, PATH_STRIDE,
     SCENE_EVERY, TANK_EVERY,
 };
 
 /// How often the loop looks at the controls while it has nothing due.
-const POLL: Duration = Duration::from_millis(5);
+const POLL: Duration = Duration::from_millis(10);
 /// The slowest and fastest playback speeds taken (factors of real time).
 const SPEEDS: (f32, f32) = (0.01, 100.0);
 /// The client messages queued per client (Foxglove's default is 1024): a fast playback of
@@ -321,7 +321,8 @@ pub(crate) fn run(args: &ViewArgs, path: &Path) -> Result<Viewed, ViewError> {
                         }
                     },
                 };
-                if clock.due(now, r.log_time as i64) > now {
+                // Sent in batches, up to a batch ahead of its time (see `BATCH`).
+                if clock.due(now, r.log_time as i64) > now + BATCH.as_nanos() as i64 {
                     pending = Some(r);
                     break;
                 }

@@ -50,6 +50,8 @@ pub const SCENE_TOPICS: [&str; 5] = [
 
 /// How often the scene is drawn, at most.
 const SCENE_EVERY: Duration = Duration::from_millis(33);
+/// How long samples are gathered before they are sent on, at most.
+const BATCH: Duration = Duration::from_millis(10);
 /// How often the tip paths are sent, at most (they change slowly, and are long).
 const PATHS_EVERY: Duration = Duration::from_millis(200);
 /// How often the tank is sent again (for clients that connect later).
@@ -429,7 +431,11 @@ fn live(args: &ViewArgs) -> Result<Viewed, ViewError> {
             .filter(|t| *t > now)
             .min()
             .unwrap_or(now + SCENE_EVERY);
-        match waiter.wait(wake.saturating_duration_since(now))? {
+        // Samples are gathered for a batch, not taken one by one: nothing drawn needs them
+        // sooner, and a wake-up per sample would cost more than all the rest (the readers'
+        // buffers hold 128 ms). The wait then takes the notifications and any signal.
+        std::thread::sleep(BATCH.min(wake.saturating_duration_since(now)));
+        match waiter.wait(Duration::ZERO)? {
             WaitOutcome::Signal => break,
             WaitOutcome::Woke(_) | WaitOutcome::Timeout => {}
         }
