@@ -27,12 +27,7 @@ type Socket = tungstenite::WebSocket<tungstenite::stream::MaybeTlsStream<std::ne
 fn connect(err: &mut impl BufRead) -> Socket {
     let mut first = String::new();
     err.read_line(&mut first).unwrap();
-    let port: u16 = first
-        .split("ws://127.0.0.1:")
-        .nth(1)
-        .and_then(|r| r.split_whitespace().next())
-        .and_then(|p| p.parse().ok())
-        .unwrap_or_else(|| panic!("no address in {first:?}"));
+    let port = viewer::port_in_banner(&first).unwrap_or_else(|| panic!("no address in {first:?}"));
     let mut request = format!("ws://127.0.0.1:{port}/")
         .into_client_request()
         .unwrap();
@@ -148,25 +143,19 @@ fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
     // the recording, and are left out.)
     let mut matched = 0;
     for data in &got[0] {
-        let f = FrameTransforms::decode(&data[..]).unwrap();
-        assert_eq!(f.transforms.len(), 21);
-        let tip = f
-            .transforms
-            .iter()
-            .find(|t| t.child_frame_id == "tip")
-            .unwrap();
-        let ts = tip.timestamp.unwrap();
-        let ns = ts.sec() as i64 * 1_000_000_000 + ts.nsec() as i64;
+        assert_eq!(
+            FrameTransforms::decode(&data[..]).unwrap().transforms.len(),
+            21
+        );
+        let (ns, t) = tip(data);
         let Some((_, Decoded::JointEstimate(e))) = estimates.get(&ns) else {
             continue;
         };
         matched += 1;
         let want = kinematics::fk::tip(&robot, &kinematics::Angles::from_column_slice(&e.q));
-        let t = tip.translation.unwrap();
-        let off = (t.x - want.origin.x)
-            .abs()
-            .max((t.y - want.origin.y).abs())
-            .max((t.z - want.origin.z).abs());
+        let off = (0..3)
+            .map(|i| (t[i] - want.origin[i]).abs())
+            .fold(0.0, f64::max);
         assert!(off < 1e-9, "tip frame {off} m off FK of its estimate");
     }
     assert!(
@@ -332,20 +321,23 @@ fn a_recording_plays_with_foxglove_playback_controls() {
     assert_eq!(ns(&info["dataEndTime"]), end);
     subscribe(&mut ws, &wanted, &channels);
 
-    // Play from the start to the end.
+    // Play from the start to the end. Data and states travel in queues of their own, so the
+    // state Ended may come before the last data: the pass ends with both, the last data being
+    // the frame of the last estimate (however fast it played, the last pose is drawn).
+    let last = Decoded::decode(Stream::JointEstimate, &estimates[estimates.len() - 1].1)
+        .unwrap()
+        .publish_time()
+        .as_nanos();
     request(&mut ws, PlaybackCommand::Play, 2.0, None, "play");
     let (mut sent, mut frames, mut times) = (Vec::new(), Vec::new(), Vec::new());
-    let mut answered = false;
-    loop {
+    let (mut answered, mut ended_at) = (false, None);
+    while ended_at.is_none() || frames.last() != Some(&last) {
         match next(&mut ws) {
             Got::State(p) if p.request_id.as_deref() == Some("play") => {
                 assert_eq!((p.status, p.playback_speed), (PlaybackStatus::Playing, 2.0));
                 answered = true;
             }
-            Got::State(p) if p.status == PlaybackStatus::Ended => {
-                assert_eq!(p.current_time, end);
-                break;
-            }
+            Got::State(p) if p.status == PlaybackStatus::Ended => ended_at = Some(p.current_time),
             Got::State(p) => panic!("unexpected {p:?}"),
             Got::Time(t) => times.push(t),
             Got::Data(0, log, data) => frames.push(check_frame(log, &data)),
@@ -353,17 +345,12 @@ fn a_recording_plays_with_foxglove_playback_controls() {
         }
     }
     assert!(answered);
+    assert_eq!(ended_at, Some(end));
     assert_eq!(sent.len(), estimates.len());
     assert!(
         sent == estimates,
         "the estimates sent are not those recorded"
     );
-    // However fast it played, the last pose is drawn before the end is announced.
-    let last = Decoded::decode(Stream::JointEstimate, &estimates[estimates.len() - 1].1)
-        .unwrap()
-        .publish_time()
-        .as_nanos();
-    assert_eq!(frames.last(), Some(&last), "{} frames drawn", frames.len());
     assert!(times.windows(2).all(|w| w[0] <= w[1]), "time went back");
     assert!(times.iter().all(|t| (start..=end).contains(t)));
     assert_eq!(times.last(), Some(&end));
@@ -399,11 +386,12 @@ fn a_recording_plays_with_foxglove_playback_controls() {
     );
     // Play on from there: the rest of the estimates, each once.
     request(&mut ws, PlaybackCommand::Play, 4.0, None, "resume");
-    loop {
+    let (mut at_end, mut frame) = (false, None);
+    while !at_end || frame != Some(last) {
         match next(&mut ws) {
-            Got::State(p) if p.status == PlaybackStatus::Ended => break,
+            Got::State(p) if p.status == PlaybackStatus::Ended => at_end = true,
             Got::State(p) => assert_eq!(p.request_id.as_deref(), Some("resume")),
-            Got::Data(0, log, data) => _ = check_frame(log, &data),
+            Got::Data(0, log, data) => frame = Some(check_frame(log, &data)),
             Got::Data(_, log, data) => after.push((log, data)),
             Got::Time(t) => assert!(t >= mid, "time {t} before the seek's {mid}"),
         }

@@ -94,12 +94,7 @@ fn client(err: ChildStderr) -> Served {
     let mut err = BufReader::new(err);
     let mut first = String::new();
     err.read_line(&mut first).expect("viewer's first line");
-    let port: u16 = first
-        .split("ws://127.0.0.1:")
-        .nth(1)
-        .and_then(|r| r.split_whitespace().next())
-        .and_then(|p| p.parse().ok())
-        .unwrap_or_else(|| panic!("no address in {first:?}"));
+    let port = viewer::port_in_banner(&first).unwrap_or_else(|| panic!("no address in {first:?}"));
     // The rest of its output is drained, so it never blocks on a full pipe.
     std::thread::spawn(move || std::io::copy(&mut err, &mut std::io::sink()));
     let mut request = format!("ws://127.0.0.1:{port}/")

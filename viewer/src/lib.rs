@@ -328,6 +328,14 @@ fn scenario_arg(args: &ViewArgs) -> Result<Option<scenario::Scenario>, ViewError
     Ok(Some(scenario::Scenario::from_toml_str(&text)?))
 }
 
+/// The port a viewer's first line on standard error names (`view: ws://HOST:PORT serves …`),
+/// for scripts and tests that start it with `--port 0`.
+pub fn port_in_banner(line: &str) -> Option<u16> {
+    let rest = line.strip_prefix("view: ws://")?;
+    let addr = rest.split_whitespace().next()?;
+    addr.rsplit_once(':')?.1.parse().ok()
+}
+
 /// Starts the server on `--bind`/`--port`.
 fn serve(
     args: &ViewArgs,
@@ -445,4 +453,20 @@ fn live(args: &ViewArgs) -> Result<Viewed, ViewError> {
         samples,
         scenes: drawer.scenes,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn the_banner_names_the_port() {
+        assert_eq!(
+            super::port_in_banner("view: ws://127.0.0.1:43501 serves run r1 (…)"),
+            Some(43501)
+        );
+        assert_eq!(
+            super::port_in_banner("view: ws://[::1]:9000 serves x"),
+            Some(9000)
+        );
+        assert_eq!(super::port_in_banner("warning: x"), None);
+    }
 }
