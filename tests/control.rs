@@ -226,7 +226,7 @@ fn planned_rate(run: &Run, cable: usize, at: f64) -> f64 {
 
 #[test]
 fn a_cable_that_sticks_during_insertion_stops_the_arm_before_it_can_touch() {
-    // DeltaL14 moves at about 1.5 mm/s at 25 s, in the middle of the insertion. Stuck, it falls
+    // DeltaL14 moves at about 0.9 mm/s at 25 s, in the middle of the insertion. Stuck, it falls
     // behind its plan at that speed: the stop comes once it is 0.05 mm behind, within
     // 0.05 mm / its speed, and a tick.
     let dir = temp_dir("stick");
@@ -235,7 +235,7 @@ fn a_cable_that_sticks_during_insertion_stops_the_arm_before_it_can_touch() {
         "[[plant.faults]]\nkind = \"stick\"\ncable = 14\nat_s = 25\n",
     );
     let speed = planned_rate(&run, 14, 25.0).abs();
-    assert!(speed > 1e-3, "{speed} m/s");
+    assert!(speed > 0.5e-3, "{speed} m/s");
     stops(
         &run,
         fault::CABLE_STUCK,

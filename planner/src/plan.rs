@@ -140,6 +140,12 @@ pub struct Summary {
     pub min_self_clearance_t_s: f64,
     pub joint_range_deg: Range,
     pub cable_range_mm: Range,
+    /// The largest joint angle's share of `limits.max_angle_deg`, % (the margin allows
+    /// `limits.max_joint_use_pct`).
+    pub joint_use_pct: f64,
+    /// The largest cable change's share of `limits.cable_stroke_mm`, % (the margin allows
+    /// `limits.max_stroke_use_pct`).
+    pub stroke_use_pct: f64,
     pub max_joint_speed_deg_s: f64,
     /// Fastest cable change between two ticks, mm/s (the drives' limit is 20 mm/s by default).
     pub max_cable_speed_mm_s: f64,
@@ -290,6 +296,8 @@ fn summary(
 ) -> Summary {
     costs.sort_by(f64::total_cmp);
     let pick = |q: f64| costs[((costs.len() - 1) as f64 * q).round() as usize];
+    let (joints, cables_mm) = (checker.joints.range(), checker.cables.range());
+    let use_pct = |r: &Range, limit: f64| r.min.value.abs().max(r.max.value.abs()) / limit * 100.0;
     Summary {
         duration_s: mission.duration(),
         ticks,
@@ -299,8 +307,10 @@ fn summary(
         min_clearance: checker.min_clearance.clone(),
         min_self_clearance_mm: checker.min_self.0 * 1e3,
         min_self_clearance_t_s: checker.min_self.1,
-        joint_range_deg: checker.joints.range(),
-        cable_range_mm: checker.cables.range(),
+        joint_range_deg: joints.clone(),
+        cable_range_mm: cables_mm.clone(),
+        joint_use_pct: use_pct(&joints, checker.sc.config.limits.max_angle_deg),
+        stroke_use_pct: use_pct(&cables_mm, checker.sc.config.limits.cable_stroke_mm),
         max_joint_speed_deg_s: checker.max_speed.to_degrees(),
         max_cable_speed_mm_s: cables.max_speed * 1e3,
         max_cable_accel_mm_s2: cables.max_accel * 1e3,
@@ -502,8 +512,10 @@ impl<'a> Checker<'a> {
         Ok(())
     }
 
+    /// Joints within the limit, and within the share of it the margin allows.
     fn check_joints(&mut self, tick: &PlanTick) -> Result<(), PlanError> {
-        let max_angle_deg = self.sc.config.limits.max_angle_deg;
+        let limits = &self.sc.config.limits;
+        let (max_angle_deg, pct) = (limits.max_angle_deg, limits.max_joint_use_pct);
         for (j, v) in tick.q.iter().enumerate() {
             let deg = v.to_degrees();
             self.joints.add(deg, || angle_name(j), tick.t);
@@ -516,12 +528,26 @@ impl<'a> Checker<'a> {
                     ),
                 ));
             }
+            let used = deg.abs() / max_angle_deg * 100.0;
+            if used > pct {
+                return Err(self.fail(
+                    tick.t,
+                    format!(
+                        "{} reaches {deg:.3}°, {used:.1} % of the ±{max_angle_deg}° limit, \
+                         beyond the margin `limits.max_joint_use_pct` = {pct} %",
+                        angle_name(j)
+                    ),
+                ));
+            }
         }
         Ok(())
     }
 
     fn check_cables(&mut self, tick: &PlanTick) -> Result<(), PlanError> {
-        let stroke_mm = self.sc.config.limits.cable_stroke_mm;
+        let (stroke_mm, pct) = (
+            self.sc.config.limits.cable_stroke_mm,
+            self.sc.config.limits.max_stroke_use_pct,
+        );
         let dl = joints_to_cables(&self.sc.robot, &tick.q);
         for c in 0..CABLES {
             let mm = dl[c] * 1e3;
@@ -531,6 +557,17 @@ impl<'a> Checker<'a> {
                     tick.t,
                     format!(
                         "{} reaches {mm:.3} mm, beyond the stroke of ±{stroke_mm} mm",
+                        cable_name(c)
+                    ),
+                ));
+            }
+            let used = mm.abs() / stroke_mm * 100.0;
+            if used > pct {
+                return Err(self.fail(
+                    tick.t,
+                    format!(
+                        "{} reaches {mm:.3} mm, {used:.1} % of the ±{stroke_mm} mm stroke, \
+                         beyond the margin `limits.max_stroke_use_pct` = {pct} %",
                         cable_name(c)
                     ),
                 ));

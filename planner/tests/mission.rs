@@ -108,6 +108,60 @@ fn every_angle_and_cable_stays_within_its_limit() {
     }
 }
 
+/// The default mission keeps its margins (85 % of the joint limit, 70 % of the stroke, checked
+/// here on every tick independently of the planner), and its joint angles lie inside the
+/// paper's own run of the task, [−39.236°, 38.121°].
+#[test]
+fn the_default_mission_keeps_its_margins_and_the_papers_joint_range() {
+    let (sc, p) = default_plan();
+    let limits = &sc.config.limits;
+    let (mut q_lo, mut q_hi, mut worst_cable) = (0.0f64, 0.0f64, 0.0f64);
+    for t in &p.ticks {
+        q_lo = q_lo.min(t.q.min().to_degrees());
+        q_hi = q_hi.max(t.q.max().to_degrees());
+        worst_cable = worst_cable.max(joints_to_cables(&sc.robot, &t.q).abs().max() * 1e3);
+    }
+    let joint_use = q_lo.abs().max(q_hi) / limits.max_angle_deg * 100.0;
+    let stroke_use = worst_cable / limits.cable_stroke_mm * 100.0;
+    assert!(
+        joint_use <= limits.max_joint_use_pct,
+        "{joint_use} % of the joint limit"
+    );
+    assert!(
+        stroke_use <= limits.max_stroke_use_pct,
+        "{stroke_use} % of the stroke"
+    );
+    assert!((joint_use - p.summary.joint_use_pct).abs() < 1e-9);
+    assert!((stroke_use - p.summary.stroke_use_pct).abs() < 1e-9);
+    assert!(q_lo >= -39.236 && q_hi <= 38.121, "[{q_lo}, {q_hi}]°");
+}
+
+/// Narrower margins refuse the same mission, naming the segment, the instant, the joint or the
+/// cable and the key.
+#[test]
+fn a_plan_past_its_margins_is_refused_naming_where() {
+    let refusal = |text: &str| match plan(&Scenario::from_toml_str(text).unwrap(), 1000.0) {
+        Err(PlanError::Infeasible { segment, reason }) => (segment, reason),
+        other => panic!("expected a refusal, got {:?}", other.map(|p| p.summary)),
+    };
+    let (segment, reason) = refusal("[limits]\nmax_joint_use_pct = 60\n");
+    assert_eq!(segment, "approach", "{reason}");
+    assert!(
+        reason.starts_with("at t = ")
+            && reason.contains(" reaches ")
+            && reason.contains("Theta")
+            && reason.contains("beyond the margin `limits.max_joint_use_pct` = 60 %"),
+        "{reason}"
+    );
+    let (_, reason) = refusal("[limits]\nmax_stroke_use_pct = 40\n");
+    assert!(
+        reason.contains("DeltaL")
+            && reason.contains("of the ±60 mm stroke")
+            && reason.contains("beyond the margin `limits.max_stroke_use_pct` = 40 %"),
+        "{reason}"
+    );
+}
+
 /// The cable drives follow at most 20 mm/s: the plan never asks for more.
 #[test]
 fn the_cables_never_move_faster_than_the_drives() {
@@ -284,6 +338,8 @@ fn bad_scenarios_are_refused_naming_the_key() {
         ("[robot]\nhole_radius_mm = -3\n", "hole_radius_mm"),
         ("[tank]\nradius_mm = 0\n", "radius_mm"),
         ("[limits]\nmax_angle_deg = 60\n", "max_angle_deg"),
+        ("[limits]\nmax_joint_use_pct = 120\n", "max_joint_use_pct"),
+        ("[limits]\nmax_stroke_use_pct = 0\n", "max_stroke_use_pct"),
         ("[[mission.segments]]\nkind = \"spiral\"\n", "spiral"),
     ] {
         let e = Scenario::from_toml_str(text).unwrap_err().to_string();

@@ -117,6 +117,13 @@ pub struct LimitsConfig {
     pub max_angle_deg: f64,
     /// The cable drives' stroke: every cable change within ±this, mm.
     pub cable_stroke_mm: f64,
+    /// The largest share of `max_angle_deg` a plan may use, %: what is left is the margin for
+    /// tracking errors and calibration offsets. 85 % of 45° is 38.25°, 1.7° inside the paper's
+    /// own run of the task (39.2°).
+    pub max_joint_use_pct: f64,
+    /// The largest share of `cable_stroke_mm` a plan may use, %: what is left is the margin
+    /// for cables that stretch and for the feedback. 70 % of 60 mm is 42 mm.
+    pub max_stroke_use_pct: f64,
     /// Live: the measured tip farther than this from the plan at the same mission time stops
     /// the arm, mm.
     pub max_tracking_error_mm: f64,
@@ -135,6 +142,8 @@ impl Default for LimitsConfig {
             max_tip_error_mm: 0.1,
             max_angle_deg: 45.0,
             cable_stroke_mm: 60.0,
+            max_joint_use_pct: 85.0,
+            max_stroke_use_pct: 70.0,
             max_tracking_error_mm: 1.0,
             max_cable_error_mm: 0.05,
             stale_ms: 100.0,

@@ -69,6 +69,19 @@ pub(crate) fn mission_fits(config: &ScenarioConfig) -> Result<(), ScenarioError>
             m.circle_radius_mm, config.tank.radius_mm
         )));
     }
+    for (key, v) in [
+        ("limits.max_joint_use_pct", config.limits.max_joint_use_pct),
+        (
+            "limits.max_stroke_use_pct",
+            config.limits.max_stroke_use_pct,
+        ),
+    ] {
+        if !(v.is_finite() && v > 0.0 && v <= 100.0) {
+            return Err(ScenarioError(format!(
+                "`{key}` = {v} must be a share above 0 and at most 100 (%)"
+            )));
+        }
+    }
     if config.limits.max_angle_deg > config.robot.joint_limit_deg {
         return Err(ScenarioError(format!(
             "`limits.max_angle_deg` = {} is beyond the robot's `joint_limit_deg` = {}",
