@@ -90,13 +90,15 @@ fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
     std::fs::write(&scenario, SHORT).unwrap();
     let record = dir.join("run.mcap");
     let run = format!("view-{}", std::process::id());
-    let mut viewer = Command::new(env!("CARGO_BIN_EXE_cablearm"))
-        .args(["view", "--run", &run, "--wait", "--port", "0"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let mut launch = common::launch_live(&run, &scenario, &record);
+    let mut viewer = common::Reaped(
+        Command::new(env!("CARGO_BIN_EXE_cablearm"))
+            .args(["view", "--run", &run, "--wait", "--port", "0"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let mut launch = common::Reaped(common::launch_live(&run, &scenario, &record));
     let mut err = BufReader::new(viewer.stderr.take().unwrap());
     let mut ws = connect(&mut err);
     let wanted = [
@@ -294,14 +296,16 @@ fn a_recording_plays_with_foxglove_playback_controls() {
         stamp
     };
 
-    let mut viewer = Command::new(env!("CARGO_BIN_EXE_cablearm"))
-        .arg("view")
-        .arg(&record)
-        .args(["--port", "0", "--start-paused"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut viewer = common::Reaped(
+        Command::new(env!("CARGO_BIN_EXE_cablearm"))
+            .arg("view")
+            .arg(&record)
+            .args(["--port", "0", "--start-paused"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
     let mut err = BufReader::new(viewer.stderr.take().unwrap());
     let mut ws = connect(&mut err);
     let wanted = ["/view/frames", "/arm/joint_estimate"];

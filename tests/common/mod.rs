@@ -179,3 +179,29 @@ pub fn launch_live(run: &str, scenario: &Path, record: &Path) -> std::process::C
         .spawn()
         .unwrap()
 }
+
+/// A child process killed and waited for when dropped, so a test that fails leaves nothing of
+/// it running; it derefs to the child.
+pub struct Reaped(pub std::process::Child);
+
+impl std::ops::Deref for Reaped {
+    type Target = std::process::Child;
+    fn deref(&self) -> &std::process::Child {
+        &self.0
+    }
+}
+
+impl std::ops::DerefMut for Reaped {
+    fn deref_mut(&mut self) -> &mut std::process::Child {
+        &mut self.0
+    }
+}
+
+impl Drop for Reaped {
+    fn drop(&mut self) {
+        if let Ok(None) = self.0.try_wait() {
+            let _ = self.0.kill();
+            let _ = self.0.wait();
+        }
+    }
+}
