@@ -48,6 +48,8 @@ struct Index {
     planned: Vec<Vector3<f64>>,
     /// The measured tip: every [`PATH_STRIDE`]th estimate's `tip` (m), with its log time.
     trail: Vec<(u64, Vector3<f64>)>,
+    /// The last estimate.
+    last_estimate: Recorded,
     /// The recorded scenario's text, if the file names one.
     scenario: Option<String>,
 }
@@ -58,6 +60,7 @@ impl Index {
         let mut range: Option<(u64, u64)> = None;
         let (mut planned, mut trail) = (Vec::new(), Vec::new());
         let (mut targets, mut estimates) = (0u64, 0u64);
+        let mut last_estimate = None;
         while let Some(r) = rec.next_sample()? {
             let (lo, hi) = range.get_or_insert((r.log_time, r.log_time));
             (*lo, *hi) = ((*lo).min(r.log_time), (*hi).max(r.log_time));
@@ -73,6 +76,7 @@ impl Index {
                         trail.push((r.log_time, Vector3::from(e.tip)));
                     }
                     estimates += 1;
+                    last_estimate = Some(r);
                 }
                 _ => {}
             }
@@ -80,9 +84,8 @@ impl Index {
         for w in rec.warnings() {
             eprintln!("warning: {}: {w}", path.display());
         }
-        let range = match range {
-            Some(r) if estimates > 0 => r,
-            _ => return Err(ViewError::NoEstimate(path.display().to_string())),
+        let (Some(range), Some(last_estimate)) = (range, last_estimate) else {
+            return Err(ViewError::NoEstimate(path.display().to_string()));
         };
         let scenario = rec
             .metadata()
@@ -93,6 +96,7 @@ impl Index {
             range,
             planned,
             trail,
+            last_estimate,
             scenario,
         })
     }
@@ -102,6 +106,14 @@ impl Index {
         let n = self.trail.partition_point(|(at, _)| *at <= t);
         self.trail[..n].iter().map(|(_, p)| *p).collect()
     }
+}
+
+/// The file's name without its directories (the whole path if it has none).
+fn file_name(path: &Path) -> String {
+    path.file_name().map_or_else(
+        || path.display().to_string(),
+        |n| n.to_string_lossy().into(),
+    )
 }
 
 fn finite(v: &[f64; 3]) -> bool {
@@ -218,14 +230,10 @@ pub(crate) fn run(args: &ViewArgs, path: &Path) -> Result<Viewed, ViewError> {
         started: false,
     }));
     let mut drawer = Drawer::new(sc)?;
-    let name = path.file_name().map_or_else(
-        || path.display().to_string(),
-        |n| n.to_string_lossy().into(),
-    );
     let server = serve(
         args,
         foxglove::WebSocketServer::new()
-            .name(format!("cablearm recording {name}"))
+            .name(format!("cablearm recording {}", file_name(path)))
             .capabilities([Capability::Time])
             .playback_time_range(start, end)
             .message_backlog_size(BACKLOG)
@@ -393,21 +401,17 @@ fn snapshot(
     index: &Index,
     sc: scenario::Scenario,
 ) -> Result<Viewed, ViewError> {
-    let from = args.at.map_or(0, |s| (s * 1e9).round() as u64);
-    let mut rec = Recording::open(path, &[Stream::JointEstimate], from, None)?;
-    let mut shown = None;
-    while let Some(r) = rec.next_sample()? {
-        shown = Some(r);
-        if args.at.is_some() {
-            break;
+    let since_start = |log_time: u64| log_time.saturating_sub(index.range.0) as f64 * 1e-9;
+    let r = match args.at {
+        None => index.last_estimate,
+        Some(at) => {
+            let from = (at * 1e9).round() as u64;
+            let mut rec = Recording::open(path, &[Stream::JointEstimate], from, None)?;
+            rec.next_sample()?.ok_or(ViewError::At {
+                at,
+                last: since_start(index.last_estimate.log_time),
+            })?
         }
-    }
-    let last = index.trail.last().map_or(0, |t| t.0);
-    let Some(r) = shown else {
-        return Err(ViewError::At {
-            at: args.at.unwrap_or(0.0),
-            last: last.saturating_sub(index.range.0) as f64 * 1e-9,
-        });
     };
     let Decoded::JointEstimate(e) = r.sample else {
         unreachable!("only estimates are read")
@@ -427,11 +431,8 @@ fn snapshot(
     ];
     let mut text = vec![format!(
         "{} at {:.3} s (mission time {:.3} s)",
-        path.file_name().map_or_else(
-            || path.display().to_string(),
-            |n| n.to_string_lossy().into()
-        ),
-        r.log_time.saturating_sub(index.range.0) as f64 * 1e-9,
+        file_name(path),
+        since_start(r.log_time),
         r.sample.stamp_ns() as f64 * 1e-9
     )];
     text.push(format!(
