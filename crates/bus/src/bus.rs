@@ -340,8 +340,6 @@ impl Bus {
     /// its observers, each in the order a publish reaches them.
     pub fn ports(&self, stream: Stream) -> Result<StreamPorts, BusError> {
         use iceoryx2::service::port_factory::PortFactory as _;
-        let names = self.node_names(stream)?;
-        let name = |id: &UniqueNodeId| names.get(id).cloned().unwrap_or_else(|| "?".into());
         let mut listeners = [Vec::new(), Vec::new()];
         for (ids, readers) in listeners
             .iter_mut()
@@ -354,8 +352,14 @@ impl Bus {
                     CallbackProgression::Continue
                 });
         }
+        let publishers = self.publisher_nodes(stream)?;
+        // The nodes are listed after their ports: a port's node exists before the port does,
+        // so a reader that subscribed meanwhile is named, not taken for one of unreadable
+        // details.
+        let names = self.node_names(stream)?;
+        let name = |id: &UniqueNodeId| names.get(id).cloned().unwrap_or_else(|| "?".into());
         let [control, observers] = listeners.map(|ids| ids.iter().map(name).collect());
-        let publishers = self.publisher_nodes(stream)?.iter().map(name).collect();
+        let publishers = publishers.iter().map(name).collect();
         Ok(StreamPorts {
             publishers,
             control,
