@@ -10,7 +10,7 @@ use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 use bus::{Decoded, Stream};
-use common::{cablearm, ended, json, refused, signal, SHORT};
+use common::{cablearm, ended, json, refused, signal};
 use serde_json::Value;
 
 fn temp_dir(tag: &str) -> PathBuf {
@@ -59,7 +59,7 @@ fn recorded(bytes: &[u8], stream: Stream) -> HashMap<u64, Decoded> {
 fn topic_tools_observe_a_live_run_and_print_what_it_records() {
     let dir = temp_dir("live");
     let scenario = dir.join("short.toml");
-    std::fs::write(&scenario, SHORT).unwrap();
+    std::fs::write(&scenario, common::short_live()).unwrap();
     let record = dir.join("run.mcap");
     let run = format!("topic-{}", std::process::id());
     let with_run = |args: &[&str]| {

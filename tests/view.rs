@@ -10,7 +10,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use bus::{Decoded, Stream};
-use common::{ended, SHORT};
+use common::ended;
 use foxglove::messages::{FrameTransforms, SceneUpdate};
 use foxglove::websocket::{PlaybackCommand, PlaybackControlRequest, PlaybackState, PlaybackStatus};
 use foxglove::ws_protocol::server::ServerMessage;
@@ -87,7 +87,7 @@ fn a_foxglove_client_sees_the_arm_where_the_kinematics_puts_it() {
     let dir = std::env::temp_dir().join(format!("cablearm-view-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let scenario = dir.join("short.toml");
-    std::fs::write(&scenario, SHORT).unwrap();
+    std::fs::write(&scenario, common::short_live()).unwrap();
     let record = dir.join("run.mcap");
     let run = format!("view-{}", std::process::id());
     let mut viewer = common::Reaped(

@@ -165,6 +165,16 @@ pub fn signal(child: &std::process::Child, signal: nix::sys::signal::Signal) {
     nix::sys::signal::kill(nix::unistd::Pid::from_raw(child.id() as i32), signal).unwrap();
 }
 
+/// [`SHORT`] for the tests that need a real-time run only as a source of samples: its drives'
+/// watchdog and the supervisor's stale, tracking and cable limits wide enough that a stall of a
+/// shared host (100 ms and more, now and then) does not end it in a protective stop.
+pub fn short_live() -> String {
+    format!(
+        "{SHORT}[drives]\nwatchdog_ms = 1000\n[limits]\nstale_ms = 1000\n\
+         max_tracking_error_mm = 20\nmax_cable_error_mm = 5\n"
+    )
+}
+
 /// A real-time `cablearm launch` of the scenario file `scenario` as run `run`, recording to
 /// `record`, its standard error piped (for the launch's report) and its standard output
 /// dropped.
