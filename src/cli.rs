@@ -73,6 +73,9 @@ enum Command {
     /// Serve a running set in 3D to Foxglove (WebSocket, ws://127.0.0.1:8765): the arm, the
     /// tank, the tip's paths, the clearance and every stream raw.
     View(viewer::ViewArgs),
+    /// Join a run's bus and a Zenoh session: send its streams to other hosts, take in the
+    /// streams allowed in.
+    Bridge(bridge::BridgeArgs),
     /// The bus from a shell: list a run's streams and who is on them, print a stream's samples,
     /// measure its rate (as an observer: never disturbs the run).
     #[command(subcommand)]
@@ -87,6 +90,10 @@ struct MonitorCmd {
     /// When the monitor stops, write its summary (JSON) here.
     #[arg(long, value_name = "FILE.json")]
     summary: Option<PathBuf>,
+    /// Attach to a run on another host through its bridge (repeatable: the endpoints of one
+    /// bridge), e.g. tcp/10.0.0.1:7447; --run names the run when that bridge serves several
+    #[arg(long, value_name = "tcp/HOST:PORT")]
+    connect: Vec<String>,
 }
 
 /// The planner process's command line.
@@ -187,7 +194,17 @@ pub fn run() -> Result<()> {
                 true => input_error(node::one_line(&e)),
                 false => e.into(),
             };
-            let summary = monitor::run(&m.args.options().map_err(input)?).map_err(input)?;
+            let mut opts = m.args.options().map_err(input)?;
+            // Declared before the monitor runs, dropped after it: the mirror of a remote run.
+            let _mirror = match m.connect.is_empty() {
+                true => None,
+                false => Some(crate::remote::mirror_for_monitor(
+                    &m.connect,
+                    &mut opts,
+                    m.args.scenario.is_some(),
+                )?),
+            };
+            let summary = monitor::run(&opts).map_err(input)?;
             if let Some(path) = &m.summary {
                 std::fs::write(path, serde_json::to_string_pretty(&summary)?).map_err(|e| {
                     anyhow::anyhow!("cannot write --summary {}: {e}", path.display())
@@ -211,6 +228,15 @@ pub fn run() -> Result<()> {
                 false => e.into(),
             })?;
             eprintln!("view: {} samples, {} scenes", viewed.samples, viewed.scenes);
+            Ok(())
+        }
+        Some(Command::Bridge(args)) => {
+            let input = |e: bridge::BridgeError| match e.is_input() {
+                true => input_error(e.to_string()),
+                false => e.into(),
+            };
+            let summary = bridge::run(&args.options().map_err(input)?).map_err(input)?;
+            bridge::print(&summary, args.json);
             Ok(())
         }
         Some(Command::Topic(cmd)) => topic::run(&cmd).map_err(|e| match e.is_input() {

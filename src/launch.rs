@@ -29,6 +29,18 @@ pub struct LaunchArgs {
     /// given (then --rate too).
     #[arg(long, value_name = "FILE.mcap")]
     replay: Option<PathBuf>,
+    /// Start a bridge that listens here for other hosts (repeatable; `[bridge] listen`), e.g.
+    /// tcp/0.0.0.0:7447: monitors, viewers and recorders there attach with --connect.
+    #[arg(long, value_name = "tcp/HOST:PORT")]
+    bridge_listen: Vec<String>,
+    /// Start a bridge that connects to another host's bridge here (repeatable; `[bridge]
+    /// connect`).
+    #[arg(long, value_name = "tcp/HOST:PORT")]
+    bridge_connect: Vec<String>,
+    /// Start the mission only once another host subscribes to every stream the bridge sends
+    /// (`[bridge] wait_for_remote`), so that it records every sample.
+    #[arg(long)]
+    bridge_wait_for_remote: bool,
 }
 
 impl LaunchArgs {
@@ -39,7 +51,7 @@ impl LaunchArgs {
             (Some(file), None) => recorded_mission(file)?,
             _ => None,
         };
-        let (scenario, scenario_text, rate_hz) = match recorded {
+        let (mut scenario, scenario_text, rate_hz) = match recorded {
             Some((sc, text, rate)) => (sc, Some(text), rate),
             None => (
                 crate::plan_cmd::load_mission(&self.mission)?,
@@ -47,6 +59,13 @@ impl LaunchArgs {
                 self.mission.rate,
             ),
         };
+        let b = &mut scenario.config.bridge;
+        b.listen.extend(self.bridge_listen.iter().cloned());
+        b.connect.extend(self.bridge_connect.iter().cloned());
+        b.wait_for_remote |= self.bridge_wait_for_remote;
+        for e in b.listen.iter().chain(&b.connect) {
+            bridge::check_endpoint(e).map_err(|e| input_error(format!("[bridge]: {e}")))?;
+        }
         Ok(LaunchOptions {
             scenario,
             scenario_text,

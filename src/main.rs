@@ -6,6 +6,7 @@ mod cli;
 mod kin;
 mod launch;
 mod plan_cmd;
+mod remote;
 
 use std::process::ExitCode;
 

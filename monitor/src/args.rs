@@ -100,6 +100,7 @@ impl MonitorArgs {
             realtime: self.realtime,
             when_late: self.when_late,
             compression: self.compression,
+            link: None,
         })
     }
 }

@@ -94,9 +94,22 @@ pub(crate) struct Monitor {
     done: bool,
     /// With `when_late`: the reading thread, raised while samples reach it late.
     raise: Option<realtime::RaiseWhenLate>,
+    /// The link to a remote run's host.
+    link: Option<crate::RemoteLink>,
+    /// The run host's clock minus this one's (ns), as last measured; 0 for a local run.
+    clock_offset_ns: i64,
 }
 
 impl Monitor {
+    /// The link now, and its latest clock offset kept for the latencies.
+    fn link_line(&mut self) -> Option<crate::LinkLine> {
+        let status = self.link.as_ref()?.0.link_status();
+        if let Some(offset) = status.clock_offset_ns {
+            self.clock_offset_ns = offset;
+        }
+        Some(status.into())
+    }
+
     /// One wake-up (by stream `woken`, if a stream woke it): drain, flush when due, report once
     /// a second, and about ten times a second read the keys and draw the terminal view.
     fn step(
@@ -122,10 +135,13 @@ impl Monitor {
                 protective_stop: self.stats.protective_stop().cloned(),
                 acks: self.acks(),
                 recording: self.recorder.as_ref().map(|r| r.path().to_path_buf()),
+                link: self.link_line(),
             };
             self.out.stats(&line);
             self.last_window = line.streams;
-            if self.from_registry && !bus::runs::active_runs().contains(&self.run_id) {
+            // A mirrored run ends here when it ends at its host.
+            let ends_with_run = self.from_registry || self.link.is_some();
+            if ends_with_run && !bus::runs::active_runs().contains(&self.run_id) {
                 return Ok(ControlFlow::Break(EndReason::RunEnded));
             }
         }
@@ -185,10 +201,11 @@ impl Monitor {
             return Ok(false);
         };
         let received = wall_ns();
-        let published = sample.publish_time().as_nanos();
+        // The publish time on this host's clock (the run's host may be another).
+        let published = sample.publish_time().as_nanos() - self.clock_offset_ns;
         if published >= self.attached_ns as i64 {
             self.stats
-                .arrived(sample.stream(), sample.publish_time(), received);
+                .arrived(sample.stream(), bus::Time::from_nanos(published), received);
             let age = Duration::from_nanos(u64::try_from(received as i64 - published).unwrap_or(0));
             if let Some(r) = self.raise.as_mut().filter(|_| age >= realtime::LATE) {
                 r.arrived(age, Instant::now());
@@ -254,6 +271,7 @@ impl Monitor {
             None => None,
         };
         let tracking = self.stats.tracking();
+        let link = self.link_line();
         Ok(MonitorSummary {
             run: self.run_id.clone(),
             ended,
@@ -286,6 +304,7 @@ impl Monitor {
                     raises: r.raises(),
                     raised_s: r.raised_for(Instant::now()).as_secs_f64(),
                 }),
+            link,
         })
     }
 }
@@ -347,6 +366,8 @@ impl Handler for Monitor {
             ended: EndReason::Signal,
             done: false,
             raise,
+            link: opts.link.clone(),
+            clock_offset_ns: 0,
         };
         Ok((m, subs))
     }

@@ -87,8 +87,8 @@ mod stats;
 mod view;
 
 pub use args::MonitorArgs;
-pub use options::{Cause, MonitorError, MonitorOptions};
-pub use output::{Behind, EndReason, MonitorSummary, StatsLine, StreamSummary};
+pub use options::{Cause, MonitorError, MonitorOptions, RemoteLink};
+pub use output::{Behind, EndReason, LinkLine, MonitorSummary, StatsLine, StreamSummary};
 pub use stats::{Faults, Latency, ProtectiveStop, StreamLine, Tracking};
 pub use view::Limits;
 

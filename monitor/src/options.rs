@@ -42,6 +42,28 @@ pub struct MonitorOptions {
     pub when_late: bool,
     /// How the recording's chunks are compressed.
     pub compression: scenario::Compression,
+    /// The link to the run's host, when the run is a mirror of a remote one (`--connect`):
+    /// reported with the statistics, and its clock offset taken out of the latencies.
+    pub link: Option<RemoteLink>,
+}
+
+/// The link to a remote run's host, as a [`bus::link::LinkSource`] reports it.
+#[derive(Clone)]
+pub struct RemoteLink(pub std::sync::Arc<dyn bus::link::LinkSource>);
+
+impl core::fmt::Debug for RemoteLink {
+    fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+        f.debug_tuple("RemoteLink")
+            .field(&self.0.link_status())
+            .finish()
+    }
+}
+
+impl PartialEq for RemoteLink {
+    /// The same link.
+    fn eq(&self, other: &Self) -> bool {
+        std::sync::Arc::ptr_eq(&self.0, &other.0)
+    }
 }
 
 impl Default for MonitorOptions {
@@ -61,6 +83,7 @@ impl Default for MonitorOptions {
             realtime: None,
             when_late: false,
             compression: scenario::Compression::default(),
+            link: None,
         }
     }
 }

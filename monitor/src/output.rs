@@ -76,6 +76,8 @@ pub struct MonitorSummary {
     /// With `--when-late` (where permitted): how often and how long the reading thread ran
     /// raised because samples reached it late.
     pub behind: Option<Behind>,
+    /// The link to a remote run's host at the end (`None` for a run on this host).
+    pub link: Option<LinkLine>,
 }
 
 /// How a reader raised only while late spent the run ([`realtime::RaiseWhenLate`]).
@@ -122,6 +124,51 @@ pub struct StatsLine {
     pub acks: u64,
     /// The MCAP file being written (`null` when not recording).
     pub recording: Option<PathBuf>,
+    /// The link to a remote run's host (`null` for a run on this host).
+    pub link: Option<LinkLine>,
+}
+
+/// The link to a remote run's host, in a [`StatsLine`] and the [`MonitorSummary`].
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LinkLine {
+    /// The endpoint connected to.
+    pub endpoint: String,
+    /// Whether the run's host was heard from lately.
+    pub up: bool,
+    /// Outages so far.
+    pub outages: u64,
+    /// How long the current outage has lasted (s; 0 while up).
+    pub down_s: f64,
+    /// The longest outage (s).
+    pub longest_outage_s: f64,
+    /// The run host's clock minus this one's (µs), taken out of every latency; `null` before
+    /// it is measured (the latencies are then those of this clock).
+    pub clock_offset_us: Option<f64>,
+    /// How far the offset can be off (µs): half the round trip it was measured over.
+    pub clock_uncertainty_us: Option<f64>,
+    /// Samples that came over the link.
+    pub received: u64,
+    /// Samples from the link refused.
+    pub rejected: u64,
+    /// The run ended at its host (its bridge said so).
+    pub source_ended: bool,
+}
+
+impl From<bus::link::LinkStatus> for LinkLine {
+    fn from(l: bus::link::LinkStatus) -> LinkLine {
+        LinkLine {
+            endpoint: l.endpoint,
+            up: l.up,
+            outages: l.outages,
+            down_s: l.down_s,
+            longest_outage_s: l.longest_outage_s,
+            clock_offset_us: l.clock_offset_ns.map(|n| n as f64 * 1e-3),
+            clock_uncertainty_us: l.clock_uncertainty_ns.map(|n| n as f64 * 1e-3),
+            received: l.received,
+            rejected: l.rejected,
+            source_ended: l.source_ended,
+        }
+    }
 }
 
 /// What the terminal view shows of `stats`: the counts of each stream as they are now, its

@@ -81,6 +81,8 @@ codes! {
         DriverSim = 4, "driver-sim";
         /// The monitor and recorder.
         Monitor = 5, "monitor";
+        /// The bridge to other hosts (Zenoh): sends streams out, publishes what comes in.
+        Bridge = 6, "bridge";
     }
 }
 
@@ -194,6 +196,7 @@ macro_rules! faults {
                 mm.abs()
             ),
             ARM_HELD => format!("the arm came to rest {:.0} ms after the stop", value * 1e3),
+            LINK_DOWN => format!("no other host reached for {value:.1} s"),
             other => match name(other) {
                 "unknown" => format!("fault {other} (detail {detail}, value {value})"),
                 n => n.to_string(),
@@ -257,6 +260,9 @@ faults! {
     /// A joint target was rejected: its cables would go beyond the drives' stroke. `detail` =
     /// 1-based cable number, `value` = the cable change asked for (m).
     TargetBeyondStroke / TARGET_BEYOND_STROKE = 17, "target beyond the stroke";
+    /// The bridge lost every host it sent to or heard from. `detail` = hosts connected now
+    /// (0), `value` = how long ago the last one went (s).
+    LinkDown / LINK_DOWN = 18, "link down";
 }
 
 /// What a [`crate::CableCommand`] asks of the drives ([`crate::CableCommand::mode`]).

@@ -277,6 +277,19 @@ macro_rules! streams {
                         }),
                     }
                 }
+                fn relay_any(&mut self, sample: &Decoded) -> Result<u64, $crate::BusError> {
+                    match sample {
+                        Decoded::$name(s) => self.relay(s),
+                        other => Err($crate::BusError::WrongStream {
+                            type_name: core::any::type_name::<$name>(),
+                            expected: Stream::$name,
+                            asked: other.stream(),
+                        }),
+                    }
+                }
+                fn id(&self) -> u128 {
+                    $crate::Publisher::id(self)
+                }
             }
         )*
 

@@ -35,6 +35,7 @@ pub mod codes;
 mod error;
 pub mod field;
 pub mod histogram;
+pub mod link;
 mod per_stream;
 mod ports;
 mod readers;

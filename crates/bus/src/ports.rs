@@ -114,6 +114,31 @@ impl<T: Sample> Publisher<T> {
         self.publish(|s| *s = *sample)
     }
 
+    /// Sends `sample` exactly as it is, its `seq` and `publish_time` included, then notifies:
+    /// for a bridge that republishes another host's samples, so that readers count that
+    /// host's gaps and latency. Returns the sample's `seq`.
+    pub fn relay(&mut self, sample: &T) -> Result<u64, BusError> {
+        let stream = self.stream;
+        let out = self
+            .port
+            .loan_uninit()
+            .map_err(|e| io_err("loan", stream, e))?
+            .write_payload(*sample);
+        out.send().map_err(|e| io_err("send", stream, e))?;
+        self.notifier
+            .notify()
+            .map_err(|e| io_err("notify", stream, e))?;
+        self.observer_notifier
+            .notify()
+            .map_err(|e| io_err("notify", stream, e))?;
+        Ok(sample.seq())
+    }
+
+    /// This publisher's id on the bus, as [`Subscriber::recv_with_origin`] gives it.
+    pub fn id(&self) -> u128 {
+        self.port.id().value()
+    }
+
     /// The `seq` the next sample will get (= samples sent so far).
     pub fn next_seq(&self) -> u64 {
         self.next_seq
@@ -219,6 +244,21 @@ impl<T: Sample> Subscriber<T> {
         Ok(Some(value))
     }
 
+    /// Like [`Subscriber::recv`], with the id of the publisher that sent the sample
+    /// ([`Publisher::id`]).
+    pub fn recv_with_origin(&self) -> Result<Option<(T, u128)>, BusError> {
+        let Some(sample) = self
+            .port
+            .receive()
+            .map_err(|e| io_err("receive", self.stream, e))?
+        else {
+            return Ok(None);
+        };
+        let value = *sample.payload();
+        self.count(sample.origin(), value.seq());
+        Ok(Some((value, sample.origin().value())))
+    }
+
     /// Reads everything unread and returns the newest sample, if any.
     pub fn latest(&self) -> Option<T> {
         let mut last = None;
@@ -242,6 +282,11 @@ impl<T: Sample> Subscriber<T> {
             self.next_slot.set((slot + 1) % TRACKED);
         }
         self.last.set(last);
+    }
+
+    /// Counts a receive error the caller swallowed (as [`Subscriber::try_recv`] does).
+    pub(crate) fn count_error(&self) {
+        self.errors.set(self.errors.get() + 1);
     }
 
     /// Samples received so far.

@@ -9,6 +9,9 @@ use crate::{Listens, PerStream, Publisher, Sample, Subscriber};
 pub trait AnyReader: Listens {
     /// The oldest unread sample, if any.
     fn try_recv_any(&self) -> Option<crate::Decoded>;
+    /// The oldest unread sample with the id of its publisher, if any (a receive error is
+    /// counted as [`AnyReader::try_recv_any`] counts it).
+    fn try_recv_with_origin(&self) -> Option<(crate::Decoded, u128)>;
     /// Samples received so far.
     fn received(&self) -> u64;
     /// Samples lost so far (gaps in `seq`).
@@ -21,6 +24,15 @@ where
 {
     fn try_recv_any(&self) -> Option<crate::Decoded> {
         self.try_recv().map(crate::Decoded::from)
+    }
+    fn try_recv_with_origin(&self) -> Option<(crate::Decoded, u128)> {
+        match self.recv_with_origin() {
+            Ok(s) => s.map(|(v, id)| (crate::Decoded::from(v), id)),
+            Err(_) => {
+                self.count_error();
+                None
+            }
+        }
     }
     fn received(&self) -> u64 {
         Subscriber::received(self)
@@ -48,6 +60,11 @@ pub trait AnyPublisher: CountsReaders {
     /// Sends a copy of `sample` with this publisher's `seq` and `publish_time` (the rest as it
     /// is); an error if it is another stream's.
     fn send_any(&mut self, sample: &crate::Decoded) -> Result<u64, crate::BusError>;
+    /// Sends `sample` exactly as it is ([`Publisher::relay`]); an error if it is another
+    /// stream's.
+    fn relay_any(&mut self, sample: &crate::Decoded) -> Result<u64, crate::BusError>;
+    /// This publisher's id ([`Publisher::id`]).
+    fn id(&self) -> u128;
 }
 
 /// One idle publisher per stream ([`crate::Bus::reader_probes`]), to count readers.

@@ -195,6 +195,32 @@ impl Stream {
     }
 }
 
+impl Stream {
+    /// The streams a user lists: topics or short names, comma-separated, each once in the
+    /// order given; `all` for every stream, `none` (or nothing) for none. The error names the
+    /// word that is not a stream and lists the streams.
+    pub fn parse_list(list: &str) -> Result<Vec<Stream>, String> {
+        match list.trim() {
+            "all" => return Ok(Stream::ALL.to_vec()),
+            "none" | "" => return Ok(Vec::new()),
+            _ => {}
+        }
+        let mut out = Vec::new();
+        for name in list.split(',').map(str::trim).filter(|n| !n.is_empty()) {
+            let s = Stream::named(name).ok_or_else(|| {
+                format!(
+                    "{name:?} is not a stream (one of: {})",
+                    Stream::ALL.map(|s| s.name()).join(", ")
+                )
+            })?;
+            if !out.contains(&s) {
+                out.push(s);
+            }
+        }
+        Ok(out)
+    }
+}
+
 impl core::fmt::Display for Stream {
     fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
         f.write_str(self.topic())
@@ -298,6 +324,19 @@ mod tests {
             assert!(Time::from_nanos(ns).nanosec < 1_000_000_000);
         }
         assert!(Time::now().sec > 1_600_000_000);
+    }
+
+    #[test]
+    fn stream_lists_take_topics_short_names_all_and_none() {
+        assert_eq!(Stream::parse_list("all").unwrap(), Stream::ALL.to_vec());
+        assert_eq!(Stream::parse_list("none").unwrap(), vec![]);
+        assert_eq!(
+            Stream::parse_list("joint_target, /arm/status,joint_target").unwrap(),
+            vec![Stream::JointTarget, Stream::Status]
+        );
+        let e = Stream::parse_list("status,bogus").unwrap_err();
+        assert!(e.starts_with("\"bogus\" is not a stream"), "{e}");
+        assert!(e.contains("joint_estimate"), "{e}");
     }
 
     #[test]

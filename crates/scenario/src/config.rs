@@ -4,7 +4,9 @@ use kinematics::scene::TankConfig;
 use kinematics::RobotConfig;
 use serde::{Deserialize, Serialize};
 
-use crate::{ControlConfig, DriveConfig, PlantConfig, RealtimeConfig, RecordingConfig};
+use crate::{
+    BridgeConfig, ControlConfig, DriveConfig, PlantConfig, RealtimeConfig, RecordingConfig,
+};
 
 /// A whole scenario as written in TOML. Every table and key is optional; unknown keys are refused.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
@@ -29,6 +31,8 @@ pub struct ScenarioConfig {
     pub realtime: RealtimeConfig,
     /// How the recorder writes its file.
     pub recording: RecordingConfig,
+    /// The bridge to other hosts a launch starts (none by default).
+    pub bridge: BridgeConfig,
 }
 
 /// The mission: by default the paper's (approach, insert, go to the circle of P, once around,

@@ -2,6 +2,7 @@
 //! controller, and what the simulated drives really are, from TOML (millimetres, degrees,
 //! seconds) with built-in defaults: the paper's oil-tank task needs no file.
 
+mod bridge;
 mod config;
 mod control;
 mod drives;
@@ -16,6 +17,7 @@ use kinematics::params::toml_error_line;
 use kinematics::scene::Tank;
 use kinematics::RobotParams;
 
+pub use bridge::BridgeConfig;
 pub use config::{LimitsConfig, MissionConfig, ScenarioConfig, SegmentConfig};
 pub use control::ControlConfig;
 pub use drives::{DriveConfig, DriveConfigError};

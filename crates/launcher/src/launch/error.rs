@@ -86,6 +86,9 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// The scenario's `[bridge]` cannot be used.
+    #[error("{0}")]
+    Bridge(String),
     /// A protective stop ended the mission: what stopped the arm, when, in one line.
     #[error("{line}")]
     ProtectiveStop { line: String },
@@ -100,6 +103,7 @@ impl Error {
                 | Error::Register { .. }
                 | Error::Replay(_)
                 | Error::NothingToReplay { .. }
+                | Error::Bridge(_)
         )
     }
 }

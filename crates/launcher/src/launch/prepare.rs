@@ -36,6 +36,8 @@ pub(super) struct Prepared {
     pub monitor: Vec<String>,
     /// The planner's arguments.
     pub planner: Vec<String>,
+    /// The bridge's arguments and the streams it sends out, when the scenario asks for one.
+    pub bridge: Option<(Vec<String>, Vec<bus::Stream>)>,
     exe: PathBuf,
     // Removed when the launch ends, after the set is down: the summary's directory, then the
     // run's registration.
@@ -103,6 +105,10 @@ impl Prepared {
             "segments={}",
             serde_json::to_string(&names).unwrap_or_default()
         ));
+        let bridge = match sc.config.bridge.enabled() {
+            true => Some(bridge_args(opts, &id, &monitor)?),
+            false => None,
+        };
         let mut planner = common.clone();
         planner.push("--launched".into());
         let duration = match &opts.replay {
@@ -136,6 +142,7 @@ impl Prepared {
             common,
             monitor,
             planner,
+            bridge,
             exe,
             _summary_dir: summary_dir,
             _registration: registration,
@@ -167,6 +174,45 @@ fn replay_duration(path: &Path, rate: f64) -> Result<f64, Error> {
             path: path.to_path_buf(),
         }),
     }
+}
+
+/// The bridge's arguments (the run, its endpoints and streams, and the run's metadata as the
+/// recorder is given it), and the streams it sends out.
+fn bridge_args(
+    opts: &LaunchOptions,
+    id: &str,
+    monitor: &[String],
+) -> Result<(Vec<String>, Vec<bus::Stream>), Error> {
+    let b = &opts.scenario.config.bridge;
+    let bad = |why: String| Error::Bridge(why);
+    let out = bus::Stream::parse_list(&b.out).map_err(|e| bad(format!("[bridge] out: {e}")))?;
+    bus::Stream::parse_list(&b.inbound).map_err(|e| bad(format!("[bridge] in: {e}")))?;
+    let mut args = vec!["--run".to_string(), id.to_string()];
+    for (flag, list) in [("--listen", &b.listen), ("--connect", &b.connect)] {
+        for e in list {
+            args.push(flag.into());
+            args.push(e.clone());
+        }
+    }
+    args.extend([
+        "--out".into(),
+        b.out.clone(),
+        "--in".into(),
+        b.inbound.clone(),
+    ]);
+    if b.wait_for_remote {
+        args.push("--wait-for-remote".into());
+    }
+    // The run's metadata, as the recorder writes it: what a far host records.
+    let mut m = monitor.iter();
+    while let Some(a) = m.next() {
+        if a == "--meta" {
+            if let Some(kv) = m.next() {
+                args.extend(["--meta".into(), kv.clone()]);
+            }
+        }
+    }
+    Ok((args, out))
 }
 
 /// A run id made from the time and the process id.

@@ -5,7 +5,7 @@ use super::prepare::Prepared;
 use super::Error;
 use crate::{Ending, StopSignal, Supervisor};
 use bus::topology::{readers_before, Role, TOPOLOGY};
-use bus::{Bus, PerStream, RecorderReport, Stream, Subscriber};
+use bus::{Bus, PerStream, Process, ProcessState, RecorderReport, Status, Stream, Subscriber};
 use std::time::{Duration, Instant};
 
 /// How long the processes may take to open their streams before the launch is called failed.
@@ -33,11 +33,26 @@ impl ProcessSet {
         let reports =
             bus.observer_with_buffer::<RecorderReport>(Stream::RecorderReport, bus::MAX_BUFFER)?;
         let mut sup = Supervisor::start(&[])?;
+        // The bridge first, as it only watches: it then sends every sample from the first, and
+        // its readers count in every wait below.
+        let mut bridged = PerStream::<usize>::default();
+        if let Some((args, out)) = &run.bridge {
+            let statuses = bus.observer_with_buffer::<Status>(Stream::Status, bus::MAX_BUFFER)?;
+            sup.spawn(&run.child(Process::Bridge.name(), args))?;
+            for s in out {
+                bridged[*s] += 1;
+            }
+            wait_for_bridge(&bus, &mut sup, &stop, &statuses, &bridged)?;
+        }
         let mut reports = Some(reports);
         for (k, node) in TOPOLOGY.iter().enumerate() {
             if let Some(r) = reports.as_ref().filter(|_| k > 0) {
                 let announced = TOPOLOGY[..k].iter().any(|n| n.announces());
-                wait_until_ready(&bus, &mut sup, &stop, r, &readers_before(k), announced)?;
+                let mut need = readers_before(k);
+                for (s, n) in bridged.iter() {
+                    need[s] += n;
+                }
+                wait_until_ready(&bus, &mut sup, &stop, r, &need, announced)?;
             }
             let extra = match node.role {
                 Role::Control => &run.common,
@@ -87,6 +102,49 @@ fn wait_until_ready(
             .collect();
         if recorder && !announced {
             missing.push("the recorder has not announced itself".into());
+        }
+        if missing.is_empty() {
+            return Ok(());
+        }
+        match sup.watch(stop, Some(Duration::from_millis(20))) {
+            Ending::Exited { name, status } => {
+                return Err(Error::EndedWhileStarting { name, status })
+            }
+            Ending::Stopped => return Err(Error::StoppedWhileStarting),
+            Ending::TimedOut => {}
+        }
+        if started.elapsed() > READY_TIMEOUT {
+            return Err(Error::NotReady { missing });
+        }
+    }
+}
+
+/// Waits until the bridge reads every stream it sends (`need`) and reports `running` (which,
+/// asked to wait for a far host, it does once one subscribes); fails if a child ends first, or
+/// after the launcher's time for the set to be ready.
+fn wait_for_bridge(
+    bus: &Bus,
+    sup: &mut Supervisor,
+    stop: &StopSignal,
+    statuses: &Subscriber<Status>,
+    need: &PerStream<usize>,
+) -> Result<(), Error> {
+    let probes = bus.reader_probes()?;
+    let started = Instant::now();
+    let mut running = false;
+    loop {
+        while let Some(s) = statuses.try_recv() {
+            running |=
+                s.process == Process::Bridge.code() && s.state == ProcessState::Running.code();
+        }
+        let have = probes.readers();
+        let mut missing: Vec<String> = need
+            .iter()
+            .filter(|(s, need)| have[*s] < **need)
+            .map(|(s, need)| format!("{} has {} of {need} readers", s.topic(), have[s]))
+            .collect();
+        if !running {
+            missing.push("the bridge is not running (no host subscribed?)".into());
         }
         if missing.is_empty() {
             return Ok(());

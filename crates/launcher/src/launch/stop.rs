@@ -5,6 +5,7 @@ use super::start::ProcessSet;
 use super::{Error, STOP_EXIT_CODE};
 use crate::Ending;
 use bus::topology::{self, Role, TOPOLOGY};
+use bus::Process;
 use std::path::Path;
 use std::time::Duration;
 
@@ -60,6 +61,9 @@ impl ProcessSet {
                 .iter()
                 .any(|n| n.process == process && n.role == Role::Recorder);
             if recorder {
+                // The bridge before the recorder: it sends on what the others sent last.
+                self.sup
+                    .stop_while_progressing(Process::Bridge.name(), GRACE, || 0);
                 self.sup
                     .stop_while_progressing(process.name(), RECORDER_STALL, || {
                         std::fs::metadata(record).map_or(0, |m| m.len())
