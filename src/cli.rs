@@ -223,10 +223,18 @@ pub fn run() -> Result<()> {
             Ok(())
         }
         Some(Command::View(args)) => {
-            let viewed = viewer::run(&args).map_err(|e| match e.is_input() {
+            let input = |e: viewer::ViewError| match e.is_input() {
                 true => input_error(node::one_line(&e)),
                 false => e.into(),
-            })?;
+            };
+            let viewed = match args.connect.is_empty() {
+                true => viewer::run(&args).map_err(input)?,
+                false => {
+                    let mirror = crate::remote::start(&args.connect, args.run.clone(), args.wait)?;
+                    let sc = crate::remote::remote_scenario(&mirror);
+                    viewer::run_mirrored(&args, mirror.run_id(), sc).map_err(input)?
+                }
+            };
             eprintln!("view: {} samples, {} scenes", viewed.samples, viewed.scenes);
             Ok(())
         }

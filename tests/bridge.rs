@@ -9,125 +9,16 @@ mod common;
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::process::{Output, Stdio};
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+use common::hosts::Hosts;
 use common::Reaped;
 use serde_json::Value;
 
 /// One pair of hosts at a time: each run is a real-time launch.
 static HOSTS: Mutex<()> = Mutex::new(());
-
-/// Two network namespaces joined by a veth pair, removed when dropped.
-struct Hosts {
-    a: String,
-    b: String,
-    veth_a: String,
-    addr_a: String,
-}
-
-fn ip(args: &[&str]) -> Output {
-    Command::new("ip")
-        .args(args)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run `ip` (iproute2): {e}"))
-}
-
-fn must(args: &[&str]) {
-    let out = ip(args);
-    assert!(
-        out.status.success(),
-        "`ip {}` failed: {}; these tests make two hosts out of network namespaces and need \
-         root (CAP_SYS_ADMIN, CAP_NET_ADMIN)",
-        args.join(" "),
-        String::from_utf8_lossy(&out.stderr).trim()
-    );
-}
-
-impl Hosts {
-    /// Hosts `10.<k>.<j>.1` (A) and `.2` (B), named after this process and `tag`.
-    fn new(tag: u8) -> Hosts {
-        let id = std::process::id();
-        let (a, b) = (format!("cab{id}{tag}a"), format!("cab{id}{tag}b"));
-        let (veth_a, veth_b) = (format!("ca{id}{tag}"), format!("cb{id}{tag}"));
-        let net = format!("10.{}.{}", 100 + tag, (id % 250) as u8);
-        let hosts = Hosts {
-            a: a.clone(),
-            b: b.clone(),
-            veth_a: veth_a.clone(),
-            addr_a: format!("{net}.1"),
-        };
-        must(&["netns", "add", &a]);
-        must(&["netns", "add", &b]);
-        must(&[
-            "link", "add", &veth_a, "netns", &a, "type", "veth", "peer", "name", &veth_b, "netns",
-            &b,
-        ]);
-        for (ns, dev, addr) in [(&a, &veth_a, 1), (&b, &veth_b, 2)] {
-            must(&[
-                "-n",
-                ns,
-                "addr",
-                "add",
-                &format!("{net}.{addr}/24"),
-                "dev",
-                dev,
-            ]);
-            must(&["-n", ns, "link", "set", dev, "up"]);
-            must(&["-n", ns, "link", "set", "lo", "up"]);
-        }
-        hosts
-    }
-
-    /// `cablearm args` on host `ns`, with a private `/dev/shm` and `/tmp`; the process started
-    /// is cablearm itself (each wrapper execs the next).
-    fn cablearm(&self, ns: &str, args: &[&str]) -> Command {
-        let mut c = Command::new("ip");
-        c.args([
-            "netns",
-            "exec",
-            ns,
-            "unshare",
-            "--mount",
-            "--propagation",
-            "private",
-        ])
-        .args([
-            "sh",
-            "-c",
-            "mount -t tmpfs tmpfs /dev/shm && mount -t tmpfs tmpfs /tmp && exec \"$@\"",
-            "sh",
-            env!("CARGO_BIN_EXE_cablearm"),
-        ])
-        .args(args);
-        c
-    }
-
-    /// The link between them down (`false`) or up.
-    fn link(&self, up: bool) {
-        must(&[
-            "-n",
-            &self.a,
-            "link",
-            "set",
-            &self.veth_a,
-            if up { "up" } else { "down" },
-        ]);
-    }
-
-    fn endpoint(&self) -> String {
-        format!("tcp/{}:7447", self.addr_a)
-    }
-}
-
-impl Drop for Hosts {
-    fn drop(&mut self) {
-        // Removing a namespace removes its end of the veth pair, and with it the other.
-        let _ = ip(&["netns", "del", &self.a]);
-        let _ = ip(&["netns", "del", &self.b]);
-    }
-}
 
 /// A scenario of `seconds` of the short arc, its limits wide enough that a stall of a shared
 /// host does not end it in a protective stop.

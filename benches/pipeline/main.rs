@@ -1,7 +1,7 @@
 //! The live pipeline in real time, against the floor of bare iceoryx2, and the launcher's
 //! reaction to a killed child.
 //!
-//! `cargo bench --bench pipeline [-- floor realtime reaction viewer]` (the first three by
+//! `cargo bench --bench pipeline [-- floor realtime reaction viewer bridge]` (the first three by
 //! default) prints Markdown tables for BENCHMARKS.md:
 //!
 //! - `floor`: bare iceoryx2 in the pipeline's own shape, with the bus's service settings
@@ -24,6 +24,9 @@
 //! - `viewer` (only when named): `CABLEARM_BENCH_ROUNDS` pairs of real-time runs without and
 //!   with `cablearm view` and a client subscribed to all it serves: the decoupler's hops of
 //!   each, the viewer's CPU per second and what it served a second (see [`viewer`]).
+//! - `bridge` (only when named; root, for two network namespaces): bare Zenoh against the
+//!   bridge over the same veth, the bridge's CPU, its effect on the control path, and higher
+//!   rates (see [`bridge`]).
 //!
 //!
 //! The sequence is floor, then `CABLEARM_BENCH_ROUNDS` (default 3) times real time and floor
@@ -58,6 +61,7 @@
 //! (`python3 -c 'while 1: pass'`), the load of `cargo bench --bench load`; their CPU is not
 //! counted as other work.
 
+mod bridge;
 #[path = "../common/mod.rs"]
 mod common;
 mod cpu;
@@ -99,6 +103,10 @@ const PERIOD: Duration = Duration::from_millis(1);
 const PING_WORDS: usize = size_of::<bus::JointTarget>() / 8;
 
 fn main() {
+    if let Ok(role) = std::env::var("CABLEARM_ZENOH_ROLE") {
+        bridge::role(&role);
+        return;
+    }
     if let Ok(role) = std::env::var("CABLEARM_PING_ROLE") {
         let prefix = std::env::var("CABLEARM_PING_PREFIX").expect("prefix");
         if let Some(p) = std::env::var("CABLEARM_PING_FIFO")
@@ -154,6 +162,9 @@ fn main() {
         reaction::reaction();
     }
     // Only when asked for by name: it adds 6 runs of the whole mission.
+    if asked.iter().any(|a| a == "bridge") {
+        bridge::bridge();
+    }
     if asked.iter().any(|a| a == "viewer") {
         viewer::viewer();
     }

@@ -70,7 +70,8 @@ pub struct InboundSetup {
 
 /// What the queue carries: a sample of a stream, or the run's end.
 enum Msg {
-    Sample(Stream, Vec<u8>),
+    /// A sample's bytes and when they came in (ns since the Unix epoch, this host's clock).
+    Sample(Stream, Vec<u8>, i64),
     End,
 }
 
@@ -91,8 +92,10 @@ impl Inbound {
             let sub = session
                 .declare_subscriber(&key)
                 .callback(move |sample| {
+                    let arrived = bus::Time::now().as_nanos();
                     let bytes = sample.payload().to_bytes().into_owned();
-                    if let Err(TrySendError::Full(_)) = tx.try_send(Msg::Sample(stream, bytes)) {
+                    let msg = Msg::Sample(stream, bytes, arrived);
+                    if let Err(TrySendError::Full(_)) = tx.try_send(msg) {
                         c.dropped.fetch_add(1, Ordering::Relaxed);
                     }
                 })
@@ -188,8 +191,8 @@ fn publish_loop(
     }
     let mut relays: PerStream<HashMap<u64, Relay>> = PerStream::default();
     while !stop.load(Ordering::Relaxed) {
-        let (stream, bytes) = match rx.recv_timeout(Duration::from_millis(50)) {
-            Ok(Msg::Sample(stream, bytes)) => (stream, bytes),
+        let (stream, bytes, arrived) = match rx.recv_timeout(Duration::from_millis(50)) {
+            Ok(Msg::Sample(stream, bytes, arrived)) => (stream, bytes, arrived),
             Ok(Msg::End) => {
                 if let Some(l) = &setup.link {
                     l.source_ended();
@@ -216,6 +219,7 @@ fn publish_loop(
         };
         if let Some(l) = &setup.link {
             l.heard(now, true);
+            l.arrived(header.publish_ns, arrived);
         }
         let kept = &mut relays[stream];
         if !kept.contains_key(&header.origin) {

@@ -61,6 +61,9 @@ struct State {
     /// The source's bridge said the run ended: silence from then on is no outage.
     ended: bool,
     clock: ClockFilter,
+    /// From each sample's publish at the source to its arrival here (ns), the clock offset
+    /// taken out.
+    latency: bus::histogram::Histogram,
 }
 
 /// A link's state, shared by the threads that hear from it and whoever reports it.
@@ -84,6 +87,7 @@ impl Link {
                 rejected: 0,
                 ended: false,
                 clock: ClockFilter::default(),
+                latency: bus::histogram::Histogram::new(),
             }),
         }
     }
@@ -101,6 +105,16 @@ impl Link {
             }
             s.last_heard = Some(now);
             s.received += u64::from(sample);
+        });
+    }
+
+    /// A sample published at the source at `publish_ns` (its clock) came in at `arrived_ns`
+    /// (this one's).
+    pub fn arrived(&self, publish_ns: i64, arrived_ns: i64) {
+        self.with(|s| {
+            let offset = s.clock.estimate().map_or(0, |e| e.0);
+            let ns = arrived_ns - (publish_ns - offset);
+            s.latency.record(u64::try_from(ns).unwrap_or(0));
         });
     }
 
@@ -156,6 +170,8 @@ impl Link {
                 received: s.received,
                 rejected: s.rejected,
                 source_ended: s.ended,
+                latency_ns: [0.5, 0.99].map(|p| s.latency.quantile(p).unwrap_or(0)),
+                latency_max_ns: s.latency.max().unwrap_or(0),
             }
         })
     }

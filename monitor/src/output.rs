@@ -152,6 +152,9 @@ pub struct LinkLine {
     pub rejected: u64,
     /// The run ended at its host (its bridge said so).
     pub source_ended: bool,
+    /// Across the link: from each sample's publish on the run host's bus to its arrival here,
+    /// over the whole run (µs), the clock offset taken out.
+    pub link_latency_us: Option<Latency>,
 }
 
 impl From<bus::link::LinkStatus> for LinkLine {
@@ -167,6 +170,11 @@ impl From<bus::link::LinkStatus> for LinkLine {
             received: l.received,
             rejected: l.rejected,
             source_ended: l.source_ended,
+            link_latency_us: (l.received > 0).then(|| Latency {
+                p50: l.latency_ns[0] as f64 * 1e-3,
+                p99: l.latency_ns[1] as f64 * 1e-3,
+                max: l.latency_max_ns as f64 * 1e-3,
+            }),
         }
     }
 }

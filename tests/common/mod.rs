@@ -2,6 +2,8 @@
 
 #![allow(dead_code)] // each test binary uses its own part of this
 
+pub mod hosts;
+
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

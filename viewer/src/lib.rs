@@ -70,6 +70,10 @@ pub struct ViewArgs {
     /// The run to attach to (the only active one when absent).
     #[arg(long, value_name = "ID", value_parser = bus::runs::parse_run_id)]
     pub run: Option<String>,
+    /// Serve a run on another host, through its bridge (repeatable: the endpoints of one
+    /// bridge), e.g. tcp/10.0.0.1:7447; drawn with that run's scenario unless --scenario.
+    #[arg(long, value_name = "tcp/HOST:PORT", conflicts_with = "file")]
+    pub connect: Vec<String>,
     /// Wait for the run (or, with no --run, for one to become active) instead of refusing.
     #[arg(long)]
     pub wait: bool,
@@ -365,6 +369,27 @@ fn live(args: &ViewArgs) -> Result<Viewed, ViewError> {
     let sc = scenario_arg(args)?.unwrap_or_default();
     let waiting = |run: &str| tracing::info!("waiting for run {run:?}");
     let (run, _) = bus::runs::attach_to(args.run.as_deref(), args.wait, waiting)?;
+    live_on(args, &run, sc)
+}
+
+/// Serves live the run `run` mirrored on this host from another one (`view --connect`), drawn
+/// with the scenario `remote` its host gave unless `--scenario` names one.
+pub fn run_mirrored(
+    args: &ViewArgs,
+    run: &str,
+    remote: Option<scenario::Scenario>,
+) -> Result<Viewed, ViewError> {
+    let sc = match scenario_arg(args)? {
+        Some(sc) => sc,
+        None => remote.unwrap_or_default(),
+    };
+    live_on(args, run, sc)
+}
+
+/// Serves run `run` live, drawn with scenario `sc`, until a signal, `--duration` or the run's
+/// end.
+fn live_on(args: &ViewArgs, run: &str, sc: scenario::Scenario) -> Result<Viewed, ViewError> {
+    let run = run.to_string();
     let registered = bus::runs::active_runs().contains(&run);
     let mut drawer = Drawer::new(sc)?;
     let server = serve(

@@ -26,6 +26,11 @@ pub struct LinkStatus {
     pub rejected: u64,
     /// The source's bridge said the run ended.
     pub source_ended: bool,
+    /// From a sample's publish on the source's bus to its arrival here, p50 and p99 (ns; the
+    /// clock offset taken out; 0 before any sample).
+    pub latency_ns: [u64; 2],
+    /// The largest such latency (ns).
+    pub latency_max_ns: u64,
 }
 
 /// Something that knows the link to a remote run: asked once per report.

@@ -1,0 +1,125 @@
+//! Two hosts on one machine, for tests and benchmarks of what crosses a network: two Linux
+//! network namespaces joined by a veth pair, every process started in a mount namespace of its
+//! own with a private tmpfs on `/dev/shm` and `/tmp`, so no shared memory and no run registry
+//! crosses between them. Needs root; making them fails loudly, saying why.
+
+use std::process::{Command, Output};
+
+/// Two network namespaces joined by a veth pair, removed when dropped.
+pub struct Hosts {
+    /// Host A's namespace.
+    pub a: String,
+    /// Host B's namespace.
+    pub b: String,
+    veth_a: String,
+    /// Host A's address.
+    pub addr_a: String,
+}
+
+fn ip(args: &[&str]) -> Output {
+    Command::new("ip")
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("cannot run `ip` (iproute2): {e}"))
+}
+
+fn must(args: &[&str]) {
+    let out = ip(args);
+    assert!(
+        out.status.success(),
+        "`ip {}` failed: {}; these tests make two hosts out of network namespaces and need \
+         root (CAP_SYS_ADMIN, CAP_NET_ADMIN)",
+        args.join(" "),
+        String::from_utf8_lossy(&out.stderr).trim()
+    );
+}
+
+impl Hosts {
+    /// Hosts `10.<k>.<j>.1` (A) and `.2` (B), named after this process and `tag`.
+    pub fn new(tag: u8) -> Hosts {
+        let id = std::process::id();
+        let (a, b) = (format!("cab{id}{tag}a"), format!("cab{id}{tag}b"));
+        let (veth_a, veth_b) = (format!("ca{id}{tag}"), format!("cb{id}{tag}"));
+        let net = format!("10.{}.{}", 100 + tag, (id % 250) as u8);
+        let hosts = Hosts {
+            a: a.clone(),
+            b: b.clone(),
+            veth_a: veth_a.clone(),
+            addr_a: format!("{net}.1"),
+        };
+        must(&["netns", "add", &a]);
+        must(&["netns", "add", &b]);
+        must(&[
+            "link", "add", &veth_a, "netns", &a, "type", "veth", "peer", "name", &veth_b, "netns",
+            &b,
+        ]);
+        for (ns, dev, addr) in [(&a, &veth_a, 1), (&b, &veth_b, 2)] {
+            must(&[
+                "-n",
+                ns,
+                "addr",
+                "add",
+                &format!("{net}.{addr}/24"),
+                "dev",
+                dev,
+            ]);
+            must(&["-n", ns, "link", "set", dev, "up"]);
+            must(&["-n", ns, "link", "set", "lo", "up"]);
+        }
+        hosts
+    }
+
+    /// `cablearm args` on host `ns` ([`Hosts::on`]).
+    pub fn cablearm(&self, ns: &str, args: &[&str]) -> Command {
+        self.on(ns, env!("CARGO_BIN_EXE_cablearm"), args)
+    }
+
+    /// `program args` on host `ns`, with a private `/dev/shm` and `/tmp`; the process started
+    /// is the program itself (each wrapper execs the next).
+    pub fn on(&self, ns: &str, program: &str, args: &[&str]) -> Command {
+        let mut c = Command::new("ip");
+        c.args([
+            "netns",
+            "exec",
+            ns,
+            "unshare",
+            "--mount",
+            "--propagation",
+            "private",
+        ])
+        .args([
+            "sh",
+            "-c",
+            "mount -t tmpfs tmpfs /dev/shm && mount -t tmpfs tmpfs /tmp && exec \"$@\"",
+            "sh",
+            program,
+        ])
+        .args(args);
+        c
+    }
+
+    /// The link between them down (`false`) or up.
+    pub fn link(&self, up: bool) {
+        must(&[
+            "-n",
+            &self.a,
+            "link",
+            "set",
+            &self.veth_a,
+            if up { "up" } else { "down" },
+        ]);
+    }
+
+    /// Host A's bridge endpoint, port 7447.
+    pub fn endpoint(&self) -> String {
+        format!("tcp/{}:7447", self.addr_a)
+    }
+}
+
+impl Drop for Hosts {
+    fn drop(&mut self) {
+        // Removing a namespace removes its end of the veth pair, and with it the other.
+        let _ = ip(&["netns", "del", &self.a]);
+        let _ = ip(&["netns", "del", &self.b]);
+    }
+}
