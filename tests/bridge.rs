@@ -328,3 +328,58 @@ fn a_cut_link_delays_nothing_on_the_run_s_host_and_the_far_side_recovers() {
         last_stamp as f64 * 1e-9
     );
 }
+
+#[test]
+fn a_bridge_that_cannot_be_made_is_refused_naming_why() {
+    // Bad endpoints and stream lists are refused before anything is opened.
+    common::refused(
+        &["bridge", "--run", "r1", "--listen", "udp/127.0.0.1:7447"],
+        &["udp/127.0.0.1:7447", "only tcp/HOST:PORT"],
+    );
+    common::refused(
+        &["bridge", "--run", "r1", "--connect", "tcp/127.0.0.1"],
+        &["tcp/127.0.0.1", "no port"],
+    );
+    common::refused(&["bridge", "--run", "r1"], &["no endpoint", "--listen"]);
+    common::refused(
+        &[
+            "bridge",
+            "--listen",
+            "tcp/127.0.0.1:0",
+            "--out",
+            "status,bogus",
+        ],
+        &["\"bogus\" is not a stream", "joint_estimate"],
+    );
+    common::refused(
+        &[
+            "bridge",
+            "--listen",
+            "tcp/127.0.0.1:0",
+            "--out",
+            "status",
+            "--in",
+            "status",
+        ],
+        &["/arm/status cannot go both out and in"],
+    );
+    common::refused(
+        &["launch", "--bridge-listen", "tcp/nowhere"],
+        &["[bridge]", "tcp/nowhere"],
+    );
+    // A run that is not there, and a remote run that does not answer.
+    common::refused(
+        &[
+            "bridge",
+            "--run",
+            "no-such-run",
+            "--listen",
+            "tcp/127.0.0.1:0",
+        ],
+        &["no-such-run", "not active"],
+    );
+    common::refused(
+        &["monitor", "--connect", "tcp/127.0.0.1:9", "--headless"],
+        &["no cablearm run answered", "tcp/127.0.0.1:9"],
+    );
+}

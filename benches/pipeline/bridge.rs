@@ -3,7 +3,7 @@
 //!
 //! - bare Zenoh: a publisher on host A and a subscriber on host B (this binary again, in each
 //!   namespace), a payload the size of a bridged joint estimate at 1 kHz, with the bridge's
-//!   Zenoh settings: publish to arrival;
+//!   Zenoh settings (TCP, express, drop): publish to arrival;
 //! - a real-time run on host A without a bridge: the control path's hops, the baseline;
 //! - the same run with a bridge and a recording monitor on host B (`monitor --connect`):
 //!   publish on host A's bus to arrival on host B (the link's latency the mirror measures), and
@@ -28,8 +28,8 @@ mod hosts;
 use crate::cpu::{children_of, Watch};
 use crate::quiet::mark;
 use crate::recording::Recording;
+use crate::rounds;
 use crate::stats::{median, pct};
-use crate::{rounds, temp_dir};
 use hosts::Hosts;
 
 /// Samples the bare publisher sends.
@@ -52,6 +52,7 @@ pub(crate) fn role(role: &str) {
             let p = session
                 .declare_publisher(key)
                 .congestion_control(zenoh::qos::CongestionControl::Drop)
+                .express(true)
                 .wait()
                 .expect("publisher");
             while !p.matching_status().wait().expect("matching").matching() {
@@ -132,11 +133,11 @@ struct Run {
 
 /// A real-time run of a 10 s mission at `rate` Hz on host A, with a bridge and host B's
 /// monitor when `bridged`.
-fn run(hosts: &Hosts, dir: &Path, tag: &str, rate: u32, bridged: bool) -> Run {
+fn run(hosts: &Hosts, dir: &Path, tag: &str, rate: u32, bridged: bool, scenario: &str) -> Run {
     let record = dir.join(format!("{tag}-local.mcap"));
     let remote_record = dir.join(format!("{tag}-remote.mcap"));
     let summary = dir.join(format!("{tag}-remote.json"));
-    let scenario = dir.join("mission.toml");
+    let scenario = dir.join(scenario);
     let run_id = format!("bb{}{tag}", std::process::id());
     let rate_s = rate.to_string();
     let monitor = bridged.then(|| {
@@ -213,7 +214,10 @@ fn run(hosts: &Hosts, dir: &Path, tag: &str, rate: u32, bridged: bool) -> Run {
             .unwrap_or(serde_json::Value::Null)
     });
     let stopped = (!status.success()).then(|| crate::realtime::last_line(err.as_bytes()));
-    let local = Recording::read(&std::fs::read(&record).unwrap_or_default());
+    let local = match std::fs::read(&record) {
+        Ok(bytes) if !bytes.is_empty() && stopped.is_none() => Recording::read(&bytes),
+        _ => Recording::default(),
+    };
     let _ = std::fs::remove_file(&record);
     let _ = std::fs::remove_file(&remote_record);
     Run {
@@ -239,17 +243,23 @@ fn local_gaps(r: &Recording) -> u64 {
 pub(crate) fn bridge() {
     println!("\n## The bridge between two hosts (two network namespaces, one veth)\n");
     let hosts = Hosts::new(3);
-    let dir = temp_dir("bridge");
+    // Not under /tmp, which each host has to itself.
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("bench-bridge-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("bench dir");
+    let mission = "[[mission.segments]]\nkind = \"arc\"\nvia_mm = [1999.726, 14.808, 14.808]\n\
+                   to_mm = [1998.904, 29.606, 29.606]\nduration_s = 10\n";
+    std::fs::write(dir.join("mission.toml"), mission).expect("scenario");
+    // At 4 kHz the drives' default sync shift (0.4 ms) is longer than the period.
     std::fs::write(
-        dir.join("mission.toml"),
-        "[[mission.segments]]\nkind = \"arc\"\nvia_mm = [1999.726, 14.808, 14.808]\n\
-         to_mm = [1998.904, 29.606, 29.606]\nduration_s = 10\n",
+        dir.join("fast.toml"),
+        format!("{mission}[drives]\nsync_shift_ms = 0.1\n"),
     )
     .expect("scenario");
     println!(
-        "| round | load avg | other work (cores) | bare Zenoh p50 / p99 µs (received) | bridge: A's bus → B p50 / p99 µs | → B's monitor p50 / p99 µs (estimates) | gaps A / B | bridge CPU ms/s | target → command p50 / p99 µs without / with | state → estimate p50 / p99 µs without / with |"
+        "| round | load avg | other work (cores) | bare Zenoh p50 / p99 µs: alone, beside the run (received) | bridge: A's bus → B p50 / p99 µs | of which the bridge's put → B | → B's monitor p50 / p99 µs (estimates) | gaps A / B | bridge CPU ms/s | target → command p50 / p99 µs without / with | state → estimate p50 / p99 µs without / with |"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|");
     let (mut ratios50, mut ratios99) = (Vec::new(), Vec::new());
     let mut cpu = Vec::new();
     for round in 1..=rounds() {
@@ -257,14 +267,37 @@ pub(crate) fn bridge() {
         let mut b = bare(&hosts, 7450);
         let bare_n = b.len();
         let bp = pct(&mut b);
-        let plain = run(&hosts, &dir, &format!("{round}p"), 1000, false);
-        let with = run(&hosts, &dir, &format!("{round}b"), 1000, true);
+        // Bare Zenoh again, beside the same real-time run without a bridge: the conditions the
+        // bridge works in.
+        let (plain, mut beside) = std::thread::scope(|s| {
+            let beside = s.spawn(|| bare(&hosts, 7451));
+            let plain = run(
+                &hosts,
+                &dir,
+                &format!("{round}p"),
+                1000,
+                false,
+                "mission.toml",
+            );
+            (plain, beside.join().expect("bare beside"))
+        });
+        let beside_n = beside.len();
+        let bb = pct(&mut beside);
+        let with = run(
+            &hosts,
+            &dir,
+            &format!("{round}b"),
+            1000,
+            true,
+            "mission.toml",
+        );
         let q = quiet.since();
         let remote = with.remote.clone().unwrap_or_default();
         let link = &remote["link"]["link_latency_us"];
         let est = &remote["streams"]["/arm/joint_estimate"]["latency_us"];
         let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
         let (l50, l99) = (f(&link["p50"]), f(&link["p99"]));
+        let wire = &remote["link"]["wire_latency_us"];
         let hops = |r: &Recording| {
             let mut d = r.decoupler_hop.clone();
             let mut e = r.estimate_hop.clone();
@@ -278,11 +311,15 @@ pub(crate) fn bridge() {
             .map(|s| format!(" (stopped: {s})"))
             .collect::<String>();
         println!(
-            "| {round} | {:.2} | {:.2} | {:.1} / {:.1} ({bare_n}) | {l50:.1} / {l99:.1} | {:.1} / {:.1} ({}) | {} / {} | {:.1} | {:.1} / {:.1} vs {:.1} / {:.1} | {:.1} / {:.1} vs {:.1} / {:.1} |{note}",
+            "| {round} | {:.2} | {:.2} | {:.1} / {:.1} ({bare_n}), {:.1} / {:.1} ({beside_n}) | {l50:.1} / {l99:.1} | {:.1} / {:.1} | {:.1} / {:.1} ({}) | {} / {} | {:.1} | {:.1} / {:.1} vs {:.1} / {:.1} | {:.1} / {:.1} vs {:.1} / {:.1} |{note}",
             q.load,
             q.foreign,
             bp.p50,
             bp.p99,
+            bb.p50,
+            bb.p99,
+            f(&wire[0]),
+            f(&wire[1]),
             f(&est["p50"]),
             f(&est["p99"]),
             remote["streams"]["/arm/joint_estimate"]["received"],
@@ -299,15 +336,18 @@ pub(crate) fn bridge() {
             we.p99,
         );
         if with.stopped.is_none() {
-            ratios50.push(l50 / bp.p50);
-            ratios99.push(l99 / bp.p99);
+            ratios50.push([l50 / bp.p50, l50 / bb.p50]);
+            ratios99.push([l99 / bp.p99, l99 / bb.p99]);
             cpu.push(with.bridge_ms_per_s);
         }
     }
+    let m = |v: &[[f64; 2]], i: usize| median(v.iter().map(|r| r[i]).collect());
     println!(
-        "\nMedians over the rounds that did not stop: bridge / bare Zenoh p50 {:.2}x, p99 {:.2}x; bridge CPU {:.1} ms/s.",
-        median(ratios50),
-        median(ratios99),
+        "\nMedians over the rounds that did not stop: bridge / bare Zenoh alone p50 {:.2}x, p99 {:.2}x; bridge / bare Zenoh beside the run p50 {:.2}x, p99 {:.2}x; bridge CPU {:.1} ms/s.",
+        m(&ratios50, 0),
+        m(&ratios99, 0),
+        m(&ratios50, 1),
+        m(&ratios99, 1),
         median(cpu)
     );
     println!("\nHigher rates, with a bridge (every stream at the control rate):\n");
@@ -315,7 +355,7 @@ pub(crate) fn bridge() {
     println!("|---|---|---|---|---|---|");
     for rate in [2000, 4000] {
         let quiet = mark();
-        let r = run(&hosts, &dir, &format!("r{rate}"), rate, true);
+        let r = run(&hosts, &dir, &format!("r{rate}"), rate, true, "fast.toml");
         let q = quiet.since();
         let remote = r.remote.clone().unwrap_or_default();
         println!(

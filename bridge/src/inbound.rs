@@ -219,7 +219,7 @@ fn publish_loop(
         };
         if let Some(l) = &setup.link {
             l.heard(now, true);
-            l.arrived(header.publish_ns, arrived);
+            l.arrived(header.publish_ns, header.sent_ns, arrived);
         }
         let kept = &mut relays[stream];
         if !kept.contains_key(&header.origin) {

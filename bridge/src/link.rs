@@ -64,6 +64,8 @@ struct State {
     /// From each sample's publish at the source to its arrival here (ns), the clock offset
     /// taken out.
     latency: bus::histogram::Histogram,
+    /// From the bridge's put to the arrival here (ns): the network's part of it.
+    wire: bus::histogram::Histogram,
 }
 
 /// A link's state, shared by the threads that hear from it and whoever reports it.
@@ -88,6 +90,7 @@ impl Link {
                 ended: false,
                 clock: ClockFilter::default(),
                 latency: bus::histogram::Histogram::new(),
+                wire: bus::histogram::Histogram::new(),
             }),
         }
     }
@@ -108,13 +111,14 @@ impl Link {
         });
     }
 
-    /// A sample published at the source at `publish_ns` (its clock) came in at `arrived_ns`
-    /// (this one's).
-    pub fn arrived(&self, publish_ns: i64, arrived_ns: i64) {
+    /// A sample published at the source at `publish_ns` and put by its bridge at `sent_ns`
+    /// (that host's clock) came in at `arrived_ns` (this one's).
+    pub fn arrived(&self, publish_ns: i64, sent_ns: i64, arrived_ns: i64) {
         self.with(|s| {
             let offset = s.clock.estimate().map_or(0, |e| e.0);
-            let ns = arrived_ns - (publish_ns - offset);
-            s.latency.record(u64::try_from(ns).unwrap_or(0));
+            let here = |t: i64| u64::try_from(arrived_ns - (t - offset)).unwrap_or(0);
+            s.latency.record(here(publish_ns));
+            s.wire.record(here(sent_ns));
         });
     }
 
@@ -172,6 +176,7 @@ impl Link {
                 source_ended: s.ended,
                 latency_ns: [0.5, 0.99].map(|p| s.latency.quantile(p).unwrap_or(0)),
                 latency_max_ns: s.latency.max().unwrap_or(0),
+                wire_latency_ns: [0.5, 0.99].map(|p| s.wire.quantile(p).unwrap_or(0)),
             }
         })
     }

@@ -2,8 +2,8 @@
 //!
 //! Out: one observer per stream sent (woken after the control path, so the bridge never delays
 //! it), each sample put as it comes on its key ([`wire::stream_key`]) with the bridge header,
-//! and dropped, never waited for past [`crate::session::DROP_WAIT_US`], when the link cannot
-//! take it.
+//! express (not held back for batching), and dropped, never waited for past
+//! [`crate::session::DROP_WAIT_US`], when the link cannot take it.
 //! In: [`Inbound`]. It also answers two queries: the run's information ([`wire::info_key`]:
 //! its id and metadata, JSON) and its wall clock ([`wire::clock_key`]), from which the far side
 //! estimates the clock offset.
@@ -205,6 +205,9 @@ impl Handler for Bridge {
             let p = session
                 .declare_publisher(key.clone())
                 .congestion_control(CongestionControl::Drop)
+                // Sent at once: batched, a sample of a busy stream waited up to Zenoh's 1 ms
+                // batching limit (p99 1.2 ms against 0.2 ms express, 2-core host).
+                .express(true)
                 .wait()
                 .map_err(|e| zerr(format!("publisher {key}"), &*e))?;
             publishers.push(p);

@@ -155,6 +155,9 @@ pub struct LinkLine {
     /// Across the link: from each sample's publish on the run host's bus to its arrival here,
     /// over the whole run (µs), the clock offset taken out.
     pub link_latency_us: Option<Latency>,
+    /// The network's part of it: from the source's bridge putting each sample to its arrival
+    /// here, p50 and p99 (µs).
+    pub wire_latency_us: Option<[f64; 2]>,
 }
 
 impl From<bus::link::LinkStatus> for LinkLine {
@@ -175,6 +178,7 @@ impl From<bus::link::LinkStatus> for LinkLine {
                 p99: l.latency_ns[1] as f64 * 1e-3,
                 max: l.latency_max_ns as f64 * 1e-3,
             }),
+            wire_latency_us: (l.received > 0).then(|| l.wire_latency_ns.map(|n| n as f64 * 1e-3)),
         }
     }
 }

@@ -31,6 +31,9 @@ pub struct LinkStatus {
     pub latency_ns: [u64; 2],
     /// The largest such latency (ns).
     pub latency_max_ns: u64,
+    /// From the source's bridge putting a sample to its arrival here, p50 and p99 (ns): the
+    /// network's part of [`LinkStatus::latency_ns`].
+    pub wire_latency_ns: [u64; 2],
 }
 
 /// Something that knows the link to a remote run: asked once per report.

@@ -3,11 +3,16 @@
 use std::error::Error;
 use std::process::ExitCode;
 
-/// Logs through `tracing` to stderr, filtered by `RUST_LOG` (default `warn`). A second call
-/// changes nothing.
+/// The filter without `RUST_LOG`: warnings, but Zenoh's own only from errors up (it warns of
+/// every endpoint that does not answer yet, which the bridge retries and reports itself).
+pub const DEFAULT_FILTER: &str = "warn,zenoh=error";
+
+/// Logs through `tracing` to stderr, filtered by `RUST_LOG` (default [`DEFAULT_FILTER`]). A
+/// second call changes nothing.
 pub fn init_logging() {
     use tracing_subscriber::EnvFilter;
-    let filter = EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new("warn"));
+    let filter =
+        EnvFilter::try_from_default_env().unwrap_or_else(|_| EnvFilter::new(DEFAULT_FILTER));
     let _ = tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
