@@ -246,7 +246,8 @@ fn a_remote_host_records_every_sample_of_a_run_with_the_same_payloads() {
         missing.len(),
         &missing[..missing.len().min(10)]
     );
-    assert!(by_topic["/arm/joint_estimate"] > 3000, "{by_topic:?}");
+    // 3 s at 1 kHz, and the estimates before the mission starts.
+    assert!(by_topic["/arm/joint_estimate"] > 2_900, "{by_topic:?}");
     assert_eq!(by_topic.len(), bus::Stream::COUNT, "{by_topic:?}");
 }
 

@@ -86,40 +86,28 @@ impl Inbound {
         let counts = Arc::new(InCounts::default());
         let mut subscribers = Vec::new();
         for &stream in &setup.streams {
-            let key = wire::stream_key(source_run, stream);
             let tx: SyncSender<_> = tx.clone();
             let c = counts.clone();
-            let sub = session
-                .declare_subscriber(&key)
-                .callback(move |sample| {
-                    let arrived = bus::Time::now().as_nanos();
-                    let bytes = sample.payload().to_bytes().into_owned();
-                    let msg = Msg::Sample(stream, bytes, arrived);
-                    if let Err(TrySendError::Full(_)) = tx.try_send(msg) {
-                        c.dropped.fetch_add(1, Ordering::Relaxed);
-                    }
-                })
-                .wait()
-                .map_err(|e| BridgeError::Zenoh {
-                    what: format!("subscriber {key}"),
-                    why: crate::session::one_line(&*e),
-                })?;
-            subscribers.push(sub);
+            let on_sample = move |sample: zenoh::sample::Sample| {
+                let arrived = bus::Time::now().as_nanos();
+                let bytes = sample.payload().to_bytes().into_owned();
+                let msg = Msg::Sample(stream, bytes, arrived);
+                if let Err(TrySendError::Full(_)) = tx.try_send(msg) {
+                    c.dropped.fetch_add(1, Ordering::Relaxed);
+                }
+            };
+            subscribers.push(subscribe(
+                session,
+                &wire::stream_key(source_run, stream),
+                on_sample,
+            )?);
         }
         if setup.on_end.is_some() {
-            let key = wire::end_key(source_run);
             let tx = tx.clone();
-            let sub = session
-                .declare_subscriber(&key)
-                .callback(move |_| {
-                    let _ = tx.send(Msg::End);
-                })
-                .wait()
-                .map_err(|e| BridgeError::Zenoh {
-                    what: format!("subscriber {key}"),
-                    why: crate::session::one_line(&*e),
-                })?;
-            subscribers.push(sub);
+            let on_end = move |_| {
+                let _ = tx.send(Msg::End);
+            };
+            subscribers.push(subscribe(session, &wire::end_key(source_run), on_end)?);
         }
         drop(tx);
         let mut setup = setup;
@@ -164,6 +152,22 @@ impl Drop for Inbound {
     fn drop(&mut self) {
         let _ = self.halt();
     }
+}
+
+/// A subscriber to `key` that hands each sample to `callback` (on Zenoh's threads).
+fn subscribe(
+    session: &zenoh::Session,
+    key: &str,
+    callback: impl Fn(zenoh::sample::Sample) + Send + Sync + 'static,
+) -> Result<zenoh::pubsub::Subscriber<()>, BridgeError> {
+    session
+        .declare_subscriber(key)
+        .callback(callback)
+        .wait()
+        .map_err(|e| BridgeError::Zenoh {
+            what: format!("subscriber {key}"),
+            why: crate::session::one_line(&*e),
+        })
 }
 
 /// A relay publisher and when it last sent.

@@ -232,16 +232,7 @@ impl<T: Sample> Subscriber<T> {
 
     /// The oldest unread sample, copied out, `Ok(None)` if there is none.
     pub fn recv(&self) -> Result<Option<T>, BusError> {
-        let Some(sample) = self
-            .port
-            .receive()
-            .map_err(|e| io_err("receive", self.stream, e))?
-        else {
-            return Ok(None);
-        };
-        let value = *sample.payload();
-        self.count(sample.origin(), value.seq());
-        Ok(Some(value))
+        Ok(self.recv_with_origin()?.map(|(value, _)| value))
     }
 
     /// Like [`Subscriber::recv`], with the id of the publisher that sent the sample

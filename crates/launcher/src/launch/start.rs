@@ -88,40 +88,16 @@ fn wait_until_ready(
         .map(|(_, p)| p)
         .unwrap_or(0);
     let mut announced = false;
-    let probes = bus.reader_probes()?;
-    let started = Instant::now();
-    loop {
-        let have = probes.readers();
+    wait_for(bus, sup, stop, need, || {
         while let Some(r) = reports.try_recv() {
             announced |= bus::report::announced_by(&r) == Some(recorder_pid);
         }
-        let mut missing: Vec<String> = need
-            .iter()
-            .filter(|(s, need)| have[*s] < **need)
-            .map(|(s, need)| format!("{} has {} of {need} readers", s.topic(), have[s]))
-            .collect();
-        if recorder && !announced {
-            missing.push("the recorder has not announced itself".into());
-        }
-        if missing.is_empty() {
-            return Ok(());
-        }
-        match sup.watch(stop, Some(Duration::from_millis(20))) {
-            Ending::Exited { name, status } => {
-                return Err(Error::EndedWhileStarting { name, status })
-            }
-            Ending::Stopped => return Err(Error::StoppedWhileStarting),
-            Ending::TimedOut => {}
-        }
-        if started.elapsed() > READY_TIMEOUT {
-            return Err(Error::NotReady { missing });
-        }
-    }
+        (recorder && !announced).then(|| "the recorder has not announced itself".into())
+    })
 }
 
 /// Waits until the bridge reads every stream it sends (`need`) and reports `running` (which,
-/// asked to wait for a far host, it does once one subscribes); fails if a child ends first, or
-/// after the launcher's time for the set to be ready.
+/// asked to wait for a far host, it does once one subscribes), as [`wait_until_ready`].
 fn wait_for_bridge(
     bus: &Bus,
     sup: &mut Supervisor,
@@ -129,23 +105,35 @@ fn wait_for_bridge(
     statuses: &Subscriber<Status>,
     need: &PerStream<usize>,
 ) -> Result<(), Error> {
-    let probes = bus.reader_probes()?;
-    let started = Instant::now();
     let mut running = false;
-    loop {
+    wait_for(bus, sup, stop, need, || {
         while let Some(s) = statuses.try_recv() {
             running |=
                 s.process == Process::Bridge.code() && s.state == ProcessState::Running.code();
         }
+        (!running).then(|| "the bridge is not running (no host subscribed?)".into())
+    })
+}
+
+/// Waits until every stream has `need` readers and `also` names nothing missing; fails if a
+/// child ends first, on a signal, or after [`READY_TIMEOUT`], naming what was missing.
+fn wait_for(
+    bus: &Bus,
+    sup: &mut Supervisor,
+    stop: &StopSignal,
+    need: &PerStream<usize>,
+    mut also: impl FnMut() -> Option<String>,
+) -> Result<(), Error> {
+    let probes = bus.reader_probes()?;
+    let started = Instant::now();
+    loop {
         let have = probes.readers();
         let mut missing: Vec<String> = need
             .iter()
             .filter(|(s, need)| have[*s] < **need)
             .map(|(s, need)| format!("{} has {} of {need} readers", s.topic(), have[s]))
             .collect();
-        if !running {
-            missing.push("the bridge is not running (no host subscribed?)".into());
-        }
+        missing.extend(also());
         if missing.is_empty() {
             return Ok(());
         }
