@@ -75,8 +75,39 @@ impl Hosts {
     }
 
     /// `program args` on host `ns`, with a private `/dev/shm` and `/tmp`; the process started
-    /// is the program itself (each wrapper execs the next).
+    /// is the program itself (each wrapper execs the next). The build's directories stay
+    /// visible where they are, even under `/tmp` (a checkout there): they are bound back into
+    /// the private `/tmp`, as a home shared by two hosts would be. What the bus keeps in `/tmp`
+    /// (iceoryx2's files, the run registry) is each host's own.
     pub fn on(&self, ns: &str, program: &str, args: &[&str]) -> Command {
+        let program_dir = std::path::Path::new(program)
+            .parent()
+            .map(|p| p.display().to_string())
+            .unwrap_or_default();
+        let keep = [
+            env!("CARGO_MANIFEST_DIR"),
+            env!("CARGO_TARGET_TMPDIR"),
+            program_dir.as_str(),
+        ]
+        .join(" ");
+        let script = r#"set -e
+mount -t tmpfs tmpfs /dev/shm
+i=0
+for k in $CABLEARM_HOST_KEEP; do
+    case "$k" in /tmp/*)
+        mkdir -p /dev/shm/.keep$i && mount --bind "$k" /dev/shm/.keep$i
+        i=$((i+1));;
+    esac
+done
+mount -t tmpfs tmpfs /tmp
+i=0
+for k in $CABLEARM_HOST_KEEP; do
+    case "$k" in /tmp/*)
+        mkdir -p "$k" && mount --move /dev/shm/.keep$i "$k" && rmdir /dev/shm/.keep$i
+        i=$((i+1));;
+    esac
+done
+exec "$@""#;
         let mut c = Command::new("ip");
         c.args([
             "netns",
@@ -87,14 +118,9 @@ impl Hosts {
             "--propagation",
             "private",
         ])
-        .args([
-            "sh",
-            "-c",
-            "mount -t tmpfs tmpfs /dev/shm && mount -t tmpfs tmpfs /tmp && exec \"$@\"",
-            "sh",
-            program,
-        ])
-        .args(args);
+        .args(["sh", "-c", script, "sh", program])
+        .args(args)
+        .env("CABLEARM_HOST_KEEP", keep);
         c
     }
 
