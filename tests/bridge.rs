@@ -104,23 +104,10 @@ fn wait_for(mut child: Reaped, limit: Duration, what: &str) -> Output {
 
 /// Host B's recording monitor, connected to host A's bridge, waiting for its run.
 fn remote_monitor(hosts: &Hosts, dir: &Path) -> Reaped {
-    let endpoint = hosts.endpoint();
-    let record = dir.join("remote.mcap");
-    let summary = dir.join("remote-summary.json");
-    let args = [
-        "monitor",
-        "--connect",
-        &endpoint,
-        "--wait",
-        "--headless",
-        "--record",
-        record.to_str().unwrap(),
-        "--summary",
-        summary.to_str().unwrap(),
-    ];
+    let (record, summary) = (dir.join("remote.mcap"), dir.join("remote-summary.json"));
     Reaped(
         hosts
-            .cablearm(&hosts.b, &args)
+            .remote_monitor(&record, &summary)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -252,7 +239,7 @@ fn a_remote_host_records_every_sample_of_a_run_with_the_same_payloads() {
 }
 
 #[test]
-fn a_cut_link_delays_nothing_on_the_run_s_host_and_the_far_side_recovers() {
+fn a_cut_link_costs_the_run_s_host_no_sample_and_the_far_side_recovers() {
     let _one = HOSTS.lock().unwrap_or_else(|p| p.into_inner());
     let hosts = Hosts::new(2);
     let dir = test_dir("cut");

@@ -141,22 +141,8 @@ fn run(hosts: &Hosts, dir: &Path, tag: &str, rate: u32, bridged: bool, scenario:
     let run_id = format!("bb{}{tag}", std::process::id());
     let rate_s = rate.to_string();
     let monitor = bridged.then(|| {
-        let endpoint = hosts.endpoint();
         hosts
-            .cablearm(
-                &hosts.b,
-                &[
-                    "monitor",
-                    "--connect",
-                    &endpoint,
-                    "--wait",
-                    "--headless",
-                    "--record",
-                    remote_record.to_str().expect("path"),
-                    "--summary",
-                    summary.to_str().expect("path"),
-                ],
-            )
+            .remote_monitor(&remote_record, &summary)
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()

@@ -154,8 +154,6 @@ pub struct Bridge {
     own: OwnIds,
     sent: Vec<u64>,
     started: Instant,
-    /// Hosts connected at the last tick.
-    peers: usize,
     /// Whether a host was ever connected.
     ever_connected: bool,
     /// Since when no host is connected, once one was.
@@ -285,7 +283,6 @@ impl Handler for Bridge {
             own,
             sent: vec![0; opts.out.len()],
             started: Instant::now(),
-            peers: 0,
             ever_connected: false,
             lost_since: None,
             link_losses: 0,
@@ -391,12 +388,13 @@ impl Bridge {
             };
             n += 1;
             // What came in from the link goes no further back.
-            if self
-                .own
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .contains(&origin)
-            {
+            let relayed = self.inbound.is_some()
+                && self
+                    .own
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .contains(&origin);
+            if relayed {
                 continue;
             }
             let bytes = wire::encode(&sample, wire::fold_origin(origin), wall_ns());
@@ -433,11 +431,8 @@ impl Bridge {
                 tracing::warn!("bridge: no host is connected any more");
                 Instant::now()
             });
-            if self.peers > 0 || self.link_losses > 0 {
-                ctx.fault(stamp, fault::LINK_DOWN, 0, since.elapsed().as_secs_f64())?;
-            }
+            ctx.fault(stamp, fault::LINK_DOWN, 0, since.elapsed().as_secs_f64())?;
         }
-        self.peers = peers;
         if let Some(i) = &self.inbound {
             if i.ended() {
                 return Err(BridgeError::Bus("the inbound thread ended".into()));

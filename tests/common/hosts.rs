@@ -124,6 +124,25 @@ exec "$@""#;
         c
     }
 
+    /// `cablearm monitor --connect` on host B to host A's bridge ([`Hosts::endpoint`]), waiting
+    /// for its run, headless, recording to `record` and leaving its summary in `summary`.
+    pub fn remote_monitor(&self, record: &std::path::Path, summary: &std::path::Path) -> Command {
+        let endpoint = self.endpoint();
+        let (record, summary) = (record.display().to_string(), summary.display().to_string());
+        let args = [
+            "monitor",
+            "--connect",
+            &endpoint,
+            "--wait",
+            "--headless",
+            "--record",
+            &record,
+            "--summary",
+            &summary,
+        ];
+        self.cablearm(&self.b, &args)
+    }
+
     /// The link between them down (`false`) or up.
     pub fn link(&self, up: bool) {
         must(&[

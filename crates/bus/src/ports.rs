@@ -80,26 +80,39 @@ impl<T: Sample> Publisher<T> {
     /// notifies the listeners. Returns the sample's `seq` (0, 1, 2, … on this publisher).
     pub fn publish(&mut self, fill: impl FnOnce(&mut T)) -> Result<u64, BusError> {
         let seq = self.next_seq;
-        let stream = self.stream;
         // Filled on the stack, whose lines are this core's, and written to shared memory once:
         // the slot's lines were last read by the subscribers, on other cores.
         let mut value = T::zeroed();
         fill(&mut value);
         value.set_header(seq, Time::now());
+        self.put(value)?;
+        self.next_seq += 1;
+        self.wake()?;
+        Ok(seq)
+    }
+
+    /// Copies `value` into a loaned slot of shared memory and sends it.
+    fn put(&mut self, value: T) -> Result<(), BusError> {
+        let stream = self.stream;
         let sample = self
             .port
             .loan_uninit()
             .map_err(|e| io_err("loan", stream, e))?
             .write_payload(value);
         sample.send().map_err(|e| io_err("send", stream, e))?;
-        self.next_seq += 1;
+        Ok(())
+    }
+
+    /// Wakes the control path's readers, then the observers.
+    fn wake(&self) -> Result<(), BusError> {
+        let stream = self.stream;
         self.notifier
             .notify()
             .map_err(|e| io_err("notify", stream, e))?;
         self.observer_notifier
             .notify()
             .map_err(|e| io_err("notify", stream, e))?;
-        Ok(seq)
+        Ok(())
     }
 
     /// How many subscribers the stream has now (of every process of the run), so a process can
@@ -118,19 +131,8 @@ impl<T: Sample> Publisher<T> {
     /// for a bridge that republishes another host's samples, so that readers count that
     /// host's gaps and latency. Returns the sample's `seq`.
     pub fn relay(&mut self, sample: &T) -> Result<u64, BusError> {
-        let stream = self.stream;
-        let out = self
-            .port
-            .loan_uninit()
-            .map_err(|e| io_err("loan", stream, e))?
-            .write_payload(*sample);
-        out.send().map_err(|e| io_err("send", stream, e))?;
-        self.notifier
-            .notify()
-            .map_err(|e| io_err("notify", stream, e))?;
-        self.observer_notifier
-            .notify()
-            .map_err(|e| io_err("notify", stream, e))?;
+        self.put(*sample)?;
+        self.wake()?;
         Ok(sample.seq())
     }
 
