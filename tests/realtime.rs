@@ -372,7 +372,10 @@ fn with_cpus_awake_off_no_process_holds_the_idle_states() {
 
 #[test]
 fn where_real_time_is_not_permitted_each_process_warns_once_and_the_run_completes() {
-    let (child, dir) = launch("refused", SHORT, &[], true);
+    // Refused real time leaves the run at the normal priority, where a stall of a shared host
+    // could end it in a protective stop: the limits that take one are widened, as this test is
+    // about the warnings and the run completing.
+    let (child, dir) = launch("refused", &common::short_live(), &[], true);
     let record = dir.0.join("run.mcap");
     let out = finish(child);
     let stderr = String::from_utf8_lossy(&out.stderr);
