@@ -1,9 +1,9 @@
 //! The bridge between two hosts, as two hosts: two Linux network namespaces joined by a veth
-//! pair, each process started in a mount namespace of its own with a private tmpfs on
-//! `/dev/shm` and `/tmp`, so no shared memory and no run registry crosses between them. The
-//! control set runs on host A (`launch --bridge-listen`), a recording monitor on host B
-//! (`monitor --connect`). Needs root (CI is): creating the namespaces fails the test, saying
-//! why, rather than skipping it.
+//! pair, each with a mount namespace of its own that has a private tmpfs on `/dev/shm` and
+//! `/tmp`, so no shared memory and no run registry crosses between them. The control set runs
+//! on host A (`launch --bridge-listen`, or its processes one by one), a recording monitor or
+//! the operator's player on host B. Needs root (CI is): creating the namespaces fails the test,
+//! saying why, rather than skipping it.
 
 mod common;
 
@@ -55,6 +55,23 @@ fn messages(path: &Path) -> Vec<(String, Vec<u8>)> {
 fn status_codes(payload: &[u8]) -> (u32, u32) {
     let word = |at: usize| u32::from_le_bytes(payload[at..at + 4].try_into().unwrap());
     (word(28), word(32))
+}
+
+/// `SCHED_FIFO`, as `/proc` shows a thread's policy.
+const SCHED_FIFO: u32 = 1;
+
+/// Each thread of process `pid`: its name and its (policy, real-time priority).
+fn thread_policies(pid: u32) -> Vec<(String, (u32, u32))> {
+    let mut out = Vec::new();
+    for task in std::fs::read_dir(format!("/proc/{pid}/task")).unwrap() {
+        let stat = std::fs::read_to_string(task.unwrap().path().join("stat")).unwrap();
+        let (head, rest) = stat.rsplit_once(')').unwrap();
+        let name = head.split_once('(').map_or("", |(_, n)| n).to_string();
+        // After the name: state is field 3, rt_priority 40 and policy 41.
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        out.push((name, (f[38].parse().unwrap(), f[37].parse().unwrap())));
+    }
+    out
 }
 
 /// Waits for `child` to end within `limit` (killed when it does not); its output, read as it
@@ -179,6 +196,28 @@ fn a_remote_host_records_every_sample_of_a_run_with_the_same_payloads() {
     let sc = scenario(&dir, 3);
     let remote = remote_monitor(&hosts, &dir);
     let local = launch(&hosts, &dir, &sc);
+    // Once the mission goes, every thread of the bridge, Zenoh's among them, is under
+    // SCHED_FIFO one below the recorder (80 - 21 in the default `[realtime]`).
+    let bridge_threads = {
+        let record = dir.join("remote.mcap");
+        let start = Instant::now();
+        while std::fs::metadata(&record).map_or(0, |m| m.len()) < 100_000 {
+            assert!(
+                start.elapsed() < Duration::from_secs(60),
+                "host B recorded nothing"
+            );
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let pid = *common::children_named(local.id(), "bridge")
+            .first()
+            .expect("the launch has no bridge");
+        thread_policies(pid)
+    };
+    assert!(bridge_threads.len() > 3, "{bridge_threads:?}");
+    assert!(
+        bridge_threads.iter().all(|(_, p)| *p == (SCHED_FIFO, 59)),
+        "the bridge's threads (name, (policy, priority)): {bridge_threads:?}"
+    );
     let local = wait_for(local, Duration::from_secs(120), "the launch on host A");
     assert!(
         local.status.success(),
@@ -317,6 +356,238 @@ fn a_cut_link_costs_the_run_s_host_no_sample_and_the_far_side_recovers() {
     );
 }
 
+/// `cablearm args` on host `ns`, its standard error to `dir/<name>.err` and its standard
+/// output to `dir/<name>.out`.
+fn on_host(hosts: &Hosts, ns: &str, dir: &Path, name: &str, args: &[&str]) -> Reaped {
+    let file = |ext: &str| std::fs::File::create(dir.join(format!("{name}.{ext}"))).unwrap();
+    Reaped(
+        hosts
+            .cablearm(ns, args)
+            .stdout(file("out"))
+            .stderr(file("err"))
+            .spawn()
+            .unwrap(),
+    )
+}
+
+/// Stops `child` with SIGINT and waits for it.
+fn stop(mut child: Reaped, who: &str) {
+    common::signal(&child, nix::sys::signal::Signal::SIGINT);
+    common::ended(&mut child.0, who);
+}
+
+/// The samples of `topic` in a recording, decoded, in file order.
+fn decoded<T: bus::Sample>(path: &Path, topic: &str) -> Vec<T> {
+    messages(path)
+        .iter()
+        .filter(|(t, _)| t == topic)
+        .map(|(_, p)| bus::decode(p).unwrap())
+        .collect()
+}
+
+#[test]
+fn targets_from_another_host_drive_the_arm_and_pass_its_guard() {
+    use bus::{command_mode, fault, CableCommand, JointTarget, Process, ProcessState, Status};
+    let _one = HOSTS.lock().unwrap_or_else(|p| p.into_inner());
+    let hosts = Hosts::new(4);
+    let dir = test_dir("command");
+    // The operator's plan, played on host B: the targets of a real-time run of the short arc
+    // (a lockstep run's would come faster than the arm moves).
+    let plan = dir.join("plan.mcap");
+    let mut planning = common::launch_live(
+        &format!("plan{}", std::process::id()),
+        &scenario(&dir, 3),
+        &plan,
+    );
+    let planned_ok = common::ended(&mut planning, "the plan's run");
+    assert!(planned_ok.success(), "the plan's run failed");
+    let planned: Vec<JointTarget> = decoded(&plan, "/arm/joint_target");
+    let bend = |t: &JointTarget| t.q.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let peak = planned.iter().map(bend).fold(0.0, f64::max);
+    // Host A's arm allows half the plan's largest bend: the plan goes beyond it halfway.
+    let limit_deg = peak.to_degrees() / 2.0;
+    let arm = dir.join("arm.toml");
+    std::fs::write(
+        &arm,
+        common::short_live().replace(
+            "[limits]\n",
+            &format!("[limits]\nmax_angle_deg = {limit_deg}\n"),
+        ) + &format!("[robot]\njoint_limit_deg = {limit_deg}\n"),
+    )
+    .unwrap();
+    let run = format!("cmd{}", std::process::id());
+    let arm_s = arm.to_str().unwrap();
+    let record = dir.join("arm.mcap");
+    let a = &hosts.a;
+    let drives = on_host(
+        &hosts,
+        a,
+        &dir,
+        "a-drives",
+        &["driver-sim", "--run", &run, "--scenario", arm_s],
+    );
+    let decoupler = on_host(
+        &hosts,
+        a,
+        &dir,
+        "a-decoupler",
+        &["decoupler", "--run", &run, "--scenario", arm_s],
+    );
+    let recorder = on_host(
+        &hosts,
+        a,
+        &dir,
+        "a-recorder",
+        &[
+            "monitor",
+            "--run",
+            &run,
+            "--wait",
+            "--headless",
+            "--record",
+            record.to_str().unwrap(),
+        ],
+    );
+    // The arm host takes joint targets in once its recorder hears the drives.
+    let start = Instant::now();
+    while std::fs::metadata(&record).map_or(0, |m| m.len()) < 200_000 {
+        assert!(
+            start.elapsed() < Duration::from_secs(60),
+            "host A recorded nothing"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let listen = hosts.endpoint().replace(&hosts.addr_a, "0.0.0.0");
+    let a_bridge = on_host(
+        &hosts,
+        a,
+        &dir,
+        "a-bridge",
+        &[
+            "bridge",
+            "--run",
+            &run,
+            "--listen",
+            &listen,
+            "--in",
+            "joint_target",
+            "--out",
+            "none",
+            "--json",
+        ],
+    );
+    // Host B: the player makes the run there and waits for the bridge, which subscribes only
+    // once host A does.
+    let b = &hosts.b;
+    let player = on_host(
+        &hosts,
+        b,
+        &dir,
+        "b-player",
+        &[
+            "play",
+            plan.to_str().unwrap(),
+            "--run",
+            &run,
+            "--topics",
+            "joint_target",
+            "--wait-for-readers",
+            "1",
+            "--json",
+        ],
+    );
+    let endpoint = hosts.endpoint();
+    let b_bridge = on_host(
+        &hosts,
+        b,
+        &dir,
+        "b-bridge",
+        &[
+            "bridge",
+            "--run",
+            &run,
+            "--wait",
+            "--connect",
+            &endpoint,
+            "--out",
+            "joint_target",
+            "--wait-for-remote",
+            "--json",
+        ],
+    );
+    let mut player = player;
+    let played = common::ended(&mut player.0, "host B's player");
+    assert!(
+        played.success(),
+        "{}",
+        std::fs::read_to_string(dir.join("b-player.err")).unwrap()
+    );
+    // The last targets' way to host A's bus, then each side stops, the recorder last.
+    std::thread::sleep(Duration::from_secs(1));
+    stop(b_bridge, "host B's bridge");
+    stop(a_bridge, "host A's bridge");
+    stop(decoupler, "host A's decoupler");
+    stop(drives, "host A's drives");
+    stop(recorder, "host A's recorder");
+
+    // Every target of the plan reached host A's bus, in order, as planned.
+    let arrived: Vec<JointTarget> = decoded(&record, "/arm/joint_target");
+    assert_eq!(arrived.len(), planned.len(), "targets planned and arrived");
+    for (k, (p, a)) in planned.iter().zip(&arrived).enumerate() {
+        assert!(
+            p.q == a.q && p.stamp_ns == a.stamp_ns,
+            "target {k} changed on the way"
+        );
+    }
+    let summary: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("a-bridge.out")).unwrap()).unwrap();
+    assert_eq!(summary["received"], planned.len(), "{summary}");
+    assert_eq!(summary["rejected"], 0, "{summary}");
+    // The first beyond host A's limit, well into the plan.
+    let limit = limit_deg.to_radians();
+    let first_bad = arrived.iter().position(|t| bend(t) > limit).unwrap();
+    assert!(
+        first_bad > 100,
+        "the plan is beyond the limit from target {first_bad}"
+    );
+    // Each target before it became one tracking command, and nothing after it did: host A's
+    // decoupler held the arm, naming the fault.
+    let mut commands: Vec<CableCommand> = decoded(&record, "/arm/cable_command");
+    commands.sort_by_key(|c| c.seq);
+    let tracked: Vec<u64> = commands
+        .iter()
+        .filter(|c| c.mode == command_mode::TRACK)
+        .map(|c| c.target_seq)
+        .collect();
+    let good: Vec<u64> = arrived[..first_bad].iter().map(|t| t.seq).collect();
+    assert_eq!(
+        tracked, good,
+        "the targets within the limit and the tracking commands"
+    );
+    let held = commands
+        .iter()
+        .position(|c| c.mode == command_mode::HOLD)
+        .unwrap();
+    assert!(
+        commands[held..]
+            .iter()
+            .all(|c| (c.mode, c.fault) == (command_mode::HOLD, fault::TARGET_BEYOND_LIMIT)),
+        "a command after the stop is not a hold for the target beyond the limit"
+    );
+    let statuses: Vec<Status> = decoded(&record, "/arm/status");
+    let stop = statuses
+        .iter()
+        .find(|s| {
+            s.process == Process::Decoupler.code() && s.state == ProcessState::ProtectiveStop.code()
+        })
+        .expect("host A's decoupler reported no protective stop");
+    assert_eq!(
+        (stop.fault, stop.stamp_ns),
+        (fault::TARGET_BEYOND_LIMIT, arrived[first_bad].stamp_ns),
+        "the stop names the first target beyond the limit"
+    );
+}
+
 #[test]
 fn a_bridge_that_cannot_be_made_is_refused_naming_why() {
     // Bad endpoints and stream lists are refused before anything is opened.
@@ -354,6 +625,23 @@ fn a_bridge_that_cannot_be_made_is_refused_naming_why() {
     common::refused(
         &["launch", "--bridge-listen", "tcp/nowhere"],
         &["[bridge]", "tcp/nowhere"],
+    );
+    // A launch publishes every stream itself: it takes none in.
+    let dir = test_dir("refused");
+    let taking = dir.join("in.toml");
+    std::fs::write(
+        &taking,
+        "[bridge]\nlisten = [\"tcp/127.0.0.1:0\"]\nin = \"joint_target\"\n",
+    )
+    .unwrap();
+    common::refused(
+        &[
+            "launch",
+            "--lockstep",
+            "--scenario",
+            taking.to_str().unwrap(),
+        ],
+        &["[bridge] in: /arm/joint_target is published by this launch's planner"],
     );
     // A run that is not there, and a remote run that does not answer.
     common::refused(

@@ -46,14 +46,19 @@ pub struct BridgeOptions {
     pub out: Vec<Stream>,
     /// The streams taken in (onto this host's bus, as the source published them).
     pub inbound: Vec<Stream>,
-    /// Before reading the bus, wait until a host subscribes to every stream sent out, so that
-    /// it gets every sample from the first.
+    /// Before subscribing on the bus, wait until a host subscribes to every stream sent out, so
+    /// that whatever waits for the bridge's readers sends nothing that host misses.
     pub wait_for_remote: bool,
     /// The run's metadata, answered on the information key (the recording's `run` record on
     /// the far side).
     pub metadata: Vec<(String, String)>,
     /// The bus node name.
     pub node_name: String,
+    /// Run every thread of the bridge, Zenoh's own among them, under `SCHED_FIFO` at this
+    /// priority (1 to 98): below the control path's, so it never preempts it, and above the
+    /// normal priority, so the monitors, a build or the far host's tools on a shared machine do
+    /// not hold the link back. `None`: the normal priority.
+    pub realtime: Option<i32>,
 }
 
 impl Default for BridgeOptions {
@@ -68,6 +73,7 @@ impl Default for BridgeOptions {
             wait_for_remote: false,
             metadata: Vec::new(),
             node_name: bus::Process::Bridge.name().into(),
+            realtime: None,
         }
     }
 }
@@ -120,6 +126,11 @@ pub fn run(opts: &BridgeOptions) -> Result<BridgeSummary, BridgeError> {
         tracing::info!("bridge: waiting for run {r:?}")
     })
     .map_err(|e| BridgeError::Run(bus::one_line(&e)))?;
+    // Before the session opens: the threads Zenoh starts then take this thread's policy. The
+    // memory is not locked, as the Zenoh runtime's allocations follow the traffic.
+    if let Some(p) = opts.realtime {
+        realtime::enter_inherited("bridge", p, false);
+    }
     let session = opts.endpoints.open()?;
     let setup = node::Setup {
         run_id: run_id.clone(),
@@ -262,16 +273,17 @@ impl Handler for Bridge {
                 },
             )?),
         };
-        // Subscribed first, so that nothing published from now on is missed while a host is
-        // awaited; `running` is reported once this returns.
+        // The far host first: the bridge's readers then say that a host hears what they read,
+        // so a publisher that waits for its readers (the launcher, `play --wait-for-readers`)
+        // sends nothing the far host misses. `running` is reported once this returns.
+        if opts.wait_for_remote {
+            wait_for_remote(bus, &publishers, &run_id)?;
+        }
         let inputs = opts
             .out
             .iter()
             .map(|&s| Ok((s, bus.observe(s, MAX_BUFFER)?)))
             .collect::<Result<Vec<_>, BridgeError>>()?;
-        if opts.wait_for_remote {
-            wait_for_remote(bus, &publishers, &run_id)?;
-        }
         let in_counts = inbound.as_ref().map(|i| i.counts.clone());
         let bridge = Bridge {
             run_id,

@@ -142,6 +142,20 @@ pub fn enter(who: &str, priority: i32, lock_memory: bool) -> Outcome {
     outcome
 }
 
+/// [`enter`] for the calling thread and every thread it starts from now on, which take its
+/// policy (without `SCHED_RESET_ON_FORK`, which [`enter`] sets so that a real-time thread's
+/// helpers run at the normal priority): for a process whose threads a library starts, such as
+/// the bridge's Zenoh runtime.
+pub fn enter_inherited(who: &str, priority: i32, lock_memory: bool) -> Outcome {
+    let memory = lock_memory.then(lock_all_memory);
+    let scheduling = set_policy(priority, false);
+    let outcome = said(who, priority, Outcome { scheduling, memory });
+    if !refused(&outcome) {
+        tracing::debug!("{who}: {outcome}, inherited by its threads");
+    }
+    outcome
+}
+
 /// For a thread that is to run at the normal priority until it falls behind
 /// ([`RaiseWhenLate`]): checks that it may enter `SCHED_FIFO` at `priority` by entering it and
 /// going back to the normal policy at once, and only then locks the process's memory. What was
@@ -470,6 +484,12 @@ pub fn leave(nice: i32) {
 }
 
 fn set_fifo(priority: i32) -> Result<i32, RealtimeError> {
+    set_policy(priority, true)
+}
+
+/// `SCHED_FIFO` at `priority` for the calling thread; with `reset_on_fork`, the threads it
+/// starts begin at the normal policy.
+fn set_policy(priority: i32, reset_on_fork: bool) -> Result<i32, RealtimeError> {
     if !(1..=MAX_PRIORITY).contains(&priority) {
         return Err(RealtimeError::Priority(priority));
     }
@@ -479,7 +499,12 @@ fn set_fifo(priority: i32) -> Result<i32, RealtimeError> {
         let rc = unsafe {
             let mut param: libc::sched_param = std::mem::zeroed();
             param.sched_priority = priority;
-            libc::sched_setscheduler(0, libc::SCHED_FIFO | libc::SCHED_RESET_ON_FORK, &param)
+            let reset = if reset_on_fork {
+                libc::SCHED_RESET_ON_FORK
+            } else {
+                0
+            };
+            libc::sched_setscheduler(0, libc::SCHED_FIFO | reset, &param)
         };
         if rc == 0 {
             Ok(priority)
@@ -491,7 +516,10 @@ fn set_fifo(priority: i32) -> Result<i32, RealtimeError> {
         }
     }
     #[cfg(not(target_os = "linux"))]
-    Err(RealtimeError::Unsupported)
+    {
+        let _ = reset_on_fork;
+        Err(RealtimeError::Unsupported)
+    }
 }
 
 fn lock_all_memory() -> Result<MemoryLock, RealtimeError> {

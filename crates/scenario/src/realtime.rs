@@ -16,8 +16,8 @@ pub struct RealtimeConfig {
     /// Ask for real-time scheduling (`cablearm launch --no-realtime` overrides it).
     pub enabled: bool,
     /// The drives' `SCHED_FIFO` priority; the decoupler runs 5 below it, the planner 10 below,
-    /// the recorder's reader 20 below (see [`RealtimeRole`]), so the stage nearest the motors
-    /// wins. 21 to 98.
+    /// the recorder's reader 20 below and a bridge to other hosts 21 below (see
+    /// [`RealtimeRole`]), so the stage nearest the motors wins. 22 to 98.
     pub priority: i32,
     /// Keep the processors out of their idle states while the control path runs: the drives,
     /// the decoupler and the planner each hold the kernel's wake-up latency bound
@@ -31,6 +31,10 @@ pub struct RealtimeConfig {
     /// then never preempts the other monitors, and one that a busy machine holds back is
     /// raised long before its 128-sample buffers fill. `false`: under `SCHED_FIFO` throughout.
     pub recorder_when_late: bool,
+    /// Run a launched bridge to other hosts ([`RealtimeRole::Bridge`]) under `SCHED_FIFO`, all
+    /// its threads, below the recorder: the machine's other work then does not hold the link
+    /// back. `false`: at the normal priority.
+    pub bridge: bool,
 }
 
 impl Default for RealtimeConfig {
@@ -40,6 +44,7 @@ impl Default for RealtimeConfig {
             priority: 80,
             cpus_awake: true,
             recorder_when_late: true,
+            bridge: true,
         }
     }
 }
@@ -55,11 +60,14 @@ pub enum RealtimeRole {
     Planner,
     /// The recorder's reading thread (not its file writer).
     Recorder,
+    /// Every thread of a bridge to other hosts: below the recorder, as the local recording
+    /// comes before a remote one.
+    Bridge,
 }
 
 impl RealtimeConfig {
-    /// Lowest accepted [`RealtimeConfig::priority`]: the recorder runs 20 below it, at 1 or more.
-    pub const MIN_PRIORITY: i32 = 21;
+    /// Lowest accepted [`RealtimeConfig::priority`]: a bridge runs 21 below it, at 1 or more.
+    pub const MIN_PRIORITY: i32 = 22;
     /// Highest accepted [`RealtimeConfig::priority`]: 99 is the kernel's own.
     pub const MAX_PRIORITY: i32 = 98;
 
@@ -71,6 +79,7 @@ impl RealtimeConfig {
                 RealtimeRole::Decoupler => 5,
                 RealtimeRole::Planner => 10,
                 RealtimeRole::Recorder => 20,
+                RealtimeRole::Bridge => 21,
             }
     }
 

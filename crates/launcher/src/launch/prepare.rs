@@ -106,7 +106,7 @@ impl Prepared {
             serde_json::to_string(&names).unwrap_or_default()
         ));
         let bridge = match sc.config.bridge.enabled() {
-            true => Some(bridge_args(opts, &id, &monitor)?),
+            true => Some(bridge_args(opts, &id, &monitor, realtime)?),
             false => None,
         };
         let mut planner = common.clone();
@@ -176,17 +176,38 @@ fn replay_duration(path: &Path, rate: f64) -> Result<f64, Error> {
     }
 }
 
-/// The bridge's arguments (the run, its endpoints and streams, and the run's metadata as the
-/// recorder is given it), and the streams it sends out.
+/// The processes of a launch that publish `s`, by name.
+fn launched_publishers(s: bus::Stream) -> String {
+    bus::topology::TOPOLOGY
+        .iter()
+        .filter(|n| n.publishes.contains(&s))
+        .map(|n| n.process.name())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The bridge's arguments (the run, its endpoints and streams, its priority in a real-time run,
+/// and the run's metadata as the recorder is given it), and the streams it sends out.
 fn bridge_args(
     opts: &LaunchOptions,
     id: &str,
     monitor: &[String],
+    realtime: Option<&scenario::RealtimeConfig>,
 ) -> Result<(Vec<String>, Vec<bus::Stream>), Error> {
     let b = &opts.scenario.config.bridge;
     let bad = |why: String| Error::Bridge(why);
     let out = bus::Stream::parse_list(&b.out).map_err(|e| bad(format!("[bridge] out: {e}")))?;
-    bus::Stream::parse_list(&b.inbound).map_err(|e| bad(format!("[bridge] in: {e}")))?;
+    let inbound =
+        bus::Stream::parse_list(&b.inbound).map_err(|e| bad(format!("[bridge] in: {e}")))?;
+    // A launched set publishes every stream itself: one taken in would have two sources.
+    if let Some(s) = inbound.first() {
+        return Err(bad(format!(
+            "[bridge] in: {} is published by this launch's {}; to take it from another host, \
+             start the arm's processes and `cablearm bridge --in` without a launch",
+            s.topic(),
+            launched_publishers(*s)
+        )));
+    }
     let mut args = vec!["--run".to_string(), id.to_string()];
     for (flag, list) in [("--listen", &b.listen), ("--connect", &b.connect)] {
         for e in list {
@@ -202,6 +223,10 @@ fn bridge_args(
     ]);
     if b.wait_for_remote {
         args.push("--wait-for-remote".into());
+    }
+    if let Some(rt) = realtime.filter(|rt| rt.bridge) {
+        args.push("--realtime".into());
+        args.push(rt.priority_of(scenario::RealtimeRole::Bridge).to_string());
     }
     // The run's metadata, as the recorder writes it: what a far host records.
     let mut m = monitor.iter();
