@@ -589,6 +589,121 @@ fn targets_from_another_host_drive_the_arm_and_pass_its_guard() {
 }
 
 #[test]
+fn a_viewer_on_another_host_draws_the_arm_from_its_estimates() {
+    use bus::{Decoded, Stream};
+    use std::io::BufReader;
+    use std::os::fd::AsRawFd;
+    let _one = HOSTS.lock().unwrap_or_else(|p| p.into_inner());
+    let hosts = Hosts::new(5);
+    let dir = test_dir("view");
+    let sc = scenario(&dir, 3);
+    let endpoint = hosts.endpoint();
+    let mut viewer = Reaped(
+        hosts
+            .cablearm(
+                &hosts.b,
+                &["view", "--connect", &endpoint, "--wait", "--port", "0"],
+            )
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let local = launch(&hosts, &dir, &sc);
+    let mut err = BufReader::new(viewer.0.stderr.take().unwrap());
+    let wanted = ["/view/frames", "/arm/joint_estimate"];
+    // The client runs on host B: its thread joins host B's network namespace.
+    let (info, got) = std::thread::scope(|s| {
+        s.spawn(|| {
+            let ns = std::fs::File::open(format!("/run/netns/{}", hosts.b)).unwrap();
+            // SAFETY: a valid namespace descriptor; only this thread changes namespace.
+            let rc = unsafe { libc::setns(ns.as_raw_fd(), libc::CLONE_NEWNET) };
+            assert_eq!(rc, 0, "cannot join host B's network namespace");
+            let mut ws = common::ws::connect(&mut err);
+            let (info, channels) = common::ws::adverts(&mut ws, &wanted);
+            common::ws::subscribe(&mut ws, &wanted, &channels);
+            let mut got: Vec<Vec<Vec<u8>>> = vec![Vec::new(); wanted.len()];
+            // Everything until the viewer ends with the run and closes the connection.
+            loop {
+                match ws.read() {
+                    Ok(tungstenite::Message::Binary(b))
+                        if b.first() == Some(&1) && b.len() >= 13 =>
+                    {
+                        let sub = u32::from_le_bytes(b[1..5].try_into().unwrap()) as usize;
+                        got[sub].push(b[13..].to_vec());
+                    }
+                    Ok(tungstenite::Message::Close(_)) | Err(_) => break,
+                    Ok(_) => {}
+                }
+            }
+            (info, got)
+        })
+        .join()
+        .unwrap()
+    });
+    let local = wait_for(local, Duration::from_secs(120), "the launch on host A");
+    assert!(
+        local.status.success(),
+        "launch: {}",
+        String::from_utf8_lossy(&local.stderr)
+    );
+    assert!(common::ended(&mut viewer.0, "host B's viewer").success());
+    let run = format!("br{}", std::process::id());
+    assert!(info["name"].as_str().unwrap().contains(&run), "{info}");
+
+    // Host A's recorded estimates, by publish time.
+    let estimates: HashMap<i64, (Vec<u8>, [f64; 20])> = messages(&dir.join("local.mcap"))
+        .into_iter()
+        .filter(|(t, _)| t == Stream::JointEstimate.topic())
+        .map(|(_, p)| {
+            let Decoded::JointEstimate(e) = Decoded::decode(Stream::JointEstimate, &p).unwrap()
+            else {
+                unreachable!()
+            };
+            (e.publish_time.as_nanos(), (p, e.q))
+        })
+        .collect();
+    // Each frame host B drew is forward kinematics of one of host A's estimates. (The bridge
+    // starts before the recorder: host B also has the estimates of the first milliseconds,
+    // which host A's recording does not.)
+    let first = *estimates.keys().min().unwrap();
+    let robot = kinematics::RobotParams::default();
+    let mut drawn = 0;
+    for data in &got[0] {
+        let (ns, t) = common::ws::tip(data);
+        if ns < first {
+            continue;
+        }
+        let (_, q) = estimates
+            .get(&ns)
+            .unwrap_or_else(|| panic!("a frame of an estimate host A did not record ({ns})"));
+        let want = kinematics::fk::tip(&robot, &kinematics::Angles::from_column_slice(q));
+        let off = (0..3)
+            .map(|i| (t[i] - want.origin[i]).abs())
+            .fold(0.0, f64::max);
+        assert!(off < 1e-9, "tip frame {off} m off FK of its estimate");
+        drawn += 1;
+    }
+    assert!(drawn >= 10, "{drawn} frames of {}", got[0].len());
+    // The raw estimates host B served are host A's recorded bytes.
+    let mut same = 0;
+    for data in &got[1] {
+        let d = Decoded::decode(Stream::JointEstimate, data).unwrap();
+        let at = d.publish_time().as_nanos();
+        if at < first {
+            continue;
+        }
+        assert_eq!(&estimates[&at].0, data, "an estimate changed on the way");
+        same += 1;
+    }
+    assert!(
+        same * 2 > estimates.len(),
+        "{same} raw estimates of host A's {}",
+        estimates.len()
+    );
+}
+
+#[test]
 fn a_bridge_that_cannot_be_made_is_refused_naming_why() {
     // Bad endpoints and stream lists are refused before anything is opened.
     common::refused(

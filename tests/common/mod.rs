@@ -3,6 +3,7 @@
 #![allow(dead_code)] // each test binary uses its own part of this
 
 pub mod hosts;
+pub mod ws;
 
 use serde_json::Value;
 use std::path::{Path, PathBuf};
