@@ -1,17 +1,23 @@
 //! `bridge`: the bridge between two hosts, as two network namespaces on this machine (the
 //! same veth for every figure). Each round, in turn:
 //!
-//! - bare Zenoh: a publisher on host A and a subscriber on host B (this binary again, in each
-//!   namespace), a payload the size of a bridged joint estimate at 1 kHz, with the bridge's
-//!   Zenoh settings (TCP, express, drop): publish to arrival;
-//! - a real-time run on host A without a bridge: the control path's hops, the baseline;
-//! - the same run with a bridge and a recording monitor on host B (`monitor --connect`):
-//!   publish on host A's bus to arrival on host B (the link's latency the mirror measures), and
-//!   on to host B's monitor; the gaps on both hosts; the bridge's CPU a second; the control
-//!   path's hops beside the baseline's.
+//! - bare Zenoh alone: a publisher on host A and a subscriber on host B (this binary again, in
+//!   each namespace) carrying the traffic a bridge carries at 1 kHz ([`MIX`]: four streams at
+//!   their bridged sizes and phases), with the bridge's Zenoh settings (TCP, express, drop):
+//!   publish to arrival;
+//! - a real-time run on host A without a bridge (the control path's baseline) with bare Zenoh
+//!   beside it, and again with the bare publisher under `SCHED_FIFO` as a launched bridge runs:
+//!   the baselines of the bridge at each priority;
+//! - the run with a bridge at `SCHED_FIFO` (the launch's default), and with one at the normal
+//!   priority, each with host B's recording monitor (`monitor --connect`): publish on host A's
+//!   bus to arrival on host B (the link's latency the mirror measures), the bridge's put to
+//!   arrival, and on to host B's monitor; the gaps on both hosts; the bridge's CPU a second;
+//!   the control path's hops beside the baseline's;
+//! - the FIFO bridge's run again with the link cut for [`CUT`]: the control path's hops and
+//!   gaps, host B's outage.
 //!
-//! Then the same run with a bridge at 2 and 4 kHz: the gaps at each rate. The host's clock is
-//! one, so latencies across the namespaces need no offset.
+//! Then the FIFO bridge at 2, 2.5, 4 and 5 kHz, `CABLEARM_BENCH_ROUNDS` runs each: the gaps at
+//! each rate. The host's clock is one, so latencies across the namespaces need no offset.
 
 use std::io::Read;
 use std::path::Path;
@@ -32,42 +38,70 @@ use crate::rounds;
 use crate::stats::{median, pct};
 use hosts::Hosts;
 
-/// Samples the bare publisher sends.
-const BARE_SAMPLES: usize = 5000;
+/// Control ticks the bare publisher sends (each one sample of every stream of [`MIX`]).
+const BARE_TICKS: usize = 5000;
+
+/// The traffic the bridge carries in a run at 1 kHz, which the bare baseline carries too: each
+/// tick one sample of each of these streams, at its bridged size (header, CDR header, body),
+/// at about the phase it has in the run (µs after the tick): the planner's target at the tick,
+/// the decoupler's command soon after, the drives' state at their 0.4 ms sync shift and the
+/// decoupler's estimate soon after that.
+const MIX: [(bus::Stream, u64); 4] = [
+    (bus::Stream::JointTarget, 0),
+    (bus::Stream::CableCommand, 30),
+    (bus::Stream::CableState, 400),
+    (bus::Stream::JointEstimate, 430),
+];
 
 /// The bare Zenoh roles, run in a namespace by [`bare`]: `pub` listens on `endpoint`, waits
-/// for a subscriber and sends; `sub` connects, receives and prints the latencies (ns, one per
-/// line).
+/// for a subscriber of every key and sends [`MIX`] for [`BARE_TICKS`] ticks; `sub` connects,
+/// receives and prints the latencies (ns, one per line).
 pub(crate) fn role(role: &str) {
     let endpoint = std::env::var("CABLEARM_ZENOH_ENDPOINT").expect("endpoint");
-    let size = bridge::wire::HEADER_LEN + 4 + bus::Stream::JointEstimate.size();
-    let key = "cablearm/bare/arm/joint_estimate";
+    let key = |s: bus::Stream| format!("cablearm/bare/arm/{}", s.name());
     match role {
         "zenoh-pub" => {
             let e = bridge::Endpoints {
                 listen: vec![endpoint],
                 ..Default::default()
             };
+            // As a launched bridge runs: every thread, Zenoh's too, under SCHED_FIFO.
+            if let Some(p) = std::env::var("CABLEARM_ZENOH_FIFO")
+                .ok()
+                .and_then(|p| p.parse().ok())
+            {
+                realtime::enter_inherited("bare zenoh", p, false);
+            }
             let session = e.open().expect("session");
-            let p = session
-                .declare_publisher(key)
-                .congestion_control(zenoh::qos::CongestionControl::Drop)
-                .express(true)
-                .wait()
-                .expect("publisher");
-            while !p.matching_status().wait().expect("matching").matching() {
-                std::thread::sleep(Duration::from_millis(10));
+            let publishers: Vec<_> = MIX
+                .iter()
+                .map(|&(s, phase)| {
+                    let p = session
+                        .declare_publisher(key(s))
+                        .congestion_control(zenoh::qos::CongestionControl::Drop)
+                        .express(true)
+                        .wait()
+                        .expect("publisher");
+                    (p, bridge::wire::HEADER_LEN + 4 + s.size(), phase)
+                })
+                .collect();
+            for (p, _, _) in &publishers {
+                while !p.matching_status().wait().expect("matching").matching() {
+                    std::thread::sleep(Duration::from_millis(10));
+                }
             }
             std::thread::sleep(Duration::from_millis(200));
             let start = Instant::now();
-            for k in 0..BARE_SAMPLES {
-                let due = start + Duration::from_millis(k as u64);
-                if let Some(d) = due.checked_duration_since(Instant::now()) {
-                    std::thread::sleep(d);
+            for k in 0..BARE_TICKS {
+                for (p, size, phase) in &publishers {
+                    let due = start + Duration::from_micros(k as u64 * 1000 + phase);
+                    if let Some(d) = due.checked_duration_since(Instant::now()) {
+                        std::thread::sleep(d);
+                    }
+                    let mut payload = vec![0u8; *size];
+                    payload[..8].copy_from_slice(&bus::Time::now().as_nanos().to_le_bytes());
+                    p.put(payload).wait().expect("put");
                 }
-                let mut payload = vec![0u8; size];
-                payload[..8].copy_from_slice(&bus::Time::now().as_nanos().to_le_bytes());
-                p.put(payload).wait().expect("put");
             }
             std::thread::sleep(Duration::from_millis(500));
         }
@@ -77,9 +111,12 @@ pub(crate) fn role(role: &str) {
                 ..Default::default()
             };
             let session = e.open().expect("session");
-            let sub = session.declare_subscriber(key).wait().expect("subscriber");
+            let sub = session
+                .declare_subscriber("cablearm/bare/arm/*")
+                .wait()
+                .expect("subscriber");
             let mut got = 0;
-            while got < BARE_SAMPLES {
+            while got < BARE_TICKS * MIX.len() {
                 let Ok(Some(s)) = sub.recv_timeout(Duration::from_secs(20)) else {
                     break;
                 };
@@ -94,13 +131,18 @@ pub(crate) fn role(role: &str) {
 }
 
 /// Publish → arrival of bare Zenoh over the hosts' veth, ns; fewer than sent if some were lost.
-fn bare(hosts: &Hosts, port: u16) -> Vec<i64> {
+/// With `fifo`, the publisher runs as a launched bridge does, under `SCHED_FIFO` at `fifo`.
+fn bare(hosts: &Hosts, port: u16, fifo: Option<i32>) -> Vec<i64> {
     let exe = std::env::current_exe().expect("bench binary");
     let exe = exe.to_str().expect("path");
     let at = |ns: &str, role: &str, endpoint: String| {
         hosts
             .on(ns, exe, &[])
             .env("CABLEARM_ZENOH_ROLE", role)
+            .env(
+                "CABLEARM_ZENOH_FIFO",
+                fifo.map_or(String::new(), |p| p.to_string()),
+            )
             .env("CABLEARM_ZENOH_ENDPOINT", endpoint)
             .stdout(Stdio::piped())
             .stderr(Stdio::null())
@@ -131,9 +173,23 @@ struct Run {
     stopped: Option<String>,
 }
 
-/// A real-time run of a 10 s mission at `rate` Hz on host A, with a bridge and host B's
-/// monitor when `bridged`.
-fn run(hosts: &Hosts, dir: &Path, tag: &str, rate: u32, bridged: bool, scenario: &str) -> Run {
+/// What runs beside host A's real-time run.
+#[derive(Clone, Copy, PartialEq)]
+enum Remote {
+    /// Nothing: no bridge, no host B.
+    None,
+    /// A bridge, and host B's recording monitor.
+    Monitor,
+    /// The same, and the link cut for [`CUT`] once host B has recorded a while.
+    Cut,
+}
+
+/// How long [`Remote::Cut`] cuts the link.
+const CUT: Duration = Duration::from_secs(3);
+
+/// A real-time run of a 10 s mission at `rate` Hz on host A, with `remote` beside it.
+fn run(hosts: &Hosts, dir: &Path, tag: &str, rate: u32, remote: Remote, scenario: &str) -> Run {
+    let bridged = remote != Remote::None;
     let record = dir.join(format!("{tag}-local.mcap"));
     let remote_record = dir.join(format!("{tag}-remote.mcap"));
     let summary = dir.join(format!("{tag}-remote.json"));
@@ -181,10 +237,26 @@ fn run(hosts: &Hosts, dir: &Path, tag: &str, rate: u32, bridged: bool, scenario:
     });
     let t0 = Instant::now();
     let mut err = String::new();
-    if let Some(mut e) = launch.stderr.take() {
-        let _ = e.read_to_string(&mut err);
-    }
-    let status = launch.wait().expect("launch");
+    let status = std::thread::scope(|s| {
+        if remote == Remote::Cut {
+            s.spawn(|| {
+                // Once host B has recorded about 2 s of the mission.
+                while std::fs::metadata(&remote_record).map_or(0, |m| m.len()) < 2_000_000 {
+                    if t0.elapsed() > Duration::from_secs(60) {
+                        return;
+                    }
+                    std::thread::sleep(Duration::from_millis(50));
+                }
+                hosts.link(false);
+                std::thread::sleep(CUT);
+                hosts.link(true);
+            });
+        }
+        if let Some(mut e) = launch.stderr.take() {
+            let _ = e.read_to_string(&mut err);
+        }
+        launch.wait().expect("launch")
+    });
     let seconds = t0.elapsed().as_secs_f64();
     let sched = watch.finish();
     let remote = monitor.map(|mut m| {
@@ -226,6 +298,29 @@ fn local_gaps(r: &Recording) -> u64 {
     r.streams.values().map(|s| s.gaps).sum()
 }
 
+/// `run` with bare Zenoh on `port` beside it (its publisher at `fifo`, see [`bare`]): the run
+/// and the bare latencies (ns).
+fn with_bare(
+    hosts: &Hosts,
+    port: u16,
+    fifo: Option<i32>,
+    run: impl FnOnce() -> Run + Send,
+) -> (Run, Vec<i64>) {
+    std::thread::scope(|s| {
+        let bare = s.spawn(|| bare(hosts, port, fifo));
+        let r = run();
+        (r, bare.join().expect("bare beside"))
+    })
+}
+
+/// Host B's link latency (A's bus → B) and the bridge's put → B share, p50 and p99 µs.
+fn link_figures(r: &Run) -> [f64; 4] {
+    let v = r.remote.clone().unwrap_or_default();
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let (l, w) = (&v["link"]["link_latency_us"], &v["link"]["wire_latency_us"]);
+    [f(&l["p50"]), f(&l["p99"]), f(&w[0]), f(&w[1])]
+}
+
 pub(crate) fn bridge() {
     println!("\n## The bridge between two hosts (two network namespaces, one veth)\n");
     let hosts = Hosts::new(3);
@@ -236,124 +331,214 @@ pub(crate) fn bridge() {
     let mission = "[[mission.segments]]\nkind = \"arc\"\nvia_mm = [1999.726, 14.808, 14.808]\n\
                    to_mm = [1998.904, 29.606, 29.606]\nduration_s = 10\n";
     std::fs::write(dir.join("mission.toml"), mission).expect("scenario");
+    std::fs::write(
+        dir.join("normal.toml"),
+        format!("{mission}[realtime]\nbridge = false\n"),
+    )
+    .expect("scenario");
     // At 4 kHz the drives' default sync shift (0.4 ms) is longer than the period.
     std::fs::write(
         dir.join("fast.toml"),
         format!("{mission}[drives]\nsync_shift_ms = 0.1\n"),
     )
     .expect("scenario");
+    // A launched bridge's priority in the default `[realtime]`.
+    let fifo = scenario::RealtimeConfig::default().priority_of(scenario::RealtimeRole::Bridge);
     println!(
-        "| round | load avg | other work (cores) | bare Zenoh p50 / p99 µs: alone, beside the run (received) | bridge: A's bus → B p50 / p99 µs | of which the bridge's put → B | → B's monitor p50 / p99 µs (estimates) | gaps A / B | bridge CPU ms/s | target → command p50 / p99 µs without / with | state → estimate p50 / p99 µs without / with |"
+        "Latency, p50 / p99 µs (samples). Bare Zenoh beside the run without a bridge, its publisher at the normal priority and at SCHED_FIFO {fifo} as a launched bridge runs; the bridge at SCHED_FIFO {fifo} (the launch's default) and at the normal priority, in runs of their own:\n"
     );
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
-    let (mut ratios50, mut ratios99) = (Vec::new(), Vec::new());
-    let mut cpu = Vec::new();
+    println!("| round | load avg | other work (cores) | bare Zenoh alone | bare beside the run | bare beside the run, FIFO | FIFO bridge: A's bus → B | put → B | normal bridge: A's bus → B | put → B |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    let mut ratios: Vec<[f64; 8]> = Vec::new();
+    let mut rounds_seen = Vec::new();
     for round in 1..=rounds() {
         let quiet = mark();
-        let mut b = bare(&hosts, 7450);
-        let bare_n = b.len();
+        let mut b = bare(&hosts, 7450, None);
         let bp = pct(&mut b);
-        // Bare Zenoh again, beside the same real-time run without a bridge: the conditions the
-        // bridge works in.
-        let (plain, mut beside) = std::thread::scope(|s| {
-            let beside = s.spawn(|| bare(&hosts, 7451));
-            let plain = run(
-                &hosts,
-                &dir,
-                &format!("{round}p"),
-                1000,
-                false,
-                "mission.toml",
-            );
-            (plain, beside.join().expect("bare beside"))
-        });
-        let beside_n = beside.len();
-        let bb = pct(&mut beside);
-        let with = run(
-            &hosts,
-            &dir,
-            &format!("{round}b"),
-            1000,
-            true,
-            "mission.toml",
-        );
-        let q = quiet.since();
-        let remote = with.remote.clone().unwrap_or_default();
-        let link = &remote["link"]["link_latency_us"];
-        let est = &remote["streams"]["/arm/joint_estimate"]["latency_us"];
-        let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
-        let (l50, l99) = (f(&link["p50"]), f(&link["p99"]));
-        let wire = &remote["link"]["wire_latency_us"];
-        let hops = |r: &Recording| {
-            let mut d = r.decoupler_hop.clone();
-            let mut e = r.estimate_hop.clone();
-            (pct(&mut d), pct(&mut e))
+        let scene = |tag: &str, remote: Remote, sc: &'static str| {
+            let tag = format!("{round}{tag}");
+            let hosts = &hosts;
+            let dir = &dir;
+            move || run(hosts, dir, &tag, 1000, remote, sc)
         };
-        let (pd, pe) = hops(&plain.local);
-        let (wd, we) = hops(&with.local);
-        let note = [&plain.stopped, &with.stopped]
-            .iter()
-            .filter_map(|s| s.as_ref())
-            .map(|s| format!(" (stopped: {s})"))
-            .collect::<String>();
+        let (plain, mut bare_normal) =
+            with_bare(&hosts, 7451, None, scene("p", Remote::None, "mission.toml"));
+        let (plain_fifo, mut bare_fifo) = with_bare(
+            &hosts,
+            7452,
+            Some(fifo),
+            scene("q", Remote::None, "mission.toml"),
+        );
+        let with_fifo = scene("f", Remote::Monitor, "mission.toml")();
+        let with_normal = scene("n", Remote::Monitor, "normal.toml")();
+        let cut = scene("c", Remote::Cut, "mission.toml")();
+        let q = quiet.since();
+        let (pn, pf) = (pct(&mut bare_normal), pct(&mut bare_fifo));
+        let (lf, ln) = (link_figures(&with_fifo), link_figures(&with_normal));
+        let note = [
+            &plain.stopped,
+            &plain_fifo.stopped,
+            &with_fifo.stopped,
+            &with_normal.stopped,
+            &cut.stopped,
+        ]
+        .iter()
+        .filter_map(|s| s.as_ref())
+        .map(|s| format!(" (stopped: {s})"))
+        .collect::<String>();
+        let two = |p50: f64, p99: f64| format!("{p50:.1} / {p99:.1}");
         println!(
-            "| {round} | {:.2} | {:.2} | {:.1} / {:.1} ({bare_n}), {:.1} / {:.1} ({beside_n}) | {l50:.1} / {l99:.1} | {:.1} / {:.1} | {:.1} / {:.1} ({}) | {} / {} | {:.1} | {:.1} / {:.1} vs {:.1} / {:.1} | {:.1} / {:.1} vs {:.1} / {:.1} |{note}",
+            "| {round} | {:.2} | {:.2} | {} ({}) | {} ({}) | {} ({}) | {} | {} | {} | {} |{note}",
             q.load,
             q.foreign,
-            bp.p50,
-            bp.p99,
-            bb.p50,
-            bb.p99,
-            f(&wire[0]),
-            f(&wire[1]),
-            f(&est["p50"]),
-            f(&est["p99"]),
-            remote["streams"]["/arm/joint_estimate"]["received"],
-            local_gaps(&with.local),
-            gaps(&remote),
-            with.bridge_ms_per_s,
-            pd.p50,
-            pd.p99,
-            wd.p50,
-            wd.p99,
-            pe.p50,
-            pe.p99,
-            we.p50,
-            we.p99,
+            two(bp.p50, bp.p99),
+            bp.n,
+            two(pn.p50, pn.p99),
+            pn.n,
+            two(pf.p50, pf.p99),
+            pf.n,
+            two(lf[0], lf[1]),
+            two(lf[2], lf[3]),
+            two(ln[0], ln[1]),
+            two(ln[2], ln[3]),
         );
-        if with.stopped.is_none() {
-            ratios50.push([l50 / bp.p50, l50 / bb.p50]);
-            ratios99.push([l99 / bp.p99, l99 / bb.p99]);
-            cpu.push(with.bridge_ms_per_s);
+        if note.is_empty() {
+            ratios.push([
+                lf[0] / pf.p50,
+                lf[1] / pf.p99,
+                lf[2] / pf.p50,
+                lf[3] / pf.p99,
+                ln[0] / pn.p50,
+                ln[1] / pn.p99,
+                ln[2] / pn.p50,
+                ln[3] / pn.p99,
+            ]);
+        }
+        rounds_seen.push((round, plain, with_fifo, with_normal, cut, note));
+    }
+    let m = |i: usize| median(ratios.iter().map(|r| r[i]).collect());
+    println!(
+        "\nMedians over the rounds that did not stop. The FIFO bridge against bare Zenoh with its publisher at FIFO: A's bus → B p50 {:.2}x, p99 {:.2}x; put → B p50 {:.2}x, p99 {:.2}x. The normal-priority bridge against bare Zenoh at the normal priority: A's bus → B p50 {:.2}x, p99 {:.2}x; put → B p50 {:.2}x, p99 {:.2}x.",
+        m(0),
+        m(1),
+        m(2),
+        m(3),
+        m(4),
+        m(5),
+        m(6),
+        m(7)
+    );
+    println!("\nThroughput and cost:\n");
+    println!("| round | B's monitor, estimates p50 / p99 µs (received): FIFO, normal | gaps A / B: FIFO, normal | bridge CPU ms/s: FIFO, normal |");
+    println!("|---|---|---|---|");
+    let f = |v: &serde_json::Value| v.as_f64().unwrap_or(f64::NAN);
+    let mut cpu = Vec::new();
+    for (round, _, fifo, normal, _, note) in &rounds_seen {
+        let est = |r: &Run| {
+            let v = r.remote.clone().unwrap_or_default();
+            let e = &v["streams"]["/arm/joint_estimate"];
+            format!(
+                "{:.1} / {:.1} ({})",
+                f(&e["latency_us"]["p50"]),
+                f(&e["latency_us"]["p99"]),
+                e["received"]
+            )
+        };
+        let g = |r: &Run| {
+            format!(
+                "{} / {}",
+                local_gaps(&r.local),
+                gaps(&r.remote.clone().unwrap_or_default())
+            )
+        };
+        println!(
+            "| {round} | {}, {} | {}, {} | {:.1}, {:.1} |{note}",
+            est(fifo),
+            est(normal),
+            g(fifo),
+            g(normal),
+            fifo.bridge_ms_per_s,
+            normal.bridge_ms_per_s
+        );
+        if note.is_empty() {
+            cpu.push(fifo.bridge_ms_per_s);
         }
     }
-    let m = |v: &[[f64; 2]], i: usize| median(v.iter().map(|r| r[i]).collect());
+    println!("\nThe FIFO bridge's CPU, median: {:.1} ms/s.", median(cpu));
     println!(
-        "\nMedians over the rounds that did not stop: bridge / bare Zenoh alone p50 {:.2}x, p99 {:.2}x; bridge / bare Zenoh beside the run p50 {:.2}x, p99 {:.2}x; bridge CPU {:.1} ms/s.",
-        m(&ratios50, 0),
-        m(&ratios99, 0),
-        m(&ratios50, 1),
-        m(&ratios99, 1),
-        median(cpu)
+        "\nThe control path on host A (from its recording): no bridge; a FIFO bridge with host B's monitor; a normal one; the FIFO one with the link cut for {} s:\n",
+        CUT.as_secs()
     );
-    println!("\nHigher rates, with a bridge (every stream at the control rate):\n");
-    println!("| rate Hz | load avg | estimates on B | gaps A / B | B's link p99 µs | ended |");
-    println!("|---|---|---|---|---|---|");
-    for rate in [2000, 4000] {
-        let quiet = mark();
-        let r = run(&hosts, &dir, &format!("r{rate}"), rate, true, "fast.toml");
-        let q = quiet.since();
-        let remote = r.remote.clone().unwrap_or_default();
+    println!("| round | target → command p50 / p99 µs: none, FIFO, normal, cut | state → estimate p50 / p99 µs: none, FIFO, normal, cut | gaps on A: none / FIFO / normal / cut | cut run on B: outages, longest s, gaps |");
+    println!("|---|---|---|---|---|");
+    for (round, plain, fifo, normal, cut, note) in &rounds_seen {
+        let runs = [plain, fifo, normal, cut];
+        let hop = |pick: fn(&Recording) -> &Vec<i64>| {
+            runs.iter()
+                .map(|r| {
+                    let mut v = pick(&r.local).clone();
+                    let p = pct(&mut v);
+                    format!("{:.1} / {:.1}", p.p50, p.p99)
+                })
+                .collect::<Vec<_>>()
+                .join(", ")
+        };
+        let rc = cut.remote.clone().unwrap_or_default();
         println!(
-            "| {rate} | {:.2} | {} | {} / {} | {:.1} | {} |",
-            q.load,
-            remote["streams"]["/arm/joint_estimate"]["received"],
-            local_gaps(&r.local),
-            gaps(&remote),
-            remote["link"]["link_latency_us"]["p99"]
-                .as_f64()
-                .unwrap_or(f64::NAN),
-            r.stopped.as_deref().unwrap_or("ok"),
+            "| {round} | {} | {} | {} | {}, {:.1}, {} |{note}",
+            hop(|r| &r.decoupler_hop),
+            hop(|r| &r.estimate_hop),
+            runs.iter()
+                .map(|r| local_gaps(&r.local).to_string())
+                .collect::<Vec<_>>()
+                .join(" / "),
+            rc["link"]["outages"],
+            f(&rc["link"]["longest_outage_s"]),
+            gaps(&rc),
         );
     }
+    println!(
+        "\nHigher rates, with a FIFO bridge (every stream at the control rate), {} runs each:\n",
+        rounds()
+    );
+    println!(
+        "| rate Hz | run | load avg | estimates on B | gaps A / B | B's link p99 µs | ended |"
+    );
+    println!("|---|---|---|---|---|---|---|");
+    let mut clean = Vec::new();
+    for rate in [2000, 2500, 4000, 5000] {
+        let mut all = true;
+        for k in 1..=rounds() {
+            let quiet = mark();
+            let r = run(
+                &hosts,
+                &dir,
+                &format!("r{rate}-{k}"),
+                rate,
+                Remote::Monitor,
+                "fast.toml",
+            );
+            let q = quiet.since();
+            let remote = r.remote.clone().unwrap_or_default();
+            let (ga, gb) = (local_gaps(&r.local), gaps(&remote));
+            all &= r.stopped.is_none() && ga == 0 && gb == 0 && remote["link"].is_object();
+            println!(
+                "| {rate} | {k} | {:.2} | {} | {ga} / {gb} | {:.1} | {} |",
+                q.load,
+                remote["streams"]["/arm/joint_estimate"]["received"],
+                f(&remote["link"]["link_latency_us"]["p99"]),
+                r.stopped.as_deref().unwrap_or("ok"),
+            );
+        }
+        clean.push((rate, all));
+    }
+    let best = clean
+        .iter()
+        .take_while(|(_, ok)| *ok)
+        .last()
+        .map(|(r, _)| *r);
+    println!(
+        "\nThe largest rate with 0 gaps on both hosts in every run: {}.",
+        best.map_or("none above 1 kHz".to_string(), |r| format!("{r} Hz"))
+    );
 }
