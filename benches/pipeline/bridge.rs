@@ -16,8 +16,8 @@
 //! - the FIFO bridge's run again with the link cut for [`CUT`]: the control path's hops and
 //!   gaps, host B's outage.
 //!
-//! Then the FIFO bridge at 2, 2.5, 4 and 5 kHz, `CABLEARM_BENCH_ROUNDS` runs each: the gaps at
-//! each rate. The host's clock is one, so latencies across the namespaces need no offset.
+//! Then the FIFO bridge at 2, 2.5, 4 and 5 kHz (`CABLEARM_BENCH_RATES`, e.g. `2000,4000`, or
+//! empty for none), `CABLEARM_BENCH_ROUNDS` runs each: the gaps at each rate. The host's clock is one, so latencies across the namespaces need no offset.
 
 use std::io::Read;
 use std::path::Path;
@@ -182,6 +182,19 @@ enum Remote {
     Monitor,
     /// The same, and the link cut for [`CUT`] once host B has recorded a while.
     Cut,
+}
+
+/// The higher rates run, Hz: `CABLEARM_BENCH_RATES` (comma-separated, empty for none), else
+/// 2, 2.5, 4 and 5 kHz.
+fn rates() -> Vec<u32> {
+    match std::env::var("CABLEARM_BENCH_RATES") {
+        Ok(list) => list
+            .split(',')
+            .filter(|r| !r.trim().is_empty())
+            .map(|r| r.trim().parse().expect("CABLEARM_BENCH_RATES: rates in Hz"))
+            .collect(),
+        Err(_) => vec![2000, 2500, 4000, 5000],
+    }
 }
 
 /// How long [`Remote::Cut`] cuts the link.
@@ -497,6 +510,10 @@ pub(crate) fn bridge() {
             gaps(&rc),
         );
     }
+    let rates = rates();
+    if rates.is_empty() {
+        return;
+    }
     println!(
         "\nHigher rates, with a FIFO bridge (every stream at the control rate), {} runs each:\n",
         rounds()
@@ -506,7 +523,7 @@ pub(crate) fn bridge() {
     );
     println!("|---|---|---|---|---|---|---|");
     let mut clean = Vec::new();
-    for rate in [2000, 2500, 4000, 5000] {
+    for rate in rates {
         let mut all = true;
         for k in 1..=rounds() {
             let quiet = mark();
