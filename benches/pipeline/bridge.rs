@@ -4,7 +4,7 @@
 //! - bare Zenoh alone: a publisher on host A and a subscriber on host B (this binary again, in
 //!   each namespace) carrying the traffic a bridge carries at 1 kHz ([`MIX`]: four streams at
 //!   their bridged sizes and phases), with the bridge's Zenoh settings (TCP, express, drop):
-//!   publish to arrival;
+//!   publish to arrival, stamped in Zenoh's callback as the mirror stamps a bridged sample;
 //! - a real-time run on host A without a bridge (the control path's baseline) with bare Zenoh
 //!   beside it, and again with the bare publisher under `SCHED_FIFO` as a launched bridge runs:
 //!   the baselines of the bridge at each priority;
@@ -111,20 +111,23 @@ pub(crate) fn role(role: &str) {
                 ..Default::default()
             };
             let session = e.open().expect("session");
-            let sub = session
+            // Stamped in Zenoh's callback, where the mirror stamps a bridged sample's arrival.
+            let (tx, rx) = std::sync::mpsc::channel::<i64>();
+            let _sub = session
                 .declare_subscriber("cablearm/bare/arm/*")
+                .callback(move |s| {
+                    let now = bus::Time::now().as_nanos();
+                    let b = s.payload().to_bytes();
+                    let sent = i64::from_le_bytes(b[..8].try_into().expect("8 bytes"));
+                    let _ = tx.send(now - sent);
+                })
                 .wait()
                 .expect("subscriber");
-            let mut got = 0;
-            while got < BARE_TICKS * MIX.len() {
-                let Ok(Some(s)) = sub.recv_timeout(Duration::from_secs(20)) else {
+            for _ in 0..BARE_TICKS * MIX.len() {
+                let Ok(latency) = rx.recv_timeout(Duration::from_secs(20)) else {
                     break;
                 };
-                let now = bus::Time::now().as_nanos();
-                let b = s.payload().to_bytes();
-                let sent = i64::from_le_bytes(b[..8].try_into().expect("8 bytes"));
-                println!("{}", now - sent);
-                got += 1;
+                println!("{latency}");
             }
         }
     }
