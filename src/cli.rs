@@ -230,7 +230,8 @@ pub fn run() -> Result<()> {
             let viewed = match args.connect.is_empty() {
                 true => viewer::run(&args).map_err(input)?,
                 false => {
-                    let mirror = crate::remote::start(&args.connect, args.run.clone(), args.wait)?;
+                    let mirror =
+                        crate::remote::start(&args.connect, args.run.clone(), args.wait, None)?;
                     let sc = crate::remote::remote_scenario(&mirror);
                     viewer::run_mirrored(&args, mirror.run_id(), sc).map_err(input)?
                 }

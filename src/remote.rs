@@ -12,7 +12,8 @@ pub fn mirror_for_monitor(
     opts: &mut monitor::MonitorOptions,
     own_scenario: bool,
 ) -> Result<bridge::Mirror> {
-    let mirror = start(connect, opts.run.clone(), opts.wait)?;
+    // At the reader's priority: what arrives is not held back behind the tool's other work.
+    let mirror = start(connect, opts.run.clone(), opts.wait, opts.realtime)?;
     opts.run = Some(mirror.run_id().to_string());
     let mut metadata: Vec<(String, String)> = mirror.metadata().clone().into_iter().collect();
     metadata.append(&mut opts.metadata);
@@ -26,14 +27,21 @@ pub fn mirror_for_monitor(
     Ok(mirror)
 }
 
-/// The mirror of the run behind `connect` (`run` if named), waiting for it with `wait`.
-pub fn start(connect: &[String], run: Option<String>, wait: bool) -> Result<bridge::Mirror> {
+/// The mirror of the run behind `connect` (`run` if named), waiting for it with `wait`, its
+/// threads under `SCHED_FIFO` at `realtime` if given.
+pub fn start(
+    connect: &[String],
+    run: Option<String>,
+    wait: bool,
+    realtime: Option<i32>,
+) -> Result<bridge::Mirror> {
     let opts = bridge::MirrorOptions {
         connect: connect.to_vec(),
         run,
         wait,
         // The tool's own readers: it gets every sample from the first.
         readers: 1,
+        realtime,
     };
     bridge::Mirror::start(&opts).map_err(|e| match e.is_input() {
         true => input_error(e.to_string()),

@@ -119,12 +119,14 @@ fn wait_for(mut child: Reaped, limit: Duration, what: &str) -> Output {
     }
 }
 
-/// Host B's recording monitor, connected to host A's bridge, waiting for its run.
-fn remote_monitor(hosts: &Hosts, dir: &Path) -> Reaped {
+/// Host B's recording monitor, connected to host A's bridge, waiting for its run, with
+/// `extra` flags.
+fn remote_monitor(hosts: &Hosts, dir: &Path, extra: &[&str]) -> Reaped {
     let (record, summary) = (dir.join("remote.mcap"), dir.join("remote-summary.json"));
     Reaped(
         hosts
             .remote_monitor(&record, &summary)
+            .args(extra)
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
             .spawn()
@@ -194,7 +196,8 @@ fn a_remote_host_records_every_sample_of_a_run_with_the_same_payloads() {
     let hosts = Hosts::new(1);
     let dir = test_dir("healthy");
     let sc = scenario(&dir, 3);
-    let remote = remote_monitor(&hosts, &dir);
+    // Host B's monitor under SCHED_FIFO: its mirror's threads, Zenoh's among them, take it.
+    let remote = remote_monitor(&hosts, &dir, &["--realtime", "50"]);
     let local = launch(&hosts, &dir, &sc);
     // Once the mission goes, every thread of the bridge, Zenoh's among them, is under
     // SCHED_FIFO one below the recorder (80 - 21 in the default `[realtime]`).
@@ -211,8 +214,30 @@ fn a_remote_host_records_every_sample_of_a_run_with_the_same_payloads() {
         let pid = *common::children_named(local.id(), "bridge")
             .first()
             .expect("the launch has no bridge");
-        thread_policies(pid)
+        (thread_policies(pid), thread_policies(remote.id()))
     };
+    let (bridge_threads, remote_threads) = bridge_threads;
+    let mirror: Vec<_> = remote_threads
+        .iter()
+        .filter(|(name, _)| {
+            [
+                "app-",
+                "net-",
+                "acc-",
+                "tx-",
+                "rx-",
+                "bridge-in",
+                "mirror-clock",
+            ]
+            .iter()
+            .any(|p| name.starts_with(p))
+        })
+        .collect();
+    assert!(mirror.len() > 3, "{remote_threads:?}");
+    assert!(
+        mirror.iter().all(|(_, p)| *p == (SCHED_FIFO, 50)),
+        "host B's monitor's threads (name, (policy, priority)): {remote_threads:?}"
+    );
     assert!(bridge_threads.len() > 3, "{bridge_threads:?}");
     assert!(
         bridge_threads.iter().all(|(_, p)| *p == (SCHED_FIFO, 59)),
@@ -283,7 +308,7 @@ fn a_cut_link_costs_the_run_s_host_no_sample_and_the_far_side_recovers() {
     let hosts = Hosts::new(2);
     let dir = test_dir("cut");
     let sc = scenario(&dir, 12);
-    let remote = remote_monitor(&hosts, &dir);
+    let remote = remote_monitor(&hosts, &dir, &[]);
     let local = launch(&hosts, &dir, &sc);
     // Cut once host B has heard the run for a while, for 2 s.
     let record = dir.join("remote.mcap");

@@ -39,6 +39,10 @@ pub struct MirrorOptions {
     pub wait: bool,
     /// Readers each stream must have here before the first sample goes out (the tool's own).
     pub readers: usize,
+    /// Run the mirror's threads, Zenoh's among them, under `SCHED_FIFO` at this priority (1 to
+    /// 98), so the tool's own work and the host's other work do not hold back what arrives.
+    /// `None`: the normal priority.
+    pub realtime: Option<i32>,
 }
 
 /// A remote run mirrored here; dropped, it stops and the run's registration goes.
@@ -56,6 +60,22 @@ pub struct Mirror {
 impl Mirror {
     /// Connects, finds the run, registers it here and starts taking its streams.
     pub fn start(opts: &MirrorOptions) -> Result<Mirror, BridgeError> {
+        match opts.realtime {
+            None => Self::start_here(opts),
+            // From a thread of its own under SCHED_FIFO, whose policy the threads it starts
+            // take (Zenoh's runtime, the relay, the clock probe); the caller's stays as it is.
+            Some(p) => std::thread::scope(|s| {
+                s.spawn(|| {
+                    realtime::enter_inherited("mirror", p, false);
+                    Self::start_here(opts)
+                })
+                .join()
+                .unwrap_or_else(|_| Err(BridgeError::Bus("the mirror's start failed".into())))
+            }),
+        }
+    }
+
+    fn start_here(opts: &MirrorOptions) -> Result<Mirror, BridgeError> {
         let endpoints = Endpoints {
             listen: Vec::new(),
             connect: opts.connect.clone(),
