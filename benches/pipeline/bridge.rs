@@ -6,10 +6,11 @@
 //!   their bridged sizes and phases), with the bridge's Zenoh settings (TCP, express, drop):
 //!   publish to arrival, stamped in Zenoh's callback as the mirror stamps a bridged sample;
 //! - a real-time run on host A without a bridge (the control path's baseline) with bare Zenoh
-//!   beside it, and again with the bare publisher under `SCHED_FIFO` as a launched bridge runs:
-//!   the baselines of the bridge at each priority;
-//! - the run with a bridge at `SCHED_FIFO` (the launch's default), and with one at the normal
-//!   priority, each with host B's recording monitor (`monitor --connect`): publish on host A's
+//!   beside it, and again with the bare publisher and subscriber under `SCHED_FIFO`: the
+//!   baselines of the bridge at each priority;
+//! - the run with a bridge at `SCHED_FIFO` (the launch's default) and host B's recording monitor
+//!   (`monitor --connect --realtime`, its mirror's threads under `SCHED_FIFO` too) at the same
+//!   priority, and with both at the normal priority: publish on host A's
 //!   bus to arrival on host B (the link's latency the mirror measures), the bridge's put to
 //!   arrival, and on to host B's monitor; the gaps on both hosts; the bridge's CPU a second;
 //!   the control path's hops beside the baseline's;
@@ -110,6 +111,13 @@ pub(crate) fn role(role: &str) {
                 connect: vec![endpoint],
                 ..Default::default()
             };
+            // As host B's monitor runs with `--realtime`: its mirror's threads under SCHED_FIFO.
+            if let Some(p) = std::env::var("CABLEARM_ZENOH_FIFO")
+                .ok()
+                .and_then(|p| p.parse().ok())
+            {
+                realtime::enter_inherited("bare zenoh", p, false);
+            }
             let session = e.open().expect("session");
             // Stamped in Zenoh's callback, where the mirror stamps a bridged sample's arrival.
             let (tx, rx) = std::sync::mpsc::channel::<i64>();
@@ -134,7 +142,8 @@ pub(crate) fn role(role: &str) {
 }
 
 /// Publish → arrival of bare Zenoh over the hosts' veth, ns; fewer than sent if some were lost.
-/// With `fifo`, the publisher runs as a launched bridge does, under `SCHED_FIFO` at `fifo`.
+/// With `fifo`, the publisher and the subscriber run under `SCHED_FIFO` at `fifo`, as a
+/// launched bridge and a `--realtime` remote monitor do.
 fn bare(hosts: &Hosts, port: u16, fifo: Option<i32>) -> Vec<i64> {
     let exe = std::env::current_exe().expect("bench binary");
     let exe = exe.to_str().expect("path");
@@ -203,8 +212,16 @@ fn rates() -> Vec<u32> {
 /// How long [`Remote::Cut`] cuts the link.
 const CUT: Duration = Duration::from_secs(3);
 
-/// A real-time run of a 10 s mission at `rate` Hz on host A, with `remote` beside it.
-fn run(hosts: &Hosts, dir: &Path, tag: &str, rate: u32, remote: Remote, scenario: &str) -> Run {
+/// A real-time run of a 10 s mission at `rate` Hz on host A, with `remote` beside it; host B's
+/// monitor under `SCHED_FIFO` at `b_fifo` (`--realtime`, which takes its mirror's threads too).
+fn run(
+    hosts: &Hosts,
+    dir: &Path,
+    tag: &str,
+    rate: u32,
+    (remote, b_fifo): (Remote, Option<i32>),
+    scenario: &str,
+) -> Run {
     let bridged = remote != Remote::None;
     let record = dir.join(format!("{tag}-local.mcap"));
     let remote_record = dir.join(format!("{tag}-remote.mcap"));
@@ -213,9 +230,11 @@ fn run(hosts: &Hosts, dir: &Path, tag: &str, rate: u32, remote: Remote, scenario
     let run_id = format!("bb{}{tag}", std::process::id());
     let rate_s = rate.to_string();
     let monitor = bridged.then(|| {
-        hosts
-            .remote_monitor(&remote_record, &summary)
-            .stdout(Stdio::null())
+        let mut m = hosts.remote_monitor(&remote_record, &summary);
+        if let Some(p) = b_fifo {
+            m.args(["--realtime", &p.to_string()]);
+        }
+        m.stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
             .expect("remote monitor")
@@ -361,7 +380,7 @@ pub(crate) fn bridge() {
     // A launched bridge's priority in the default `[realtime]`.
     let fifo = scenario::RealtimeConfig::default().priority_of(scenario::RealtimeRole::Bridge);
     println!(
-        "Latency, p50 / p99 µs (samples). Bare Zenoh beside the run without a bridge, its publisher at the normal priority and at SCHED_FIFO {fifo} as a launched bridge runs; the bridge at SCHED_FIFO {fifo} (the launch's default) and at the normal priority, in runs of their own:\n"
+        "Latency, p50 / p99 µs (samples). Bare Zenoh beside the run without a bridge, its publisher and subscriber at the normal priority, and both under SCHED_FIFO {fifo}; the bridge under SCHED_FIFO {fifo} (the launch's default) with host B's monitor `--realtime {fifo}`, and both at the normal priority, in runs of their own:\n"
     );
     println!("| round | load avg | other work (cores) | bare Zenoh alone | bare beside the run | bare beside the run, FIFO | FIFO bridge: A's bus → B | put → B | normal bridge: A's bus → B | put → B |");
     println!("|---|---|---|---|---|---|---|---|---|---|");
@@ -375,7 +394,9 @@ pub(crate) fn bridge() {
             let tag = format!("{round}{tag}");
             let hosts = &hosts;
             let dir = &dir;
-            move || run(hosts, dir, &tag, 1000, remote, sc)
+            // Host B's monitor at the bridge's priority when the bridge has one.
+            let b_fifo = (sc == "mission.toml").then_some(fifo);
+            move || run(hosts, dir, &tag, 1000, (remote, b_fifo), sc)
         };
         let (plain, mut bare_normal) =
             with_bare(&hosts, 7451, None, scene("p", Remote::None, "mission.toml"));
@@ -434,7 +455,7 @@ pub(crate) fn bridge() {
     }
     let m = |i: usize| median(ratios.iter().map(|r| r[i]).collect());
     println!(
-        "\nMedians over the rounds that did not stop. The FIFO bridge against bare Zenoh with its publisher at FIFO: A's bus → B p50 {:.2}x, p99 {:.2}x; put → B p50 {:.2}x, p99 {:.2}x. The normal-priority bridge against bare Zenoh at the normal priority: A's bus → B p50 {:.2}x, p99 {:.2}x; put → B p50 {:.2}x, p99 {:.2}x.",
+        "\nMedians over the rounds that did not stop. The FIFO bridge against bare Zenoh under FIFO: A's bus → B p50 {:.2}x, p99 {:.2}x; put → B p50 {:.2}x, p99 {:.2}x. The normal-priority bridge against bare Zenoh at the normal priority: A's bus → B p50 {:.2}x, p99 {:.2}x; put → B p50 {:.2}x, p99 {:.2}x.",
         m(0),
         m(1),
         m(2),
@@ -518,7 +539,7 @@ pub(crate) fn bridge() {
         return;
     }
     println!(
-        "\nHigher rates, with a FIFO bridge (every stream at the control rate), {} runs each:\n",
+        "\nHigher rates, with a FIFO bridge and host B's monitor (every stream at the control rate), {} runs each:\n",
         rounds()
     );
     println!(
@@ -535,7 +556,7 @@ pub(crate) fn bridge() {
                 &dir,
                 &format!("r{rate}-{k}"),
                 rate,
-                Remote::Monitor,
+                (Remote::Monitor, Some(fifo)),
                 "fast.toml",
             );
             let q = quiet.since();
