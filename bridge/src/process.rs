@@ -270,6 +270,7 @@ impl Handler for Bridge {
                     readers: 0,
                     own: own.clone(),
                     on_end: None,
+                    priority: None,
                 },
             )?),
         };
