@@ -217,22 +217,27 @@ fn a_remote_host_records_every_sample_of_a_run_with_the_same_payloads() {
         (thread_policies(pid), thread_policies(remote.id()))
     };
     let (bridge_threads, remote_threads) = bridge_threads;
-    // Its relay at the monitor's priority; Zenoh's receiving threads one above, so that an
-    // arrival is not held back by the relay.
-    let at = |prefixes: &[&str]| -> Vec<(u32, u32)> {
-        remote_threads
+    let mirror: Vec<_> = remote_threads
+        .iter()
+        .filter(|(name, _)| {
+            [
+                "app-",
+                "net-",
+                "acc-",
+                "tx-",
+                "rx-",
+                "bridge-in",
+                "mirror-clock",
+            ]
             .iter()
-            .filter(|(name, _)| prefixes.iter().any(|p| name.starts_with(p)))
-            .map(|(_, p)| *p)
-            .collect()
-    };
-    let zenoh = at(&["app-", "net-", "acc-", "tx-", "rx-", "mirror-clock"]);
-    assert!(zenoh.len() > 3, "{remote_threads:?}");
+            .any(|p| name.starts_with(p))
+        })
+        .collect();
+    assert!(mirror.len() > 3, "{remote_threads:?}");
     assert!(
-        zenoh.iter().all(|p| *p == (SCHED_FIFO, 51)),
+        mirror.iter().all(|(_, p)| *p == (SCHED_FIFO, 50)),
         "host B's monitor's threads (name, (policy, priority)): {remote_threads:?}"
     );
-    assert_eq!(at(&["bridge-in"]), [(SCHED_FIFO, 50)], "{remote_threads:?}");
     assert!(bridge_threads.len() > 3, "{bridge_threads:?}");
     assert!(
         bridge_threads.iter().all(|(_, p)| *p == (SCHED_FIFO, 59)),

@@ -111,12 +111,12 @@ pub(crate) fn role(role: &str) {
                 connect: vec![endpoint],
                 ..Default::default()
             };
-            // As host B's monitor `--realtime P` receives: its mirror's Zenoh threads at P + 1.
+            // As host B's monitor runs with `--realtime`: its mirror's threads under SCHED_FIFO.
             if let Some(p) = std::env::var("CABLEARM_ZENOH_FIFO")
                 .ok()
-                .and_then(|p| p.parse::<i32>().ok())
+                .and_then(|p| p.parse().ok())
             {
-                realtime::enter_inherited("bare zenoh", p + 1, false);
+                realtime::enter_inherited("bare zenoh", p, false);
             }
             let session = e.open().expect("session");
             // Stamped in Zenoh's callback, where the mirror stamps a bridged sample's arrival.
@@ -142,8 +142,8 @@ pub(crate) fn role(role: &str) {
 }
 
 /// Publish → arrival of bare Zenoh over the hosts' veth, ns; fewer than sent if some were lost.
-/// With `fifo`, the publisher runs under `SCHED_FIFO` at `fifo` as a launched bridge does, and
-/// the subscriber one above, as the receiving threads of a remote monitor `--realtime fifo`.
+/// With `fifo`, the publisher and the subscriber run under `SCHED_FIFO` at `fifo`, as a
+/// launched bridge and a `--realtime` remote monitor do.
 fn bare(hosts: &Hosts, port: u16, fifo: Option<i32>) -> Vec<i64> {
     let exe = std::env::current_exe().expect("bench binary");
     let exe = exe.to_str().expect("path");

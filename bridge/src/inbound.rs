@@ -66,9 +66,6 @@ pub struct InboundSetup {
     pub own: OwnIds,
     /// Called once the source's bridge says the run ended (after everything it sent before).
     pub on_end: Option<Box<dyn FnOnce() + Send>>,
-    /// The publishing thread's own `SCHED_FIFO` priority; `None`: it keeps the policy it
-    /// starts with (its starter's).
-    pub priority: Option<i32>,
 }
 
 /// What the queue carries: a sample of a stream, or the run's end.
@@ -120,12 +117,7 @@ impl Inbound {
             let counts = counts.clone();
             std::thread::Builder::new()
                 .name("bridge-in".into())
-                .spawn(move || {
-                    if let Some(p) = setup.priority {
-                        realtime::enter("mirror relay", p, false);
-                    }
-                    publish_loop(&mut setup, &rx, &stop, &counts)
-                })
+                .spawn(move || publish_loop(&mut setup, &rx, &stop, &counts))
                 .map_err(|e| BridgeError::Bus(format!("cannot start the inbound thread: {e}")))?
         };
         Ok(Inbound {

@@ -39,9 +39,9 @@ pub struct MirrorOptions {
     pub wait: bool,
     /// Readers each stream must have here before the first sample goes out (the tool's own).
     pub readers: usize,
-    /// Run the mirror's relay under `SCHED_FIFO` at this priority (1 to 98), and its other
-    /// threads, Zenoh's among them, one above: the tool's own work and the host's other work
-    /// then do not hold back what arrives. `None`: the normal priority.
+    /// Run the mirror's threads, Zenoh's among them, under `SCHED_FIFO` at this priority (1 to
+    /// 98), so the tool's own work and the host's other work do not hold back what arrives.
+    /// `None`: the normal priority.
     pub realtime: Option<i32>,
 }
 
@@ -63,12 +63,10 @@ impl Mirror {
         match opts.realtime {
             None => Self::start_here(opts),
             // From a thread of its own under SCHED_FIFO, whose policy the threads it starts
-            // take (Zenoh's runtime, the clock probe); the caller's stays as it is. Zenoh's
-            // receiving threads run one above the relay and the tool's reader, so that an
-            // arrival is taken (and stamped) at once, not after they finish the last one.
+            // take (Zenoh's runtime, the relay, the clock probe); the caller's stays as it is.
             Some(p) => std::thread::scope(|s| {
                 s.spawn(|| {
-                    realtime::enter_inherited("mirror", (p + 1).min(realtime::MAX_PRIORITY), false);
+                    realtime::enter_inherited("mirror", p, false);
                     Self::start_here(opts)
                 })
                 .join()
@@ -112,7 +110,6 @@ impl Mirror {
                 link: Some(link.clone()),
                 readers: opts.readers,
                 own: OwnIds::default(),
-                priority: opts.realtime,
                 on_end: Some(Box::new(move || {
                     tracing::info!("mirror: the run ended at its host");
                     drop(ending.lock().unwrap_or_else(|p| p.into_inner()).take());

@@ -270,7 +270,6 @@ impl Handler for Bridge {
                     readers: 0,
                     own: own.clone(),
                     on_end: None,
-                    priority: None,
                 },
             )?),
         };

@@ -47,8 +47,8 @@ pub struct MonitorArgs {
     #[arg(long, value_name = "FILE.toml")]
     pub scenario: Option<PathBuf>,
     /// Read the streams under SCHED_FIFO at this priority (1 to 98), memory locked: what the
-    /// launcher gives its recorder in a real-time run. With --connect, the mirror's threads
-    /// (Zenoh's among them) too. Where not permitted, a warning and the normal priority.
+    /// launcher gives its recorder in a real-time run. Where not permitted, a warning and the
+    /// normal priority.
     #[arg(long, value_name = "PRIORITY", value_parser = clap::value_parser!(i32).range(1..=98))]
     pub realtime: Option<i32>,
     /// With --realtime: read at the normal priority while every sample arrives within 2 ms of
