@@ -54,6 +54,18 @@ const MIX: [(bus::Stream, u64); 4] = [
     (bus::Stream::JointEstimate, 430),
 ];
 
+/// A Zenoh session to `e`, opened under `SCHED_FIFO` at `CABLEARM_ZENOH_FIFO` if that is set,
+/// so every thread it starts takes that policy.
+fn open_at_priority(e: &bridge::Endpoints) -> zenoh::Session {
+    if let Some(p) = std::env::var("CABLEARM_ZENOH_FIFO")
+        .ok()
+        .and_then(|p| p.parse().ok())
+    {
+        realtime::enter_inherited("bare zenoh", p, false);
+    }
+    e.open().expect("session")
+}
+
 /// The bare Zenoh roles, run in a namespace by [`bare`]: `pub` listens on `endpoint`, waits
 /// for a subscriber of every key and sends [`MIX`] for [`BARE_TICKS`] ticks; `sub` connects,
 /// receives and prints the latencies (ns, one per line).
@@ -67,13 +79,7 @@ pub(crate) fn role(role: &str) {
                 ..Default::default()
             };
             // As a launched bridge runs: every thread, Zenoh's too, under SCHED_FIFO.
-            if let Some(p) = std::env::var("CABLEARM_ZENOH_FIFO")
-                .ok()
-                .and_then(|p| p.parse().ok())
-            {
-                realtime::enter_inherited("bare zenoh", p, false);
-            }
-            let session = e.open().expect("session");
+            let session = open_at_priority(&e);
             let publishers: Vec<_> = MIX
                 .iter()
                 .map(|&(s, phase)| {
@@ -112,13 +118,7 @@ pub(crate) fn role(role: &str) {
                 ..Default::default()
             };
             // As host B's monitor runs with `--realtime`: its mirror's threads under SCHED_FIFO.
-            if let Some(p) = std::env::var("CABLEARM_ZENOH_FIFO")
-                .ok()
-                .and_then(|p| p.parse().ok())
-            {
-                realtime::enter_inherited("bare zenoh", p, false);
-            }
-            let session = e.open().expect("session");
+            let session = open_at_priority(&e);
             // Stamped in Zenoh's callback, where the mirror stamps a bridged sample's arrival.
             let (tx, rx) = std::sync::mpsc::channel::<i64>();
             let _sub = session
