@@ -58,6 +58,7 @@ fn key_value(s: &str) -> Result<(String, String), String> {
 impl BridgeArgs {
     /// The options these flags ask for, checked.
     pub fn options(&self) -> Result<BridgeOptions, BridgeError> {
+        let inbound = parse_streams(&self.inbound)?;
         let opts = BridgeOptions {
             run: self.run.clone(),
             wait: self.wait,
@@ -68,15 +69,12 @@ impl BridgeArgs {
             },
             out: match &self.out {
                 Some(list) => parse_streams(list)?,
-                None => {
-                    let inbound = parse_streams(&self.inbound)?;
-                    bus::Stream::ALL
-                        .into_iter()
-                        .filter(|s| !inbound.contains(s))
-                        .collect()
-                }
+                None => bus::Stream::ALL
+                    .into_iter()
+                    .filter(|s| !inbound.contains(s))
+                    .collect(),
             },
-            inbound: parse_streams(&self.inbound)?,
+            inbound,
             wait_for_remote: self.wait_for_remote,
             metadata: self.meta.clone(),
             realtime: self.realtime,

@@ -110,7 +110,7 @@ impl Hosts {
         let (a, b) = (format!("cab{id}{tag}a"), format!("cab{id}{tag}b"));
         let (veth_a, veth_b) = (format!("ca{id}{tag}"), format!("cb{id}{tag}"));
         let net = format!("10.{}.{}", 100 + tag, (id % 250) as u8);
-        let hosts = Hosts {
+        let mut hosts = Hosts {
             a: a.clone(),
             b: b.clone(),
             veth_a: veth_a.clone(),
@@ -136,7 +136,6 @@ impl Hosts {
             must(&["-n", ns, "link", "set", dev, "up"]);
             must(&["-n", ns, "link", "set", "lo", "up"]);
         }
-        let mut hosts = hosts;
         for ns in [&a, &b] {
             hosts.holders.insert(ns.to_string(), hold(ns));
         }

@@ -133,13 +133,7 @@ fn in_words(e: &RealtimeError) -> String {
 /// process's memory. Never fails the caller: what was refused is in the [`Outcome`] and, with
 /// `who` (e.g. "decoupler") naming the thread, in one warning.
 pub fn enter(who: &str, priority: i32, lock_memory: bool) -> Outcome {
-    let memory = lock_memory.then(lock_all_memory);
-    let scheduling = set_fifo(priority);
-    let outcome = said(who, priority, Outcome { scheduling, memory });
-    if !refused(&outcome) {
-        tracing::debug!("{who}: {outcome}");
-    }
-    outcome
+    enter_with(who, priority, lock_memory, true)
 }
 
 /// [`enter`] for the calling thread and every thread it starts from now on, which take its
@@ -147,11 +141,15 @@ pub fn enter(who: &str, priority: i32, lock_memory: bool) -> Outcome {
 /// helpers run at the normal priority): for a process whose threads a library starts, such as
 /// the bridge's Zenoh runtime.
 pub fn enter_inherited(who: &str, priority: i32, lock_memory: bool) -> Outcome {
+    enter_with(who, priority, lock_memory, false)
+}
+
+fn enter_with(who: &str, priority: i32, lock_memory: bool, reset_on_fork: bool) -> Outcome {
     let memory = lock_memory.then(lock_all_memory);
-    let scheduling = set_policy(priority, false);
+    let scheduling = set_policy(priority, reset_on_fork);
     let outcome = said(who, priority, Outcome { scheduling, memory });
     if !refused(&outcome) {
-        tracing::debug!("{who}: {outcome}, inherited by its threads");
+        tracing::debug!("{who}: {outcome}");
     }
     outcome
 }
